@@ -1,0 +1,227 @@
+"""The Gymnasium environment of the active Z gravity compensation rig."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import dynamics as dyn
+from .params import PlantParams, Randomization, resolve_gravity
+from .plant import PlantBatch
+from .reward import RewardWeights
+from .scenarios import Scenario, as_scenario
+
+__all__ = ["OBS_NAMES", "GravityCompensationEnv", "check_action", "observation_bounds"]
+
+#: names of the observation entries, in order
+OBS_NAMES = ("tension", "tension_reference", "encoder_position", "velocity_estimate", "last_command")
+
+
+
+def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+    """Finite float32 bounds of the observation for nominal parameters ``p``."""
+    t_lo = (-p.adc_range - p.gauge_offset) / p.gauge_gain
+    t_hi = (p.adc_range - p.gauge_offset) / p.gauge_gain
+    ref = 2.0 * p.payload_mass * max(p.gravity, 1.0) * 1.5 + 1.0
+    travel = 4.0 * p.half_stroke + 1.0
+    low = np.array([t_lo, -ref, -travel, -dyn.VELOCITY_LIMIT, -1.0], dtype=np.float32)
+    high = np.array([t_hi, ref, travel, dyn.VELOCITY_LIMIT, 1.0], dtype=np.float32)
+    return low, high
+
+
+def check_action(action: Any, num: int) -> np.ndarray:
+    """Validate and clip commands: shape (num, 1) or broadcastable; NaN/inf raise ``ValueError``."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.size != num:
+        raise ValueError(f"action has shape {np.shape(action)}; expected {num} value(s) (action space shape (1,))")
+    a = a.reshape(num)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return np.clip(a, -1.0, 1.0)
+
+
+class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
+    """
+    ## Description
+
+    The active Z gravity compensation rig of White and Xu (CMU, 1992): a payload (the robot) hangs from a cable
+    over a pulley to a counterweight; a torque motor on the pulley modulates the cable tension so the payload moves
+    as if weightless.  The agent commands the motor; it is scored on how closely the payload follows the *ideal
+    body*, the same payload under the same external force with no gravity compensation system attached.
+
+    The plant (``gc_env.dynamics``): elastic cable segments with lightly damped modes near 18 Hz and 28 Hz at
+    mid-stroke (or the paper's rigid model), Tustin static/Coulomb/viscous friction on the pulley with true
+    sticking, a torque servo with saturation and a short lag, a strain gauge through a 12-bit A/D, an encoder, and
+    one sample of delay between sensing and actuation.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the motor torque command as a fraction of ``params.max_torque``
+    (0.104 N m by default).  Out-of-range values are clipped; NaN or inf raise ``ValueError``.  The command issued
+    at step ``n`` reaches the motor at step ``n + 1`` (the loop's one-sample delay).
+
+    ## Observation Space
+
+    Only what the rig's controller can sense, in SI units, float32:
+
+    | index | signal | unit | min | max |
+    |---|---|---|---|---|
+    | 0 | measured payload cable tension (strain gauge, A/D, calibrated) | N | -9.85 | 9.02 |
+    | 1 | tension reference (what the cable should hold) | N | -(3 m1 g + 1) | 3 m1 g + 1 |
+    | 2 | encoder position, payload-equivalent (R * angle), zeroed at reset | m | -(4 s + 1) | 4 s + 1 |
+    | 3 | velocity estimate: encoder first difference * sample rate | m/s | -20 | 20 |
+    | 4 | last command (the one the motor will apply next) | 1 | -1 | 1 |
+
+    (``s`` = ``params.half_stroke``; the table's numbers are for the default parameters.)
+
+    ## Rewards
+
+    ``gc_env.reward``: ``-(w_a log(1 + (e_a/s_a)^2) + w_v log(1 + (e_v/s_v)^2) + w_p log(1 + (e_p/s_p)^2))
+    - w_u u^2`` on the acceleration, velocity and position error against the ideal body and the command ``u``.
+
+    ## Starting State
+
+    At rest at ``initial_position`` (or the scenario's, else mid-stroke) with both cables in static equilibrium and
+    the motor holding the nominal mass-imbalance torque; the ideal body starts at the same place, at rest.
+
+    ## Episode End
+
+    Terminated on a slack cable (``"cable_slack"``), an end stop (``"end_stop"``, ``|z| > half_stroke``) or a
+    non-finite state (``"non_finite"``), reported as ``info["termination_reason"]``.  Truncated after 5 s
+    (``max_episode_steps=1150`` at 230 Hz, set in the registration).
+
+    ## Arguments
+
+    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig).
+    * ``scenario``: a :class:`gc_env.scenarios.Scenario` or a name in ``gc_env.scenarios.SCENARIO_NAMES``
+      (default ``"random"``: random robot motion with rests); per episode also ``reset(options={"scenario": ...})``.
+    * ``randomize``: draw a plant around ``params`` at every reset (``randomization`` sets the ranges).
+    * ``target_gravity``: m/s^2 or ``"lunar"`` / ``"mars"``; the static support carries the target weight.
+    * ``reward_weights``: :class:`gc_env.RewardWeights`.
+    * ``initial_position``: payload height at reset, m (overrides the scenario's).
+    * ``render_mode``: ``"rgb_array"`` or ``"human"``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        params: PlantParams | None = None,
+        scenario: Scenario | str = "random",
+        randomize: bool = False,
+        randomization: Randomization | None = None,
+        target_gravity: float | str = 0.0,
+        reward_weights: RewardWeights | None = None,
+        initial_position: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        if params is None:
+            params = PlantParams()
+        if not isinstance(params, PlantParams):
+            raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        if not isinstance(randomize, bool):
+            raise ValueError(f"randomize={randomize!r} must be True or False")
+        if randomization is not None and not isinstance(randomization, Randomization):
+            raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
+        if reward_weights is not None and not isinstance(reward_weights, RewardWeights):
+            raise ValueError(f"reward_weights={reward_weights!r} must be a gc_env.RewardWeights or None")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} must be None or one of {self.metadata['render_modes']}")
+        if initial_position is not None and not (
+            isinstance(initial_position, (int, float)) and abs(initial_position) < params.half_stroke
+        ):
+            raise ValueError(f"initial_position={initial_position!r} must be a number inside +/-{params.half_stroke} m")
+        self.params = params
+        self.scenario = as_scenario(scenario)
+        self.randomize = randomize
+        self.target_gravity = resolve_gravity(target_gravity)
+        self.reward_weights = reward_weights or RewardWeights()
+        self.render_mode = render_mode
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        low, high = observation_bounds(params)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._low, self._high = low.astype(np.float64), high.astype(np.float64)
+        self._plant = PlantBatch(
+            1,
+            params,
+            target_gravity=self.target_gravity,
+            reward_weights=self.reward_weights,
+            randomization=(randomization or Randomization()) if randomize else None,
+            initial_position=initial_position,
+        )
+        self._renderer: Any = None
+        self._started = False
+
+    # --- the API ---
+
+    @property
+    def episode_params(self) -> PlantParams:
+        """The true parameters of the current episode (differ from ``params`` with ``randomize=True``)."""
+        return self._plant.episode_params[0]
+
+    @property
+    def plant(self) -> PlantBatch:
+        """The simulated rig (true state; for oracles and analysis, not for controllers)."""
+        return self._plant
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        scenario = self.scenario
+        if options:
+            unknown = set(options) - {"scenario"}
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['scenario']")
+            if "scenario" in options:
+                scenario = as_scenario(options["scenario"])
+        self._plant.reset_plant(0, self.np_random, scenario)
+        self._started = True
+        if self._renderer is not None:
+            self._renderer.reset()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), self._plant.info(0)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        self._plant.step(check_action(action, 1))
+        info = self._plant.info(0)
+        reason = self._plant.termination_reason(0)
+        terminated = reason is not None
+        if terminated:
+            info["termination_reason"] = reason
+        reward = float(self._plant.reward[0])
+        if not math.isfinite(reward):
+            reward = -1e3
+        if self._renderer is not None:
+            self._renderer.record(info)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), reward, terminated, False, info
+
+    def _observation(self) -> np.ndarray:
+        return np.clip(self._plant.obs[0], self._low, self._high).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            from .render import Renderer
+
+            self._renderer = Renderer(self.params, self.render_mode)
+        return self._renderer.draw(self._plant.state[0], self._plant.info(0))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,162 @@
+"""A batch of simulated rigs: episode set-up, precomputed scenario signals and the kernel call.
+
+Both :class:`gc_env.GravityCompensationEnv` (a batch of one) and :class:`gc_env.GravityCompensationVectorEnv`
+drive their plants through this class, so they run the same code on the same random streams: plant ``b`` of a
+vector env seeded ``s`` reproduces a single env seeded ``s + b`` exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import dynamics as dyn
+from .params import PlantParams, Randomization
+from .reward import RewardWeights
+from .scenarios import Profile, Scenario, SensorFault
+
+__all__ = ["BLOCK", "PlantBatch"]
+
+#: control steps of scenario signals and noise precomputed at a time, per plant
+BLOCK = 256
+
+#: batches at least this large use the multi-threaded kernel
+PARALLEL_THRESHOLD = 256
+
+
+class PlantBatch:
+    """``num`` rigs sharing nominal parameters, scenario description, target gravity and reward weights."""
+
+    def __init__(
+        self,
+        num: int,
+        params: PlantParams,
+        *,
+        target_gravity: float,
+        reward_weights: RewardWeights,
+        randomization: Randomization | None,
+        initial_position: float | None,
+    ) -> None:
+        self.num = num
+        self.nominal = params
+        self.target_gravity = target_gravity
+        self.randomization = randomization
+        self.initial_position = initial_position
+        self.weights = reward_weights.as_array()
+        n = params.substeps
+        self.dt_sub = params.sample_period / n
+        self.state = np.zeros((num, dyn.STATE_SIZE))
+        self.params = np.tile(dyn.pack_params(params), (num, 1))
+        self.force = np.zeros((num, BLOCK, n))
+        self.support = np.zeros((num, BLOCK, n))
+        self.gain = np.ones((num, BLOCK, n))
+        self.noise = np.zeros((num, BLOCK))
+        self.cursor = np.zeros(num, dtype=np.int64)
+        self.block_start = np.zeros(num)
+        self.obs = np.zeros((num, dyn.OBS_SIZE))
+        self.reward = np.zeros(num)
+        self.code = np.zeros(num, dtype=np.int64)
+        self.episode_params: list[PlantParams] = [params] * num
+        self.profiles: list[Profile] = [Profile()] * num
+        self.rngs: list[np.random.Generator | None] = [None] * num
+        self._faulty = np.zeros(num, dtype=bool)
+        self._fault_hold = np.zeros(num)
+        self._kernel = dyn.step_batch_parallel if num >= PARALLEL_THRESHOLD else dyn.step_batch
+
+    # --- episodes ---
+
+    def reset_plant(self, b: int, rng: np.random.Generator, scenario: Scenario) -> None:
+        """Start plant ``b``'s episode: draw its parameters (if randomised), realise the scenario, settle at rest."""
+        p = self.randomization.sample(self.nominal, rng) if self.randomization is not None else self.nominal
+        profile = scenario.realize(rng, p)
+        self.episode_params[b] = p
+        self.profiles[b] = profile
+        self.rngs[b] = rng
+        self.params[b] = dyn.pack_params(p)
+        z0 = self.initial_position if self.initial_position is not None else profile.initial_position
+        z0 = 0.0 if z0 is None else float(z0)
+        if not abs(z0) < p.half_stroke:
+            raise ValueError(f"initial_position={z0!r} m must lie inside the workspace +/-{p.half_stroke} m")
+        self.block_start[b] = 0.0
+        self._fill(b)
+        command = self.nominal.imbalance_torque / self.nominal.max_torque
+        self.state[b] = dyn.initial_state(p, z0, self.support[b, 0, 0], self.force[b, 0, 0], command)
+        self._faulty[b] = bool(profile.sensor_faults)
+        # the first sample: the sensors at rest, before any step
+        dyn.sense(self.state[b], self.params[b], float(rng.standard_normal()), self.obs[b])
+
+    def _fill(self, b: int) -> None:
+        """Precompute the next BLOCK control steps of plant ``b``'s signals."""
+        p = self.episode_params[b]
+        n = self.force.shape[2]
+        t = self.block_start[b] + np.arange(BLOCK * n) * self.dt_sub
+        profile = self.profiles[b]
+        self.force[b] = np.asarray(profile.force(t), dtype=np.float64).reshape(BLOCK, n)
+        share = np.asarray(profile.share(t), dtype=np.float64)
+        self.support[b] = (share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity).reshape(BLOCK, n)
+        self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
+        rng = self.rngs[b]
+        assert rng is not None
+        self.noise[b] = rng.standard_normal(BLOCK)
+        self.cursor[b] = 0
+
+    # --- stepping ---
+
+    def step(self, action: np.ndarray) -> None:
+        """Advance every plant one control period with commands ``action`` (B,), already validated."""
+        self._kernel(
+            self.state, self.params, self.weights, action, self.force, self.support, self.gain, self.noise,
+            self.cursor, self.obs, self.reward, self.code,
+        )  # fmt: skip
+        if self.num == 1:
+            if self.cursor[0] >= BLOCK:
+                self._refill(0)
+            if self._faulty[0]:
+                self._apply_faults(0)
+        else:
+            for b in np.flatnonzero(self.cursor >= BLOCK):
+                self._refill(int(b))
+            for b in np.flatnonzero(self._faulty):
+                self._apply_faults(int(b))
+
+    def _refill(self, b: int) -> None:
+        self.block_start[b] += BLOCK * self.force.shape[2] * self.dt_sub
+        self._fill(b)
+
+    def _apply_faults(self, b: int) -> None:
+        """Sensor faults corrupt what the controller reads (never the plant)."""
+        p = self.episode_params[b]
+        s = self.state[b]
+        t = s[dyn.S_TIME]
+        obs = self.obs[b]
+        rng = self.rngs[b]
+        assert rng is not None
+        fault: SensorFault
+        for fault in self.profiles[b].sensor_faults:
+            if t < fault.at:
+                if fault.kind == "gauge_stuck":
+                    self._fault_hold[b] = obs[0]
+                continue
+            if fault.kind == "gauge_stuck":
+                obs[0] = self._fault_hold[b]
+            elif fault.kind == "gauge_dropout":
+                obs[0] = dyn.gauge_reading(0.0, self.params[b])
+            elif fault.kind == "gauge_spikes":
+                if rng.uniform() < fault.rate:
+                    obs[0] += fault.magnitude * (1.0 if rng.uniform() < 0.5 else -1.0)
+            elif fault.kind == "gauge_drift":
+                obs[0] += fault.magnitude * (t - fault.at)
+            elif fault.kind == "encoder_missed_counts" and rng.uniform() < fault.rate:
+                res = p.encoder_resolution
+                lost = round(obs[3] / (res * p.pulley_radius * p.sample_rate))
+                s[dyn.S_TH0] += lost * res
+                s[dyn.S_COUNTS] -= lost
+                obs[2] -= lost * res * p.pulley_radius
+                obs[3] = 0.0
+
+    def termination_reason(self, b: int) -> str | None:
+        code = int(self.code[b])
+        return dyn.TERMINATION_REASONS.get(code) if code else None
+
+    def info(self, b: int) -> dict[str, float]:
+        """The SI info dict of plant ``b`` (see ``gc_env.dynamics.INFO_KEYS``)."""
+        return dict(zip(dyn.INFO_KEYS, dyn.info_row(self.state[b]).tolist(), strict=True))

@@ -1,0 +1,413 @@
+"""Scenarios: what happens to the rig during an episode.
+
+A scenario is a small frozen description (``step(1.03)``, ``ramp(0.05)``, ``RandomMotion()``, ``power_loss(2.0)``,
+...).  At every reset the env *realises* it with its ``np_random`` into a :class:`Profile`: vectorised functions of
+time giving the external force on the payload ``F(t)`` (N, up positive), the share of the robot's Earth weight
+carried by the static support point ``share(t)`` (the truss, problem 4 of the paper), the motor power
+``motor_gain(t)`` (1 = powered, 0 = power lost) and any sensor faults.  Scenarios combine with ``+``.
+
+Force profiles of the random robot motion are built from the force a weightless robot would need for a smooth
+motion (``m1 * z''`` of a minimum-jerk move), balanced pushes and ramps, separated by rests, so the ideal body
+stays inside the workspace; the stiction at each start from rest is what friction compensation is for.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import PlantParams
+
+__all__ = [
+    "SCENARIO_NAMES",
+    "Combined",
+    "PowerLoss",
+    "Profile",
+    "Ramp",
+    "RandomMotion",
+    "Rest",
+    "Scenario",
+    "SensorFault",
+    "Step",
+    "TrussShare",
+    "named",
+    "power_loss",
+    "ramp",
+    "random_motion",
+    "rest",
+    "sensor_fault",
+    "step",
+    "truss_share",
+]
+
+TimeFn = Callable[[np.ndarray], np.ndarray]
+
+
+def _zeros(t: np.ndarray) -> np.ndarray:
+    return np.zeros_like(t)
+
+
+def _ones(t: np.ndarray) -> np.ndarray:
+    return np.ones_like(t)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """One realised scenario: vectorised functions of time (s)."""
+
+    force: TimeFn = _zeros
+    """external force on the payload, N (up positive)"""
+    share: TimeFn = _zeros
+    """share of the robot's Earth weight carried by the static support, in [0, 1)"""
+    motor_gain: TimeFn = _ones
+    """1 where the motor is powered, 0 where power is lost"""
+    initial_position: float | None = None
+    """payload height at reset, m (None: mid-stroke)"""
+    sensor_faults: tuple[SensorFault, ...] = ()
+
+    def __add__(self, other: Profile) -> Profile:
+        fa, fb, sa, sb, ga, gb = self.force, other.force, self.share, other.share, self.motor_gain, other.motor_gain
+        return Profile(
+            force=fb if fa is _zeros else fa if fb is _zeros else (lambda t: fa(t) + fb(t)),
+            share=sb if sa is _zeros else sa if sb is _zeros else (lambda t: sa(t) + sb(t)),
+            motor_gain=gb if ga is _ones else ga if gb is _ones else (lambda t: ga(t) * gb(t)),
+            initial_position=self.initial_position if self.initial_position is not None else other.initial_position,
+            sensor_faults=self.sensor_faults + other.sensor_faults,
+        )
+
+
+class Scenario:
+    """Base class: a description realised per episode by :meth:`realize`."""
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        """The episode's profile for a plant with ``params``, drawing any randomness from ``rng``."""
+        raise NotImplementedError
+
+    def __add__(self, other: Scenario) -> Combined:
+        left = self.parts if isinstance(self, Combined) else (self,)
+        right = other.parts if isinstance(other, Combined) else (other,)
+        return Combined(left + right)
+
+
+@dataclass(frozen=True)
+class Combined(Scenario):
+    """Several scenarios at once: forces and shares add, motor power multiplies, faults accumulate."""
+
+    parts: tuple[Scenario, ...]
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        out = Profile()
+        for part in self.parts:
+            out = out + part.realize(rng, params)
+        return out
+
+
+def _check(name: str, value: float, lo: float = -math.inf, hi: float = math.inf, *, positive: bool = False) -> None:
+    v = float(value)
+    if not math.isfinite(v) or v < lo or v > hi or (positive and v <= 0):
+        rng = f"(0, {hi}]" if positive else f"[{lo}, {hi}]"
+        raise ValueError(f"{name}={value!r} must be a finite number in {rng}")
+
+
+@dataclass(frozen=True)
+class Step(Scenario):
+    """A force step of ``amplitude`` N on the payload from ``start`` s, held for ``duration`` s (default: for the
+    rest of the episode), the paper's step disturbance.  ``initial_position`` places the payload (m) so that the
+    motion that follows fits the workspace (default: near the end stop opposite to the push)."""
+
+    amplitude: float
+    start: float = 0.1
+    duration: float = math.inf
+    initial_position: float | None = None
+
+    def __post_init__(self) -> None:
+        _check("amplitude", self.amplitude, -100, 100)
+        _check("start", self.start, 0)
+        if not (self.duration > 0):
+            raise ValueError(f"duration={self.duration!r} must be > 0 s")
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        a, t0, t1 = float(self.amplitude), self.start, self.start + self.duration
+        z0 = self.initial_position
+        if z0 is None:
+            z0 = -math.copysign(0.8 * params.half_stroke, a) if a != 0 else 0.0
+        return Profile(force=lambda t: np.where((t >= t0) & (t < t1), a, 0.0), initial_position=z0)
+
+
+@dataclass(frozen=True)
+class Ramp(Scenario):
+    """A slowly rising force ``rate * (t - start)`` N from ``start`` s (capped at ``limit`` N): the apparent static
+    friction test (the force at which the payload first moves)."""
+
+    rate: float
+    start: float = 0.1
+    limit: float = 3.0
+    initial_position: float | None = None
+
+    def __post_init__(self) -> None:
+        _check("rate", self.rate, -100, 100)
+        _check("start", self.start, 0)
+        _check("limit", self.limit, positive=True, hi=100)
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        r, t0, lim = float(self.rate), self.start, self.limit
+        z0 = self.initial_position
+        if z0 is None:
+            z0 = -math.copysign(0.8 * params.half_stroke, r) if r != 0 else 0.0
+        return Profile(force=lambda t: np.clip(r * (t - t0), -lim, lim) * (t >= t0), initial_position=z0)
+
+
+@dataclass(frozen=True)
+class Rest(Scenario):
+    """No external force: the payload should stay put."""
+
+    initial_position: float | None = None
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        return Profile(initial_position=self.initial_position)
+
+
+@dataclass(frozen=True)
+class TrussShare(Scenario):
+    """The static support carries ``mean + amplitude * sin(2 pi t / period + phase)`` of the robot's Earth weight
+    (random phase per episode unless ``phase`` is given): the mass the cable must hold varies."""
+
+    mean: float = 0.2
+    amplitude: float = 0.1
+    period: float = 3.0
+    phase: float | None = None
+
+    def __post_init__(self) -> None:
+        _check("mean", self.mean, 0, 0.95)
+        _check("amplitude", self.amplitude, 0, 0.95)
+        _check("period", self.period, positive=True, hi=1e6)
+        if self.mean + self.amplitude >= 1.0 or self.mean - self.amplitude < 0.0:
+            raise ValueError(f"mean +/- amplitude = {self.mean} +/- {self.amplitude} must stay within [0, 1)")
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        phase = float(rng.uniform(0, 2 * math.pi)) if self.phase is None else float(self.phase)
+        m, a, w = self.mean, self.amplitude, 2 * math.pi / self.period
+        return Profile(share=lambda t: m + a * np.sin(w * t + phase))
+
+
+@dataclass(frozen=True)
+class PowerLoss(Scenario):
+    """Motor torque is zero from ``at`` s on, whatever is commanded; the counterweight keeps the payload up."""
+
+    at: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check("at", self.at, 0)
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        at = self.at
+        return Profile(motor_gain=lambda t: (t < at).astype(float))
+
+
+SENSOR_FAULT_KINDS = ("gauge_stuck", "gauge_dropout", "gauge_spikes", "gauge_drift", "encoder_missed_counts")
+
+
+@dataclass(frozen=True)
+class SensorFault(Scenario):
+    """A sensor fault from ``at`` s on.
+
+    ``kind``: ``"gauge_stuck"`` (strain gauge holds its last reading), ``"gauge_dropout"`` (reads 0 V),
+    ``"gauge_spikes"`` (spikes of ``magnitude`` N with probability ``rate`` per sample), ``"gauge_drift"``
+    (offset growing at ``magnitude`` N/s), ``"encoder_missed_counts"`` (each sample's count increment is lost with
+    probability ``rate``).
+    """
+
+    kind: str
+    at: float = 1.0
+    magnitude: float = 1.0
+    rate: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.kind not in SENSOR_FAULT_KINDS:
+            raise ValueError(f"sensor fault kind={self.kind!r} is unknown; known: {list(SENSOR_FAULT_KINDS)}")
+        _check("at", self.at, 0)
+        _check("magnitude", self.magnitude, -100, 100)
+        _check("rate", self.rate, 0, 1)
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        return Profile(sensor_faults=(self,))
+
+
+def _min_jerk_acc(s: np.ndarray) -> np.ndarray:
+    """Second derivative of the minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1]."""
+    return 60 * s - 180 * s**2 + 120 * s**3
+
+
+def _triangle(s: np.ndarray) -> np.ndarray:
+    """One period of a triangle wave on s in [0, 1): 0 -> 1 -> -1 -> 0 (zero mean, zero first moment of v)."""
+    return np.where(s < 0.25, 4 * s, np.where(s < 0.75, 2 - 4 * s, 4 * s - 4))
+
+
+# displacement of a unit-mass body under a unit triangle wave of period P, in units of P^2: -int_0^1 s f(s) ds
+_TRI_S = (np.arange(200_000) + 0.5) / 200_000
+_TRIANGLE_DISPLACEMENT = float(-np.mean(_TRI_S * _triangle(_TRI_S)))  # times A P^2 / m
+
+
+@dataclass(frozen=True)
+class RandomMotion(Scenario):
+    """Random robot motion: rests, smooth (minimum-jerk) moves, balanced push pairs and force ramps, with peak
+    forces up to ``max_force`` N, keeping the ideal body within ``max_displacement`` m of its start."""
+
+    max_force: float = 1.5
+    min_force: float = 0.15
+    max_displacement: float = 0.8
+    rest: tuple[float, float] = (0.3, 1.5)
+    move_duration: tuple[float, float] = (0.4, 1.5)
+    push_duration: tuple[float, float] = (0.05, 0.3)
+    ramp_period: tuple[float, float] = (0.4, 2.0)
+    weights: tuple[float, float, float] = (0.4, 0.3, 0.3)
+    """relative frequency of moves, pushes and ramps"""
+    first_rest: float = 0.2
+    duration: float = 600.0
+    """seconds of motion generated per episode (rest after that)"""
+    initial_position: float | None = None
+
+    def __post_init__(self) -> None:
+        _check("max_force", self.max_force, positive=True, hi=100)
+        _check("min_force", self.min_force, 0, self.max_force)
+        _check("max_displacement", self.max_displacement, positive=True, hi=50)
+        _check("duration", self.duration, positive=True, hi=1e6)
+        for name in ("rest", "move_duration", "push_duration", "ramp_period"):
+            lo, hi = getattr(self, name)
+            if not (0 < lo <= hi < math.inf):
+                raise ValueError(f"{name}=({lo!r}, {hi!r}) must satisfy 0 < lo <= hi")
+        if min(self.weights) < 0 or sum(self.weights) <= 0:
+            raise ValueError(f"weights={self.weights!r} must be non-negative with a positive sum")
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        m = params.payload_mass
+        lim = min(self.max_displacement, 0.9 * params.half_stroke)
+        probs = np.asarray(self.weights, dtype=float) / sum(self.weights)
+        starts, periods, kinds, amps = [], [], [], []
+        t = self.first_rest
+        pos = 0.0
+        while t < self.duration:
+            kind = int(rng.choice(3, p=probs))
+            amp = float(rng.uniform(self.min_force, self.max_force))
+            if kind == 0:  # minimum-jerk move to a random target
+                target = float(rng.uniform(-lim, lim))
+                dist = target - pos
+                dur = float(rng.uniform(*self.move_duration))
+                dur = max(dur, math.sqrt(5.7735 * abs(dist) * m / self.max_force))  # peak force <= max_force
+                amp = dist
+                pos = target
+            else:
+                if kind == 1:  # +A for d, then -A for d: displacement A d^2 / m
+                    dur = float(rng.uniform(*self.push_duration))
+                    disp = amp * dur * dur / m
+                    dur = 2 * dur
+                else:  # triangle-wave ramp of period P: displacement c A P^2 / m
+                    dur = float(rng.uniform(*self.ramp_period))
+                    disp = _TRIANGLE_DISPLACEMENT * amp * dur * dur / m
+                sign = 1.0 if rng.uniform() < 0.5 else -1.0
+                if abs(pos + sign * disp) > lim:
+                    sign = -sign
+                if abs(pos + sign * disp) > lim:  # too big either way: shrink the amplitude
+                    scale = max(lim - abs(pos), 0.0) / disp
+                    amp *= scale
+                    disp *= scale
+                    sign = -math.copysign(1.0, pos) if pos != 0 else 1.0
+                amp *= sign
+                pos += sign * disp
+            starts.append(t)
+            periods.append(dur)
+            kinds.append(kind)
+            amps.append(amp)
+            t += dur + float(rng.uniform(*self.rest))
+        st = np.asarray(starts + [math.inf])
+        pe = np.asarray(periods + [1.0])
+        ki = np.asarray(kinds + [-1])
+        am = np.asarray(amps + [0.0])
+
+        def force(time: np.ndarray) -> np.ndarray:
+            i = np.searchsorted(st, time, side="right") - 1
+            i = np.where(i < 0, len(st) - 1, i)  # before the first segment: the empty sentinel
+            k = ki[i]
+            s = np.where(k >= 0, (time - st[i]) / pe[i], -1.0)
+            inside = (s >= 0) & (s < 1)
+            a = am[i]
+            d = pe[i]
+            move = m * a * _min_jerk_acc(s) / (d * d)
+            push = np.where(s < 0.5, a, -a)
+            tri = a * _triangle(np.clip(s, 0, 1))
+            out = np.where(k == 0, move, np.where(k == 1, push, tri))
+            return np.where(inside & (k >= 0), out, 0.0)
+
+        return Profile(force=force, initial_position=self.initial_position)
+
+
+# --- the short names of the issue's API ---
+
+
+def step(amplitude: float, start: float = 0.1, duration: float = math.inf, initial_position: float | None = None) -> Step:
+    """The paper's step disturbance (1.03 N or 0.286 N)."""
+    return Step(amplitude, start, duration, initial_position)
+
+
+def ramp(rate: float, start: float = 0.1, limit: float = 3.0, initial_position: float | None = None) -> Ramp:
+    """A slow force ramp (N/s) for the apparent static friction."""
+    return Ramp(rate, start, limit, initial_position)
+
+
+def rest(initial_position: float | None = None) -> Rest:
+    """No external force."""
+    return Rest(initial_position)
+
+
+def random_motion(**kwargs: object) -> RandomMotion:
+    """Random robot motion (the default scenario)."""
+    return RandomMotion(**kwargs)  # type: ignore[arg-type]
+
+
+def truss_share(mean: float = 0.2, amplitude: float = 0.1, period: float = 3.0, phase: float | None = None) -> TrussShare:
+    """A varying share of the robot's weight on the static support."""
+    return TrussShare(mean, amplitude, period, phase)
+
+
+def power_loss(at: float = 1.0) -> PowerLoss:
+    """Motor power lost at ``at`` s."""
+    return PowerLoss(at)
+
+
+def sensor_fault(kind: str, at: float = 1.0, magnitude: float = 1.0, rate: float = 0.05) -> SensorFault:
+    """A sensor fault (see :class:`SensorFault`)."""
+    return SensorFault(kind, at, magnitude, rate)
+
+
+_NAMED: dict[str, Callable[[], Scenario]] = {
+    "random": RandomMotion,
+    "rest": Rest,
+    "step_1.03": lambda: Step(1.03),
+    "step_0.286": lambda: Step(0.286),
+    "step_-1.03": lambda: Step(-1.03),
+    "step_-0.286": lambda: Step(-0.286),
+    "ramp": lambda: Ramp(0.1),
+    "truss_share": lambda: RandomMotion() + TrussShare(),
+    "power_loss": lambda: RandomMotion() + PowerLoss(1.0),
+}
+SCENARIO_NAMES: tuple[str, ...] = tuple(_NAMED)
+
+
+def named(name: str) -> Scenario:
+    """A scenario by name (``"random"``, ``"step_1.03"``, ...)."""
+    if name not in _NAMED:
+        raise ValueError(f"unknown scenario {name!r}; known scenarios: {', '.join(SCENARIO_NAMES)}")
+    return _NAMED[name]()
+
+
+def as_scenario(scenario: Scenario | str) -> Scenario:
+    """Accept a Scenario or one of :data:`SCENARIO_NAMES`."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str):
+        return named(scenario)
+    raise ValueError(f"scenario={scenario!r} must be a gc_env.scenarios.Scenario or one of {list(SCENARIO_NAMES)}")
+

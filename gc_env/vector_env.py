@@ -1,0 +1,159 @@
+"""A native vector env: ``num_envs`` rigs stepped by one kernel call (the same code as the single env)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import dynamics as dyn
+from .env import check_action, observation_bounds
+from .params import PlantParams, Randomization, resolve_gravity
+from .plant import PlantBatch
+from .reward import RewardWeights
+from .scenarios import Scenario, as_scenario
+
+__all__ = ["GravityCompensationVectorEnv"]
+
+
+class GravityCompensationVectorEnv(VectorEnv):
+    """``gym.make_vec("gc_env/GravityCompensation-v0", num_envs=N)``: N independent rigs, batched.
+
+    Same arguments as :class:`gc_env.GravityCompensationEnv`, plus ``num_envs`` and ``max_episode_steps``
+    (truncation, 1150 = 5 s by default from the registration).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
+    as ``SyncVectorEnv`` does, so rig ``i`` reproduces a single env seeded ``s + i`` step for step.
+    Autoreset: ``NEXT_STEP`` (the step after an episode ends returns the new episode's first observation, with
+    reward 0).  ``info`` holds an array per key of the single env's info, ``termination_reason`` (object array)
+    with its ``_termination_reason`` mask.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        params: PlantParams | None = None,
+        scenario: Scenario | str = "random",
+        randomize: bool = False,
+        randomization: Randomization | None = None,
+        target_gravity: float | str = 0.0,
+        reward_weights: RewardWeights | None = None,
+        initial_position: float | None = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
+        if render_mode is not None:
+            raise ValueError("the vector env does not render; use gym.make for a rendered single env")
+        if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r} must be a positive integer or None")
+        params = PlantParams() if params is None else params
+        if not isinstance(params, PlantParams):
+            raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        self.params = params
+        self.scenario = as_scenario(scenario)
+        self.target_gravity = resolve_gravity(target_gravity)
+        self.max_episode_steps = max_episode_steps
+        self.num_envs = num_envs
+        self.render_mode = None
+        low, high = observation_bounds(params)
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._low, self._high = low.astype(np.float64), high.astype(np.float64)
+        self._plant = PlantBatch(
+            num_envs,
+            params,
+            target_gravity=self.target_gravity,
+            reward_weights=reward_weights or RewardWeights(),
+            randomization=(randomization or Randomization()) if randomize else None,
+            initial_position=initial_position,
+        )
+        self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(num_envs)]
+        self._steps = np.zeros(num_envs, dtype=np.int64)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._scenarios: list[Scenario] = [self.scenario] * num_envs
+        self._started = False
+
+    @property
+    def plant(self) -> PlantBatch:
+        """The simulated rigs (true state)."""
+        return self._plant
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds given for {self.num_envs} envs")
+        scenario = self.scenario
+        if options:
+            unknown = set(options) - {"scenario", "reset_mask"}
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['reset_mask', 'scenario']")
+            if "scenario" in options:
+                scenario = as_scenario(options["scenario"])
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None or not self._started:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+            self._scenarios[i] = scenario
+            self._reset_one(int(i))
+        self._started = True
+        return self._observations(), self._infos(None)
+
+    def _reset_one(self, i: int) -> None:
+        self._plant.reset_plant(i, self._rngs[i], self._scenarios[i])
+        self._steps[i] = 0
+        self._autoreset[i] = False
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = check_action(actions, self.num_envs)
+        plant = self._plant
+        resets = np.flatnonzero(self._autoreset)
+        for i in resets:
+            self._reset_one(int(i))
+        saved = (plant.state[resets].copy(), plant.obs[resets].copy(), plant.cursor[resets].copy())
+        plant.step(a)
+        self._steps += 1
+        reward = plant.reward.copy()
+        code = plant.code.copy()
+        if len(resets):
+            plant.state[resets], plant.obs[resets], plant.cursor[resets] = saved
+            self._steps[resets] = 0
+            reward[resets] = 0.0
+            code[resets] = 0
+        reward[~np.isfinite(reward)] = -1e3
+        terminated = code != 0
+        truncated = ~terminated & (self._steps >= self.max_episode_steps) if self.max_episode_steps else np.zeros_like(terminated)
+        self._autoreset = terminated | truncated
+        return self._observations(), reward, terminated, truncated, self._infos(code)
+
+    def _observations(self) -> np.ndarray:
+        return np.clip(self._plant.obs, self._low, self._high).astype(np.float32)
+
+    def _infos(self, code: np.ndarray | None) -> dict[str, Any]:
+        values = dyn.info_row(self._plant.state)
+        info: dict[str, Any] = {key: values[:, k].copy() for k, key in enumerate(dyn.INFO_KEYS)}
+        if code is not None and code.any():
+            reasons = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(code):
+                reasons[i] = dyn.TERMINATION_REASONS[int(code[i])]
+            info["termination_reason"] = reasons
+            info["_termination_reason"] = code != 0
+        return info
