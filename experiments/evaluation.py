@@ -1,0 +1,175 @@
+"""Rollouts return data; metrics are pure functions of it; plots read it (and live elsewhere).
+
+    traj = rollout(env, controller, seed=0)
+    rms_acceleration_error(traj, start=0.1, window=1.0)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from gc_env.dynamics import INFO_KEYS
+
+__all__ = [
+    "Policy",
+    "Trajectory",
+    "rollout",
+    "rms_acceleration_error",
+    "peak_acceleration_error",
+    "peak_velocity_error",
+    "peak_position_error",
+    "final_velocity_error",
+    "apparent_static_friction",
+    "rms_torque",
+    "MOVE_THRESHOLD",
+]
+
+#: payload speed (m/s) above which the payload counts as moving (the apparent static friction test)
+MOVE_THRESHOLD = 1e-3
+
+
+class Policy(Protocol):
+    """Anything with the Stable-Baselines3 ``predict`` (controllers, agents)."""
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass
+class Trajectory:
+    """One episode, sampled at the control rate: ``time[k]`` is the end of step ``k``; SI arrays."""
+
+    time: np.ndarray
+    observation: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    info: dict[str, np.ndarray]
+    termination_reason: str | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.info[key]
+
+    @property
+    def acc_error(self) -> np.ndarray:
+        return self.info["payload_acc"] - self.info["ideal_acc"]
+
+    @property
+    def vel_error(self) -> np.ndarray:
+        return self.info["payload_vel"] - self.info["ideal_vel"]
+
+    @property
+    def pos_error(self) -> np.ndarray:
+        return self.info["payload_pos"] - self.info["ideal_pos"]
+
+    def window(self, start: float, duration: float) -> np.ndarray:
+        """Boolean mask of the samples in ``[start, start + duration)``."""
+        return (self.time >= start) & (self.time < start + duration)
+
+
+def rollout(
+    env: gym.Env,
+    policy: Policy | Callable[[np.ndarray], np.ndarray],
+    *,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+) -> Trajectory:
+    """Run one episode of ``policy`` (a ``predict`` object, or a function obs -> action) on ``env``."""
+    predict = getattr(policy, "predict", None)
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+    obs, info0 = env.reset(seed=seed, options=options)
+    sample_rate = env.unwrapped.params.sample_rate
+    observations, actions, rewards = [obs], [], []
+    infos: dict[str, list[float]] = {k: [] for k in INFO_KEYS}
+    reason = None
+    episode_start = np.ones(1, dtype=bool)
+    state = None
+    k = 0
+    while max_steps is None or k < max_steps:
+        if predict is not None:
+            action, state = predict(obs, state=state, episode_start=episode_start, deterministic=True)
+        else:
+            action = policy(obs)  # type: ignore[operator]
+        episode_start = np.zeros(1, dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
+        rewards.append(float(reward))
+        for key in INFO_KEYS:
+            infos[key].append(info[key])
+        k += 1
+        if terminated or truncated:
+            reason = info.get("termination_reason") if terminated else "truncated"
+            break
+    n = len(rewards)
+    return Trajectory(
+        time=(np.arange(n) + 1) / sample_rate,
+        observation=np.asarray(observations[:-1] if n else observations),
+        action=np.asarray(actions).reshape(n, -1) if n else np.zeros((0, 1)),
+        reward=np.asarray(rewards),
+        info={k: np.asarray(v) for k, v in infos.items()},
+        termination_reason=reason,
+        extras={"initial_info": info0},
+    )
+
+
+def _masked(x: np.ndarray, traj: Trajectory, start: float, duration: float | None) -> np.ndarray:
+    if duration is None:
+        return x[traj.time >= start]
+    return x[traj.window(start, duration)]
+
+
+def rms_acceleration_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """RMS of the payload's acceleration error against the ideal body over the window, m/s^2."""
+    e = _masked(traj.acc_error, traj, start, duration)
+    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+
+
+def peak_acceleration_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    e = _masked(traj.acc_error, traj, start, duration)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
+
+
+def peak_velocity_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    e = _masked(traj.vel_error, traj, start, duration)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
+
+
+def peak_position_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    e = _masked(traj.pos_error, traj, start, duration)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
+
+
+def final_velocity_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """Velocity error at the end of the window, m/s."""
+    e = _masked(traj.vel_error, traj, start, duration)
+    return float(e[-1]) if e.size else float("nan")
+
+
+def apparent_static_friction(traj: Trajectory, threshold: float = MOVE_THRESHOLD) -> float:
+    """External force (N) when the payload first moves faster than ``threshold`` m/s (NaN if it never does).
+
+    Meant for a slow force ramp (``gc_env.scenarios.ramp``): the force a robot must exert before the payload moves.
+    """
+    moving = np.flatnonzero(np.abs(traj.info["payload_vel"]) > threshold)
+    if moving.size == 0:
+        return float("nan")
+    return float(abs(traj.info["external_force"][moving[0]]))
+
+
+def rms_torque(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """RMS of the applied motor torque, N m."""
+    e = _masked(traj.info["motor_torque"], traj, start, duration)
+    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
