@@ -236,6 +236,10 @@ class SensorFault(Scenario):
         return Profile(sensor_faults=(self,))
 
 
+#: peak of |60 s - 180 s^2 + 120 s^3| on [0, 1] (at s = (3 - sqrt 3) / 6)
+_MIN_JERK_PEAK = 10.0 / math.sqrt(3.0)
+
+
 def _min_jerk_acc(s: np.ndarray) -> np.ndarray:
     """Second derivative of the minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1]."""
     return 60 * s - 180 * s**2 + 120 * s**3
@@ -296,7 +300,7 @@ class RandomMotion(Scenario):
                 target = float(rng.uniform(-lim, lim))
                 dist = target - pos
                 dur = float(rng.uniform(*self.move_duration))
-                dur = max(dur, math.sqrt(5.7735 * abs(dist) * m / self.max_force))  # peak force <= max_force
+                dur = max(dur, math.sqrt(_MIN_JERK_PEAK * abs(dist) * m / self.max_force))  # peak force <= max_force
                 amp = dist
                 pos = target
             else:
