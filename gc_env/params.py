@@ -15,6 +15,8 @@ import numpy as np
 
 __all__ = [
     "GRAVITY_PRESETS",
+    "MAX_CABLE_STRAIN",
+    "STABILITY_MARGIN",
     "PlantParams",
     "Randomization",
     "resolve_gravity",
@@ -24,6 +26,11 @@ __all__ = [
 GRAVITY_PRESETS: dict[str, float] = {"zero": 0.0, "weightless": 0.0, "lunar": 1.62, "moon": 1.62, "mars": 3.71}
 
 CableModel = Literal["elastic", "rigid"]
+
+#: largest cable strain allowed at the heaviest weight plus full motor torque (the linear-elastic model's range)
+MAX_CABLE_STRAIN = 0.1
+#: ``w^2 h (h + 2 loss_time)`` allowed for the fastest cable mode (4 is the integrator's stability limit)
+STABILITY_MARGIN = 2.0
 
 
 def resolve_gravity(target_gravity: float | str) -> float:
@@ -146,21 +153,22 @@ class PlantParams:
                 if value not in ("elastic", "rigid"):
                     raise ValueError(f"cable_model={value!r} must be 'elastic' or 'rigid'")
                 continue
+            meta = f.metadata
+            lb = "(" if meta["lo_open"] else "["
+            rb = ")" if meta["hi_open"] else "]"
+            allowed = f"{lb}{meta['lo']}, {meta['hi']}{rb} {meta['unit']}".rstrip()
             if f.type == "int" or isinstance(f.default, int):
                 if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                    raise ValueError(f"{f.name}={value!r} must be an integer")
+                    raise ValueError(f"{f.name}={value!r} must be an integer in {allowed}")
             elif isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"{f.name}={value!r} must be a real number")
-            meta = f.metadata
+                raise ValueError(f"{f.name}={value!r} must be a real number in {allowed}")
             v = float(value)
             lo, hi = meta["lo"], meta["hi"]
             ok = math.isfinite(v)
             ok = ok and (v > lo if meta["lo_open"] else v >= lo)
             ok = ok and (v < hi if meta["hi_open"] else v <= hi)
             if not ok:
-                lb = "(" if meta["lo_open"] else "["
-                rb = ")" if meta["hi_open"] else "]"
-                raise ValueError(f"{f.name}={value!r} is outside the allowed range {lb}{lo}, {hi}{rb} {meta['unit']}".rstrip())
+                raise ValueError(f"{f.name}={value!r} is outside the allowed range {allowed}")
         if self.coulomb_friction > self.static_friction:
             raise ValueError(
                 f"coulomb_friction={self.coulomb_friction!r} must not exceed static_friction={self.static_friction!r} N m"
@@ -171,6 +179,51 @@ class PlantParams:
             )
         if self.gauge_gain * 1.0 + self.gauge_offset >= self.adc_range:
             raise ValueError(f"adc_range={self.adc_range!r} V cannot hold the strain-gauge output at 1 N")
+        self._check_physical_limits()
+
+    def _check_physical_limits(self) -> None:
+        """Cross-field limits that keep the simulation physical and its integrator stable for every command sequence.
+
+        The integrator is explicit in the cable forces and the pulley's viscous damping; outside these limits it
+        would blow up (or a cable would stretch beyond its linear-elastic range) instead of failing with a message.
+        """
+        h = self.sample_period / self.substeps
+        rigid_inertia = self.pulley_inertia + self.pulley_radius**2 * (self.payload_mass + self.counterweight_mass)
+        inertia = rigid_inertia if self.cable_model == "rigid" else self.pulley_inertia
+        max_damping = inertia / h
+        if self.pulley_damping > max_damping:
+            raise ValueError(
+                f"pulley_damping={self.pulley_damping!r} N m s/rad is beyond what the integrator handles with this pulley "
+                f"and substep: allowed range [0, {max_damping:.4g}] (pulley_damping * h / inertia <= 1, h = {h:.3g} s)"
+            )
+        if self.cable_model == "rigid":
+            return
+        if self.half_stroke >= self.counterweight_cable_length:
+            raise ValueError(
+                f"half_stroke={self.half_stroke!r} must be shorter than "
+                f"counterweight_cable_length={self.counterweight_cable_length!r} m (elastic cable)"
+            )
+        load = max(self.payload_mass, self.counterweight_mass) * self.gravity + self.max_torque / self.pulley_radius
+        min_stiffness = load / MAX_CABLE_STRAIN
+        if self.cable_axial_stiffness < min_stiffness:
+            raise ValueError(
+                f"cable_axial_stiffness={self.cable_axial_stiffness!r} N is too soft for a {load:.4g} N load (heaviest "
+                f"weight plus full motor torque): allowed range [{min_stiffness:.4g}, 1e7] N "
+                f"(strain <= {MAX_CABLE_STRAIN:g})"
+            )
+        need = self.min_substeps
+        if self.substeps < need:
+            f_max = self.fastest_mode_frequency
+            if need > 1000:
+                raise ValueError(
+                    f"no substeps up to 1000 integrate this cable stably (fastest mode {f_max:.4g} Hz at the end of the "
+                    f"stroke, cable_loss_time={self.cable_loss_time!r} s): lower cable_axial_stiffness or "
+                    f"cable_loss_time, lengthen the cables or shorten half_stroke"
+                )
+            raise ValueError(
+                f"substeps={self.substeps!r} is too few for this cable (fastest mode {f_max:.4g} Hz at the end of the "
+                f"stroke, cable_loss_time={self.cable_loss_time!r} s): allowed range [{need}, 1000]"
+            )
 
     # --- derived quantities (never stored twice) ---
     @property
@@ -197,6 +250,38 @@ class PlantParams:
     def imbalance_torque(self) -> float:
         """Motor torque holding the two masses at rest, N m: R g (m1 - m2) (negative: the counterweight is heavier)."""
         return self.pulley_radius * self.gravity * (self.payload_mass - self.counterweight_mass)
+
+    @property
+    def fastest_mode_frequency(self) -> float:
+        """Highest undamped cable-mode frequency over the stroke, Hz (0 for the rigid cable).
+
+        Evaluated with both segments at their shortest (``L1_0 - half_stroke``, ``L2_0 - half_stroke``): a bound on
+        the stiffest configuration the payload can reach, which is what the integrator's stability depends on.
+        """
+        if self.cable_model == "rigid":
+            return 0.0
+        r = self.pulley_radius
+        k1 = self.cable_axial_stiffness / (self.payload_cable_length - self.half_stroke)
+        k2 = self.cable_axial_stiffness / max(self.counterweight_cable_length - self.half_stroke, 1e-9)
+        stiffness = np.array([[k1, -k1, 0.0], [-k1, k1 + k2, -k2], [0.0, -k2, k2]])
+        mass = np.array([self.payload_mass, self.pulley_inertia / r**2, self.counterweight_mass])
+        omega2 = float(np.linalg.eigvalsh(stiffness / np.sqrt(np.outer(mass, mass)))[-1])
+        return math.sqrt(max(omega2, 0.0)) / (2.0 * math.pi)
+
+    @property
+    def min_substeps(self) -> int:
+        """Fewest substeps per control period that integrate the cable stably (1 for the rigid cable).
+
+        Symplectic Euler on a mode of angular frequency w with the cable's stiffness-proportional damping
+        (loss time tau) is stable for ``w^2 h (h + 2 tau) < 4``; we keep a factor 2 of margin
+        (``<= STABILITY_MARGIN``) for the cable's geometric nonlinearity and the pulley's friction.
+        """
+        if self.cable_model == "rigid":
+            return 1
+        w2 = (2.0 * math.pi * self.fastest_mode_frequency) ** 2
+        tau = self.cable_loss_time
+        h_max = -tau + math.sqrt(tau * tau + STABILITY_MARGIN / w2)
+        return max(1, math.ceil(self.sample_period / h_max * (1.0 - 1e-12)))
 
     @property
     def encoder_resolution(self) -> float:
