@@ -33,15 +33,28 @@ def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+def check_true_params(params: PlantParams, true_params: PlantParams | None, randomize: bool) -> None:
+    """Validate the ``true_params`` kwarg against the nominal ``params``."""
+    if true_params is None:
+        return
+    if not isinstance(true_params, PlantParams):
+        raise ValueError(f"true_params={true_params!r} must be a gc_env.PlantParams or None")
+    if randomize:
+        raise ValueError("true_params fixes the simulated plant: it cannot be combined with randomize=True")
+    if true_params.substeps != params.substeps or true_params.sample_rate != params.sample_rate:
+        raise ValueError("true_params must share substeps and sample_rate with params")
+
+
 def check_action(action: Any, num: int) -> np.ndarray:
     """Validate and clip commands: shape (num, 1) or broadcastable; NaN/inf raise ``ValueError``."""
     a = np.asarray(action, dtype=np.float64)
     if a.size != num:
         raise ValueError(f"action has shape {np.shape(action)}; expected {num} value(s) (action space shape (1,))")
     a = a.reshape(num)
-    if not np.all(np.isfinite(a)):
+    # ndarray methods and bare ufuncs: np.all / np.clip add microseconds of dispatch per step (same results)
+    if not np.isfinite(a).all():
         raise ValueError(f"action must be finite, got {action!r}")
-    return np.clip(a, -1.0, 1.0)
+    return np.minimum(np.maximum(a, -1.0), 1.0)
 
 
 class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -103,6 +116,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``target_gravity``: m/s^2 or ``"lunar"`` / ``"mars"``; the static support carries the target weight.
     * ``reward_weights``: :class:`gc_env.RewardWeights`.
     * ``initial_position``: payload height at reset, m (overrides the scenario's).
+    * ``true_params``: the plant actually simulated, when it should differ from the nominal ``params`` the
+      controller reads (held-out plants; an alternative to ``randomize``).
     * ``render_mode``: ``"rgb_array"`` or ``"human"``.
 
     ## Version History
@@ -121,6 +136,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         target_gravity: float | str = 0.0,
         reward_weights: RewardWeights | None = None,
         initial_position: float | None = None,
+        true_params: PlantParams | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
@@ -128,6 +144,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             params = PlantParams()
         if not isinstance(params, PlantParams):
             raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        check_true_params(params, true_params, randomize)
         if not isinstance(randomize, bool):
             raise ValueError(f"randomize={randomize!r} must be True or False")
         if randomization is not None and not isinstance(randomization, Randomization):
@@ -157,9 +174,11 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             reward_weights=self.reward_weights,
             randomization=(randomization or Randomization()) if randomize else None,
             initial_position=initial_position,
+            true_params=true_params,
         )
         self._renderer: Any = None
         self._started = False
+        self._command = np.zeros(1)  # the validated command handed to the kernel (reused: no per-step allocation)
 
     # --- the API ---
 
@@ -193,13 +212,14 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        self._plant.step(check_action(action, 1))
-        info = self._plant.info(0)
-        reason = self._plant.termination_reason(0)
+        plant = self._plant
+        plant.step(self._check_action(action))
+        info = plant.info(0)
+        reason = plant.termination_reason(0)
         terminated = reason is not None
         if terminated:
             info["termination_reason"] = reason
-        reward = float(self._plant.reward[0])
+        reward = float(plant.reward[0])
         if not math.isfinite(reward):
             reward = -1e3
         if self._renderer is not None:
@@ -208,8 +228,20 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             self.render()
         return self._observation(), reward, terminated, False, info
 
+    def _check_action(self, action: Any) -> np.ndarray:
+        """``check_action(action, 1)``, with a fast path for the usual float array of shape (1,): the env must not
+        be the slow part of a training loop, and numpy's per-call overhead is most of a step's cost."""
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+            v = float(action[0])  # exact: widening to float64, as np.asarray(action, dtype=np.float64)
+            if math.isfinite(v):
+                self._command[0] = -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
+                return self._command
+        return check_action(action, 1)
+
     def _observation(self) -> np.ndarray:
-        return np.clip(self._plant.obs[0], self._low, self._high).astype(np.float32)
+        # np.clip's Python-level dispatch costs more than these two ufuncs, whose results differ from it only in the
+        # sign of a zero at a zero bound (the bounds are non-zero but for a gauge offset of -adc_range)
+        return np.minimum(np.maximum(self._plant.obs[0], self._low), self._high).astype(np.float32)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -35,11 +35,13 @@ class PlantBatch:
         reward_weights: RewardWeights,
         randomization: Randomization | None,
         initial_position: float | None,
+        true_params: PlantParams | None = None,
     ) -> None:
         self.num = num
         self.nominal = params
         self.target_gravity = target_gravity
         self.randomization = randomization
+        self.true_params = true_params
         self.initial_position = initial_position
         self.weights = reward_weights.as_array()
         n = params.substeps
@@ -66,7 +68,12 @@ class PlantBatch:
 
     def reset_plant(self, b: int, rng: np.random.Generator, scenario: Scenario) -> None:
         """Start plant ``b``'s episode: draw its parameters (if randomised), realise the scenario, settle at rest."""
-        p = self.randomization.sample(self.nominal, rng) if self.randomization is not None else self.nominal
+        if self.true_params is not None:
+            p = self.true_params
+        elif self.randomization is not None:
+            p = self.randomization.sample(self.nominal, rng)
+        else:
+            p = self.nominal
         profile = scenario.realize(rng, p)
         self.episode_params[b] = p
         self.profiles[b] = profile

@@ -11,7 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import dynamics as dyn
-from .env import check_action, observation_bounds
+from .env import check_action, check_true_params, observation_bounds
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
 from .reward import RewardWeights
@@ -43,6 +43,7 @@ class GravityCompensationVectorEnv(VectorEnv):
         target_gravity: float | str = 0.0,
         reward_weights: RewardWeights | None = None,
         initial_position: float | None = None,
+        true_params: PlantParams | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -55,6 +56,7 @@ class GravityCompensationVectorEnv(VectorEnv):
         params = PlantParams() if params is None else params
         if not isinstance(params, PlantParams):
             raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        check_true_params(params, true_params, randomize)
         self.params = params
         self.scenario = as_scenario(scenario)
         self.target_gravity = resolve_gravity(target_gravity)
@@ -74,6 +76,7 @@ class GravityCompensationVectorEnv(VectorEnv):
             reward_weights=reward_weights or RewardWeights(),
             randomization=(randomization or Randomization()) if randomize else None,
             initial_position=initial_position,
+            true_params=true_params,
         )
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(num_envs)]
         self._steps = np.zeros(num_envs, dtype=np.int64)
