@@ -1,0 +1,44 @@
+"""The paper's controllers as policies for ``gc_env/GravityCompensation-v0``.
+
+Every controller is built from an env (``Controller(env)``, reading only its nominal ``params``), has ``reset()``
+and the Stable-Baselines3 ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)``
+on one observation (5,) or a batch (n, 5).
+
+* :class:`PassiveController`: the trimmed passive counterweight.
+* :class:`PIController`: Butterworth filter + the type-I controller ``K2 (z - a)/(z (z - 1))`` (sections III, IV).
+* :class:`FuzzyFrictionCompensator`: section V's fuzzy friction compensation (and, as a policy, alone).
+* :class:`PaperController`: the complete system of figure 16 (filter + PI + fuzzy + offset buffer).
+* :class:`OracleController`: the ideal torque of section III with the true force, parameters and friction.
+* :mod:`baselines.design`: the root-locus gain design.
+"""
+
+from __future__ import annotations
+
+from .base import BatchController
+from .design import PIDesign, PIGains, default_gains, design_pi
+from .filters import BatchBiquad, butterworth_coefficients
+from .fuzzy import RULES, FuzzyFrictionCompensator, FuzzySets
+from .offset import OffsetAdapter
+from .oracle import OracleController
+from .paper import PaperController
+from .passive import PassiveController
+from .pi import INTERNAL_STATE_NAMES, PIController
+
+__all__ = [
+    "INTERNAL_STATE_NAMES",
+    "RULES",
+    "BatchBiquad",
+    "BatchController",
+    "FuzzyFrictionCompensator",
+    "FuzzySets",
+    "OffsetAdapter",
+    "OracleController",
+    "PIController",
+    "PIDesign",
+    "PIGains",
+    "PaperController",
+    "PassiveController",
+    "butterworth_coefficients",
+    "default_gains",
+    "design_pi",
+]

@@ -1,0 +1,95 @@
+"""The controller interface shared by every classical controller: ``Controller(env)``, ``reset()`` and the
+Stable-Baselines3 ``predict`` on one observation (5,) or a batch (n, 5), with per-env state.
+
+Subclasses implement :meth:`BatchController._allocate` (state for ``n`` envs), :meth:`BatchController._start`
+(initialise the envs in a mask from their first observation) and :meth:`BatchController._torque` (one control
+step: observations (n, 5) -> total motor torque (n,) in N m).  The base class handles the shapes, episode starts,
+non-finite sensor values (the last finite reading is held) and the saturation of the output.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from gc_env import PlantParams
+from gc_env.dynamics import OBS_SIZE
+
+__all__ = ["BatchController", "nominal_params"]
+
+
+def nominal_params(env: gym.Env | Any) -> PlantParams:
+    """The nominal plant parameters a controller may read: ``env.unwrapped.params`` (single or native vector env),
+    or a :class:`gc_env.PlantParams` itself."""
+    if isinstance(env, PlantParams):
+        return env
+    params = getattr(getattr(env, "unwrapped", env), "params", None)
+    if not isinstance(params, PlantParams):
+        raise ValueError(f"{env!r} has no gc_env.PlantParams at .unwrapped.params")
+    return params
+
+
+class BatchController:
+    """Base of the classical controllers (see the module docstring)."""
+
+    def __init__(self, env: gym.Env | Any) -> None:
+        self.params = nominal_params(env)
+        self.max_torque = self.params.max_torque
+        self.num = 0
+        self._last_obs = np.zeros((0, OBS_SIZE))
+        self._torque_out = np.zeros(0)
+
+    # --- to implement ---
+    def _allocate(self, n: int) -> None:
+        """Allocate the state for ``n`` envs."""
+
+    def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
+        """Initialise the envs in ``mask`` from their first observation."""
+
+    def _torque(self, obs: np.ndarray) -> np.ndarray:
+        """One control step: observations (n, 5) -> total motor torque (n,), N m (saturated by the caller)."""
+        raise NotImplementedError
+
+    # --- the interface ---
+    def reset(self) -> None:
+        """Forget every env's state: the next ``predict`` starts new episodes."""
+        self.num = 0
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Stable-Baselines3 policy method: observation (5,) -> action (1,), or (n, 5) -> (n, 1), in [-1, 1]."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = obs.reshape(-1, OBS_SIZE)
+        n = obs.shape[0]
+        if n != self.num:
+            self.num = n
+            self._allocate(n)
+            self._last_obs = np.zeros((n, OBS_SIZE))
+            starts = np.ones(n, dtype=bool)
+        elif episode_start is None:
+            starts = np.zeros(n, dtype=bool)
+        else:
+            starts = np.asarray(episode_start, dtype=bool).reshape(n)
+        finite = np.isfinite(obs)
+        if not finite.all():  # a broken reading: hold the last finite one (zero if there was none)
+            obs = np.where(finite, obs, self._last_obs)
+        self._last_obs = obs.copy()
+        if starts.any():
+            self._start(obs, starts)
+        torque = np.nan_to_num(self._torque(obs), nan=0.0, posinf=self.max_torque, neginf=-self.max_torque)
+        torque = np.clip(torque, -self.max_torque, self.max_torque)
+        self._torque_out = torque
+        action = (torque / self.max_torque).astype(np.float32).reshape(n, 1)
+        return (action[0] if single else action), state
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        """``predict`` without episode bookkeeping (a plain obs -> action function)."""
+        return self.predict(observation)[0]
