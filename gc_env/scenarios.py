@@ -23,7 +23,9 @@ from .params import PlantParams
 
 __all__ = [
     "SCENARIO_NAMES",
+    "SENSOR_FAULT_KINDS",
     "Combined",
+    "Overload",
     "PowerLoss",
     "Profile",
     "Ramp",
@@ -34,6 +36,7 @@ __all__ = [
     "Step",
     "TrussShare",
     "named",
+    "overload",
     "power_loss",
     "ramp",
     "random_motion",
@@ -61,7 +64,8 @@ class Profile:
     force: TimeFn = _zeros
     """external force on the payload, N (up positive)"""
     share: TimeFn = _zeros
-    """share of the robot's Earth weight carried by the static support, in [0, 1)"""
+    """share of the robot's Earth weight carried by the static support, in [0, 1) (negative: an extra load the
+    cable must carry, see :class:`Overload`)"""
     motor_gain: TimeFn = _ones
     """1 where the motor is powered, 0 where power is lost"""
     initial_position: float | None = None
@@ -207,6 +211,31 @@ class PowerLoss(Scenario):
         return Profile(motor_gain=lambda t: (t < at).astype(float))
 
 
+@dataclass(frozen=True)
+class Overload(Scenario):
+    """From ``at`` s on the payload carries an extra load of ``extra_mass`` kg (its weight ``extra_mass * g``; its
+    inertia is not modelled), growing linearly over ``ramp_time`` s: the tension reference rises by that weight.
+    Beyond what the motor can add to the counterweight (``max_torque / R + (m2 - m1) g`` plus breakaway friction:
+    12.3 N, 1.25 kg on the default rig) the cable cannot hold the payload, which sinks to the lower end stop
+    (``termination_reason="end_stop"``).  Above about 6 N (0.6 kg) the strain gauge's A/D saturates too (9.0 N)."""
+
+    extra_mass: float = 2.0
+    at: float = 1.0
+    ramp_time: float = 0.5
+    """a load put on gradually: a sudden one would have the motor yank the counterweight cable slack"""
+
+    def __post_init__(self) -> None:
+        _check("extra_mass", self.extra_mass, 0, 100)
+        _check("at", self.at, 0)
+        _check("ramp_time", self.ramp_time, 0, 1e6)
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        at, fraction, ramp = self.at, self.extra_mass / params.payload_mass, self.ramp_time
+        if ramp == 0.0:
+            return Profile(share=lambda t: np.where(t >= at, -fraction, 0.0))
+        return Profile(share=lambda t: -fraction * np.clip((t - at) / ramp, 0.0, 1.0))
+
+
 SENSOR_FAULT_KINDS = ("gauge_stuck", "gauge_dropout", "gauge_spikes", "gauge_drift", "encoder_missed_counts")
 
 
@@ -290,10 +319,15 @@ class RandomMotion(Scenario):
         m = params.payload_mass
         lim = min(self.max_displacement, 0.9 * params.half_stroke)
         probs = np.asarray(self.weights, dtype=float) / sum(self.weights)
+        # Segment edges sit half-way between the plant's force samples (every substep h) and durations are whole
+        # multiples of h, so a balanced push sampled at the substeps is still balanced: no net impulse, and the ideal
+        # body does not pick up a residual velocity (and drift) at every push over long runs.
+        h = params.sample_period / params.substeps
         starts, periods, kinds, amps = [], [], [], []
         t = self.first_rest
         pos = 0.0
         while t < self.duration:
+            t = (math.floor(t / h) + 0.5) * h
             kind = int(rng.choice(3, p=probs))
             amp = float(rng.uniform(self.min_force, self.max_force))
             if kind == 0:  # minimum-jerk move to a random target
@@ -301,15 +335,16 @@ class RandomMotion(Scenario):
                 dist = target - pos
                 dur = float(rng.uniform(*self.move_duration))
                 dur = max(dur, math.sqrt(_MIN_JERK_PEAK * abs(dist) * m / self.max_force))  # peak force <= max_force
+                dur = math.ceil(dur / h) * h
                 amp = dist
                 pos = target
             else:
                 if kind == 1:  # +A for d, then -A for d: displacement A d^2 / m
-                    dur = float(rng.uniform(*self.push_duration))
+                    dur = max(round(float(rng.uniform(*self.push_duration)) / h), 1) * h
                     disp = amp * dur * dur / m
                     dur = 2 * dur
                 else:  # triangle-wave ramp of period P: displacement c A P^2 / m
-                    dur = float(rng.uniform(*self.ramp_period))
+                    dur = max(round(float(rng.uniform(*self.ramp_period)) / h), 1) * h
                     disp = _TRIANGLE_DISPLACEMENT * amp * dur * dur / m
                 sign = 1.0 if rng.uniform() < 0.5 else -1.0
                 if abs(pos + sign * disp) > lim:
@@ -381,6 +416,11 @@ def power_loss(at: float = 1.0) -> PowerLoss:
     return PowerLoss(at)
 
 
+def overload(extra_mass: float = 2.0, at: float = 1.0, ramp_time: float = 0.5) -> Overload:
+    """An extra load of ``extra_mass`` kg put on the payload over ``ramp_time`` s from ``at`` s (see :class:`Overload`)."""
+    return Overload(extra_mass, at, ramp_time)
+
+
 def sensor_fault(kind: str, at: float = 1.0, magnitude: float = 1.0, rate: float = 0.05) -> SensorFault:
     """A sensor fault (see :class:`SensorFault`)."""
     return SensorFault(kind, at, magnitude, rate)
@@ -396,6 +436,7 @@ _NAMED: dict[str, Callable[[], Scenario]] = {
     "ramp": lambda: Ramp(0.1),
     "truss_share": lambda: RandomMotion() + TrussShare(),
     "power_loss": lambda: RandomMotion() + PowerLoss(1.0),
+    "overload": lambda: Rest() + Overload(2.0, 1.0),
 }
 SCENARIO_NAMES: tuple[str, ...] = tuple(_NAMED)
 
