@@ -37,6 +37,21 @@ class PlantBatch:
         initial_position: float | None,
         true_params: PlantParams | None = None,
     ) -> None:
+        # checked here too, so the single and the vector env reject the same inputs with the same messages
+        if initial_position is not None and (
+            isinstance(initial_position, bool)
+            or not isinstance(initial_position, (int, float, np.integer, np.floating))
+            or not abs(initial_position) < params.half_stroke
+        ):
+            raise ValueError(
+                f"initial_position={initial_position!r} must be a number in (-{params.half_stroke}, {params.half_stroke}) m "
+                f"(inside the end stops) or None"
+            )
+        if not target_gravity < params.gravity:
+            raise ValueError(
+                f"target_gravity={target_gravity!r} m/s^2 must be below the plant's gravity={params.gravity!r} m/s^2 "
+                f"(the cable must still carry part of the weight)"
+            )
         self.num = num
         self.nominal = params
         self.target_gravity = target_gravity
@@ -62,6 +77,7 @@ class PlantBatch:
         self.rngs: list[np.random.Generator | None] = [None] * num
         self._faulty = np.zeros(num, dtype=bool)
         self._fault_hold = np.zeros(num)
+        self._prev_counts = np.zeros(num)  # encoder counts before the step (faulty plants only)
         self._kernel = dyn.step_batch_parallel if num >= PARALLEL_THRESHOLD else dyn.step_batch
 
     # --- episodes ---
@@ -90,6 +106,11 @@ class PlantBatch:
         self._faulty[b] = bool(profile.sensor_faults)
         # the first sample: the sensors at rest, before any step
         dyn.sense(self.state[b], self.params[b], float(rng.standard_normal()), self.obs[b])
+        # a stuck gauge holds the last good reading: never a stale one from the previous episode
+        self._fault_hold[b] = self.obs[b, 0]
+        if self._faulty[b]:
+            self._prev_counts[b] = self.state[b, dyn.S_COUNTS]
+            self._apply_faults(b)  # faults from t = 0 show in the first observation too
 
     def _fill(self, b: int) -> None:
         """Precompute the next BLOCK control steps of plant ``b``'s signals."""
@@ -110,6 +131,11 @@ class PlantBatch:
 
     def step(self, action: np.ndarray) -> None:
         """Advance every plant one control period with commands ``action`` (B,), already validated."""
+        if self.num == 1:
+            if self._faulty[0]:
+                self._prev_counts[0] = self.state[0, dyn.S_COUNTS]
+        elif self._faulty.any():
+            self._prev_counts[self._faulty] = self.state[self._faulty, dyn.S_COUNTS]
         self._kernel(
             self.state, self.params, self.weights, action, self.force, self.support, self.gain, self.noise,
             self.cursor, self.obs, self.reward, self.code,
@@ -154,7 +180,7 @@ class PlantBatch:
                 obs[0] += fault.magnitude * (t - fault.at)
             elif fault.kind == "encoder_missed_counts" and rng.uniform() < fault.rate:
                 res = p.encoder_resolution
-                lost = round(obs[3] / (res * p.pulley_radius * p.sample_rate))
+                lost = s[dyn.S_COUNTS] - self._prev_counts[b]  # this sample's increment (obs[3] may be clipped)
                 s[dyn.S_TH0] += lost * res
                 s[dyn.S_COUNTS] -= lost
                 obs[2] -= lost * res * p.pulley_radius
