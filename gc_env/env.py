@@ -153,10 +153,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"reward_weights={reward_weights!r} must be a gc_env.RewardWeights or None")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} must be None or one of {self.metadata['render_modes']}")
-        if initial_position is not None and not (
-            isinstance(initial_position, (int, float)) and abs(initial_position) < params.half_stroke
-        ):
-            raise ValueError(f"initial_position={initial_position!r} must be a number inside +/-{params.half_stroke} m")
+        # initial_position and target_gravity against the plant are checked by PlantBatch (shared with the vector env)
         self.params = params
         self.scenario = as_scenario(scenario)
         self.randomize = randomize
