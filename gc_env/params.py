@@ -43,7 +43,9 @@ def resolve_gravity(target_gravity: float | str) -> float:
             )
         return GRAVITY_PRESETS[key]
     if isinstance(target_gravity, bool) or not isinstance(target_gravity, (int, float, np.integer, np.floating)):
-        raise ValueError(f"target_gravity={target_gravity!r} must be a number in [0, 9) m/s^2 or a preset {sorted(GRAVITY_PRESETS)}")
+        raise ValueError(
+            f"target_gravity={target_gravity!r} must be a number in [0, 9) m/s^2 or a preset {sorted(GRAVITY_PRESETS)}"
+        )
     value = float(target_gravity)
     if not (math.isfinite(value) and 0.0 <= value < 9.0):
         raise ValueError(f"target_gravity={target_gravity!r} must be a finite number in [0, 9) m/s^2")
