@@ -11,6 +11,7 @@ from gymnasium.envs.registration import register, registry
 from . import scenarios
 from .env import OBS_NAMES, GravityCompensationEnv
 from .params import GRAVITY_PRESETS, PlantParams, Randomization, resolve_gravity
+from .residual import RESIDUAL_OBS_NAMES, ResidualGravityCompensationEnv
 from .reward import RewardWeights
 from .vector_env import GravityCompensationVectorEnv
 
@@ -18,10 +19,12 @@ __all__ = [
     "EPISODE_STEPS",
     "GRAVITY_PRESETS",
     "OBS_NAMES",
+    "RESIDUAL_OBS_NAMES",
     "GravityCompensationEnv",
     "GravityCompensationVectorEnv",
     "PlantParams",
     "Randomization",
+    "ResidualGravityCompensationEnv",
     "RewardWeights",
     "resolve_gravity",
     "scenarios",
@@ -37,5 +40,11 @@ if "gc_env/GravityCompensation-v0" not in registry:
         id="gc_env/GravityCompensation-v0",
         entry_point="gc_env.env:GravityCompensationEnv",
         vector_entry_point="gc_env.vector_env:GravityCompensationVectorEnv",
+        max_episode_steps=EPISODE_STEPS,
+    )
+if "gc_env/ResidualGravityCompensation-v0" not in registry:
+    register(
+        id="gc_env/ResidualGravityCompensation-v0",
+        entry_point="gc_env.residual:ResidualGravityCompensationEnv",
         max_episode_steps=EPISODE_STEPS,
     )

@@ -1,0 +1,30 @@
+# Hyperparameters in the layout of rl-baselines3-zoo (usable with: python -m rl_zoo3.train --algo sac
+#   --env gc_env/ResidualGravityCompensation-v0 --gym-packages gc_env --conf-file agents/hyperparams/sac.yml
+#   --env-kwargs randomize:True)
+gc_env/ResidualGravityCompensation-v0:
+  n_timesteps: !!float 6e4
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+gc_env/GravityCompensation-v0:
+  n_timesteps: !!float 6e4
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"

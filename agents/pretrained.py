@@ -1,0 +1,125 @@
+"""Shipped agents: policy weights (``<name>.pt``) and metadata (``<name>.json``) in ``agents/pretrained/``.
+
+Loading is safe by construction: the weights are read with ``torch.load(..., weights_only=True)`` (tensors only, no
+pickled code) and the policy network is rebuilt from the metadata by this module's own code.  Stable-Baselines3
+``.zip`` files, by contrast, carry cloudpickled objects that run code when loaded: load a ``.zip`` only if you trust
+whoever made it (``agents.train`` writes one into each run directory for that purpose; it is not shipped).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.config import parse_policy_kwargs
+
+__all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "load_pretrained", "save_pretrained"]
+
+PRETRAINED_DIR = Path(__file__).parent / "pretrained"
+
+
+def available() -> tuple[str, ...]:
+    """Names of the shipped agents (a ``.json`` and a ``.pt`` each)."""
+    return tuple(sorted(p.stem for p in PRETRAINED_DIR.glob("*.json") if p.with_suffix(".pt").exists()))
+
+
+def save_pretrained(model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR) -> Path:
+    """Write ``model``'s policy weights and ``meta`` as a shipped agent."""
+    import torch
+
+    if not name or any(c in name for c in "/\\. "):
+        raise ValueError(f"agent name {name!r} must be a plain word (letters, digits, _ and -)")
+    directory.mkdir(parents=True, exist_ok=True)
+    weights = directory / f"{name}.pt"
+    torch.save({k: v.detach().cpu() for k, v in model.policy.state_dict().items()}, weights)
+    meta = dict(meta, name=name, weights=weights.name)
+    (directory / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return weights
+
+
+@dataclass
+class PretrainedAgent:
+    """A shipped agent: the SB3 ``predict`` and the env it was trained for."""
+
+    name: str
+    meta: dict[str, Any]
+    policy: Any
+
+    @property
+    def env_id(self) -> str:
+        return self.meta["env_id"]
+
+    def make_env(self, **overrides: Any) -> gym.Env:
+        """The exact env the agent was trained for, with keyword overrides (``params=``, ``scenario=``, ...)."""
+        import gc_env  # noqa: F401
+
+        kwargs = dict(self.meta.get("env_kwargs", {}))
+        kwargs.update(overrides)
+        return gym.make(self.env_id, **kwargs)
+
+    def reset(self) -> None:
+        """Stateless policy: nothing to reset (kept for the controller interface)."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        return self.policy.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def _policy_class(algo: str) -> type:
+    if algo == "sac":
+        from stable_baselines3.sac.policies import SACPolicy
+
+        return SACPolicy
+    if algo == "td3":
+        from stable_baselines3.td3.policies import TD3Policy
+
+        return TD3Policy
+    if algo == "ppo":
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        return ActorCriticPolicy
+    raise ValueError(f"unknown algorithm {algo!r} in the agent's metadata")
+
+
+def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAgent:
+    """Load a shipped agent by name (see ``agents.PRETRAINED``)."""
+    import torch
+
+    meta_path = directory / f"{name}.json"
+    weights_path = directory / f"{name}.pt"
+    if not meta_path.exists() or not weights_path.exists():
+        known = ", ".join(available(directory) if directory == PRETRAINED_DIR else ()) or "none"
+        raise FileNotFoundError(f"no shipped agent {name!r} in {directory} (need {name}.json and {name}.pt); known: {known}")
+    try:
+        meta = json.loads(meta_path.read_text())
+        algo = meta["algo"]
+        policy_kwargs = parse_policy_kwargs(meta.get("policy_kwargs"))
+    except (json.JSONDecodeError, KeyError, ValueError, SyntaxError) as exc:
+        raise ValueError(f"agent metadata {meta_path} is corrupt: {exc}") from exc
+    try:
+        state = torch.load(weights_path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for a damaged file
+        raise ValueError(f"agent weights {weights_path} are corrupt or not a weights-only file: {exc}") from exc
+    agent = PretrainedAgent(name, meta, None)
+    env = agent.make_env()
+    if algo == "ppo" and meta.get("use_sde"):
+        policy_kwargs["use_sde"] = True  # a model argument in SB3, but it shapes the policy network
+    policy = _policy_class(algo)(env.observation_space, env.action_space, lambda _: 0.0, **policy_kwargs)
+    try:
+        policy.load_state_dict(state)
+    except RuntimeError as exc:
+        raise ValueError(f"agent weights {weights_path} do not fit its metadata: {exc}") from exc
+    policy.set_training_mode(False)
+    env.close()
+    agent.policy = policy
+    return agent
