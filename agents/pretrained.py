@@ -23,9 +23,9 @@ __all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "load_pretrained", 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
 
-def available() -> tuple[str, ...]:
-    """Names of the shipped agents (a ``.json`` and a ``.pt`` each)."""
-    return tuple(sorted(p.stem for p in PRETRAINED_DIR.glob("*.json") if p.with_suffix(".pt").exists()))
+def available(directory: Path = PRETRAINED_DIR) -> tuple[str, ...]:
+    """Names of the agents in ``directory`` (a ``.json`` and a ``.pt`` each)."""
+    return tuple(sorted(p.stem for p in directory.glob("*.json") if p.with_suffix(".pt").exists()))
 
 
 def save_pretrained(model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR) -> Path:
@@ -98,7 +98,7 @@ def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAg
     meta_path = directory / f"{name}.json"
     weights_path = directory / f"{name}.pt"
     if not meta_path.exists() or not weights_path.exists():
-        known = ", ".join(available(directory) if directory == PRETRAINED_DIR else ()) or "none"
+        known = ", ".join(available(directory)) or "none"
         raise FileNotFoundError(f"no shipped agent {name!r} in {directory} (need {name}.json and {name}.pt); known: {known}")
     try:
         meta = json.loads(meta_path.read_text())

@@ -188,7 +188,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         tmax = self.params.max_torque
         base_torque = self._base_command * tmax
         residual_torque = residual * self.residual_torque
-        total = float(np.clip((base_torque + residual_torque) / tmax, -1.0, 1.0))
+        total = float(np.clip(self._base_command + residual_torque / tmax, -1.0, 1.0))  # exact when residual = 0
         obs, reward, terminated, truncated, info = self.inner.step(np.array([total]))
         self._last_total = total
         self._last_residual = residual

@@ -1,0 +1,115 @@
+"""Shipped agents load safely and act; training runs; the comparison runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+import agents  # noqa: E402
+from agents.config import load_hyperparams, parse_policy_kwargs  # noqa: E402
+from agents.pretrained import PRETRAINED_DIR, load_pretrained, save_pretrained  # noqa: E402
+from gc_env import PlantParams  # noqa: E402
+from gc_env import scenarios as sc  # noqa: E402
+
+
+def test_pretrained_names_match_the_files() -> None:
+    names = agents.PRETRAINED
+    assert isinstance(names, tuple)
+    for name in names:
+        assert (PRETRAINED_DIR / f"{name}.json").exists() and (PRETRAINED_DIR / f"{name}.pt").exists()
+
+
+@pytest.mark.parametrize("name", agents.PRETRAINED)
+def test_every_shipped_agent_loads_and_predicts(name: str) -> None:
+    agent = load_pretrained(name)
+    meta = agent.meta
+    for key in ("env_id", "env_kwargs", "algo", "seed", "timesteps", "wall_time_s", "command"):
+        assert key in meta, key
+    assert f"--seed {meta['seed']}" in meta["command"] and f"--algo {meta['algo']}" in meta["command"]
+    env = agent.make_env(scenario=sc.step(1.03), true_params=PlantParams(), randomize=False)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        action, state = agent.predict(obs, deterministic=True)
+        assert action.shape == env.action_space.shape and np.all(np.abs(action) <= 1.0)
+        obs, *_ = env.step(action)
+    a1, _ = agent.predict(obs)
+    a2, _ = agent.predict(obs)
+    np.testing.assert_array_equal(a1, a2)  # deterministic
+    batch, _ = agent.predict(np.stack([obs, obs]))
+    assert batch.shape == (2, 1)
+
+
+def test_missing_agent_is_a_clear_error() -> None:
+    with pytest.raises(FileNotFoundError, match="no shipped agent 'nope'"):
+        load_pretrained("nope")
+
+
+def test_corrupt_agent_files_are_clear_errors(tmp_path: Path) -> None:
+    (tmp_path / "bad.json").write_text("{not json")
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="corrupt"):
+        load_pretrained("bad", directory=tmp_path)
+    (tmp_path / "bad.json").write_text(json.dumps({"algo": "sac", "env_id": "gc_env/ResidualGravityCompensation-v0"}))
+    with pytest.raises(ValueError, match="corrupt"):
+        load_pretrained("bad", directory=tmp_path)
+
+
+def test_policy_kwargs_are_parsed_without_eval() -> None:
+    assert parse_policy_kwargs("dict(net_arch=[64, 64], log_std_init=-2)") == {"net_arch": [64, 64], "log_std_init": -2}
+    with pytest.raises(ValueError):
+        parse_policy_kwargs("__import__('os').system('true')")
+    with pytest.raises(ValueError):
+        parse_policy_kwargs("dict(x=__import__('os'))")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+def test_training_smoke_run_and_round_trip(algo: str, tmp_path: Path) -> None:
+    """learn(64) on the residual env, ship it to a temporary folder and load it back: same actions."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.config import RESIDUAL_ENV_ID
+    from agents.train import build_model
+
+    hyper = load_hyperparams(algo, RESIDUAL_ENV_ID)
+    hyper.update({"learning_starts": 16, "batch_size": 16} if algo != "ppo" else {"n_steps": 32, "batch_size": 32})
+    n_envs = 2 if algo == "ppo" else 1
+    env = make_vec_env(RESIDUAL_ENV_ID, n_envs=n_envs, seed=0, env_kwargs={"randomize": True})
+    model = build_model(algo, env, hyper, seed=0, tensorboard_log=None)
+    model.learn(total_timesteps=64)
+    meta = {"env_id": RESIDUAL_ENV_ID, "env_kwargs": {"randomize": True}, "algo": algo, "seed": 0, "timesteps": 64,
+            "wall_time_s": 0.0, "command": f"python -m agents.train --algo {algo} --seed 0", "policy_kwargs":
+            hyper.get("policy_kwargs"), "use_sde": bool(hyper.get("use_sde", False))}  # fmt: skip
+    save_pretrained(model, "smoke", meta, directory=tmp_path)
+    agent = load_pretrained("smoke", directory=tmp_path)
+    obs = env.reset()
+    expected, _ = model.predict(obs, deterministic=True)
+    got, _ = agent.predict(obs, deterministic=True)
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-7)
+
+
+def test_train_cli_rejects_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
+    from agents.train import parse_args
+
+    with pytest.raises(SystemExit) as exc:
+        parse_args(["--algo", "dqn"])
+    assert exc.value.code != 0
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_compare_quick_runs(tmp_path: Path) -> None:
+    from experiments import compare
+
+    assert compare.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    text = (tmp_path / "summary.md").read_text()
+    for name in ("passive", "PI + fuzzy (paper)", "oracle", *agents.PRETRAINED):
+        assert name in text
+    assert (tmp_path / "results.csv").exists() and (tmp_path / "bars.png").exists()
+    shutil.rmtree(tmp_path)

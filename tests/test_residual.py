@@ -1,0 +1,109 @@
+"""The residual env: the paper's PI controller in the loop, the agent's torque added."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import gc_env
+from baselines import PaperController, PIController
+from gc_env import PlantParams
+from gc_env import scenarios as sc
+
+RESIDUAL_ID = "gc_env/ResidualGravityCompensation-v0"
+BASE_ID = "gc_env/GravityCompensation-v0"
+
+
+def test_check_env_passes_without_warnings() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make(RESIDUAL_ID).unwrapped)
+        check_env(gym.make(RESIDUAL_ID, base="pi_fuzzy", randomize=True).unwrapped)
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(gc_env.ResidualGravityCompensationEnv(), warn=True)
+
+
+@pytest.mark.parametrize(("base", "controller"), [("pi", PIController), ("pi_fuzzy", PaperController)])
+def test_zero_residual_is_the_base_controller(base: str, controller: type) -> None:
+    """With a zero action the residual env reproduces the base controller on the base env, step for step."""
+    env = gym.make(BASE_ID, randomize=True)
+    ctrl = controller(env)
+    res = gym.make(RESIDUAL_ID, base=base, randomize=True)
+    obs, _ = env.reset(seed=4)
+    res.reset(seed=4)
+    for _ in range(600):
+        action, _ = ctrl.predict(obs)
+        obs, reward, term, trunc, info = env.step(action)
+        _, r_reward, r_term, r_trunc, r_info = res.step(np.zeros(1, np.float32))
+        assert r_info["base_torque"] == pytest.approx(float(action[0]) * env.unwrapped.params.max_torque, abs=1e-15)
+        assert r_info["motor_torque"] == info["motor_torque"]
+        assert r_reward == reward
+        if term or trunc:
+            break
+
+
+def test_residual_torque_is_scaled_added_and_saturated() -> None:
+    res = gym.make(RESIDUAL_ID, residual_torque=0.02, scenario="rest").unwrapped
+    res.reset(seed=0)
+    _, _, _, _, info = res.step(np.array([0.5], np.float32))
+    assert info["residual_torque"] == pytest.approx(0.01)
+    _, _, _, _, info = res.step(np.array([5.0], np.float32))  # clipped to 1
+    assert info["residual_torque"] == pytest.approx(0.02)
+    # the total the motor receives (one sample later) is base + residual, within the motor limit
+    _, _, _, _, nxt = res.step(np.zeros(1, np.float32))
+    expected = np.clip(info["base_torque"] + 0.02, -0.104, 0.104)
+    assert nxt["motor_torque"] == pytest.approx(expected, rel=2e-2)  # the 1 ms servo lag within the 4.3 ms step
+    with pytest.raises(ValueError):
+        res.step(np.array([np.nan], np.float32))
+
+
+def test_observation_is_normalised_and_documented() -> None:
+    env = gym.make(RESIDUAL_ID, randomize=True)
+    assert env.observation_space.shape == (len(gc_env.RESIDUAL_OBS_NAMES),)
+    obs, _ = env.reset(seed=1)
+    seen = [obs]
+    for _ in range(1150):
+        obs, _, term, trunc, _ = env.step(np.zeros(1, np.float32))
+        seen.append(obs)
+        if term or trunc:
+            break
+    seen = np.asarray(seen)
+    assert np.all(np.abs(seen) <= 10.0)
+    assert np.median(np.abs(seen).max(axis=0)) < 5.0  # scaled to order one, not to the clip
+
+
+def test_same_info_keys_and_kwargs_as_the_base_env() -> None:
+    res = gym.make(RESIDUAL_ID, params=PlantParams(), scenario=sc.step(1.03), target_gravity="lunar")
+    _, info = res.reset(seed=0)
+    base = gym.make(BASE_ID)
+    _, base_info = base.reset(seed=0)
+    assert set(base_info) <= set(info)
+    _, _, _, _, info = res.step(np.zeros(1, np.float32))
+    assert {"base_torque", "residual_torque"} <= set(info)
+
+
+def test_same_seed_same_rollout() -> None:
+    def run() -> np.ndarray:
+        env = gym.make(RESIDUAL_ID, randomize=True)
+        obs, _ = env.reset(seed=9)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(300):
+            obs, *_ = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+            out.append(obs)
+        return np.asarray(out)
+
+    np.testing.assert_array_equal(run(), run())
+
+
+def test_bad_base_is_rejected() -> None:
+    with pytest.raises(ValueError, match="base"):
+        gym.make(RESIDUAL_ID, base="pid")
+    with pytest.raises(ValueError, match="residual_torque"):
+        gym.make(RESIDUAL_ID, residual_torque=-1.0)
