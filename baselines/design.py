@@ -134,13 +134,26 @@ def plant_models(p: PlantParams, z: float = 0.0, motor_lag: bool = True) -> tupl
     return g1, d1
 
 
+@lru_cache(maxsize=8)
+def _butterworth(sample_rate: float) -> lin.TransferFunction:
+    return lin.butterworth_z(sample_rate)
+
+
 def open_loop(p: PlantParams, gains: PIGains, z: float = 0.0, filtered: bool = True) -> lin.TransferFunction:
     """``L(z) = K2 (z - a)/z * B(z) * G1(z)``: the loop with the integrator / plant-zero pair at ``z = 1`` cancelled."""
     g1, _ = plant_models(p, float(z))
     loop = lin.TransferFunction(np.array([gains.k2, -gains.k2 * gains.a]), np.array([1.0, 0.0]), p.sample_period) * g1
     if filtered:
-        loop = loop * lin.butterworth_z(p.sample_rate)
+        loop = loop * _butterworth(p.sample_rate)
     return loop
+
+
+@lru_cache(maxsize=4096)
+def _loop_polynomials(p: PlantParams, a: float, z: float, filtered: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, D)`` with ``L = K2 N / D`` and ``N`` padded to the length of ``D``: the closed-loop poles at gain
+    ``K2`` are the roots of ``D + K2 N`` (the root locus)."""
+    loop = open_loop(p, PIGains(1.0, a), z, filtered)
+    return _pad(loop.num, len(loop.den)), loop.den
 
 
 def _pad(x: np.ndarray, n: int) -> np.ndarray:
@@ -153,7 +166,8 @@ def closed_loop_poles(p: PlantParams, gains: PIGains, z: float = 0.0, filtered: 
 
 
 def _spectral_radius(p: PlantParams, k2: float, a: float, z: float, filtered: bool) -> float:
-    return float(np.max(np.abs(closed_loop_poles(p, PIGains(k2, a), z, filtered))))
+    num, den = _loop_polynomials(p, float(a), float(z), bool(filtered))
+    return float(np.max(np.abs(np.roots(den + k2 * num))))
 
 
 def critical_gain(
@@ -165,11 +179,11 @@ def critical_gain(
     best = k_max
     for z in positions:
         grid = np.geomspace(1e-6, best, 60)
-        unstable = [k for k in grid if _spectral_radius(p, k, a, z, filtered) >= 1.0]
-        if not unstable:
+        first = next((i for i, k in enumerate(grid) if _spectral_radius(p, k, a, z, filtered) >= 1.0), None)
+        if first is None:
             continue
-        hi = unstable[0]
-        lo = grid[max(int(np.searchsorted(grid, hi)) - 1, 0)]
+        hi = grid[first]
+        lo = grid[max(first - 1, 0)]
         while hi / lo > 1.0001:
             mid = np.sqrt(lo * hi)
             if _spectral_radius(p, mid, a, z, filtered) >= 1.0:
