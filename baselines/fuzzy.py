@@ -28,7 +28,6 @@ import numpy as np
 from gc_env import PlantParams
 
 from .base import BatchController
-from .filters import BatchBiquad, butterworth_coefficients
 
 __all__ = [
     "OUTPUT_NAMES",
@@ -157,7 +156,7 @@ class FuzzyFrictionCompensator(BatchController):
     compensation torque for a batch.
 
     As a policy (``predict``), it runs alone on the trimmed counterweight: the nominal imbalance torque plus the
-    fuzzy output for the applied torque ``R (T_ref - T_filtered)`` (the tension-imbalance torque; there is no PI
+    fuzzy output for the applied torque ``R (T_ref - T_measured)`` (the tension-imbalance torque; there is no PI
     command).  That is an ablation; the paper's system is :class:`baselines.PaperController`, which feeds the PI
     command in as well.
     """
@@ -170,8 +169,6 @@ class FuzzyFrictionCompensator(BatchController):
         self.universe = self.sets.output_universe(resolution)
         self._out_mf = self.sets.output_membership(self.universe)  # (5, X)
         self._rule_masks = [RULES == k for k in range(5)]  # (3, 5) each
-        b, a = butterworth_coefficients(self.params.sample_rate)
-        self._filter = BatchBiquad(b, a)
         #: outputs with a magnitude below this count as zero (the offset adaptation waits for "zero" output)
         self.zero_tolerance = 1e-9 * self.params.static_friction
 
@@ -201,13 +198,6 @@ class FuzzyFrictionCompensator(BatchController):
         return self.compensate(vv, tt)
 
     # --- as a policy: fuzzy compensation alone on the trimmed counterweight ---
-    def _allocate(self, n: int) -> None:
-        self._filter.resize(n)
-
-    def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
-        self._filter.settle(obs[:, 0], mask)
-
     def _torque(self, obs: np.ndarray) -> np.ndarray:
-        tension = self._filter.step(obs[:, 0])
-        applied = self.params.pulley_radius * (obs[:, 1] - tension)
+        applied = self.params.pulley_radius * (obs[:, 1] - obs[:, 0])
         return self.params.imbalance_torque + self.compensate(obs[:, 3], applied)

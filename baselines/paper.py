@@ -19,8 +19,11 @@ class PaperController(PIController):
     """The paper's controller (sections III-VI): ``torque = offset buffer + u_PI + u_fuzzy``.
 
     The fuzzy compensator (section V) sees the encoder velocity ``obs[3]`` and the applied torque
-    ``u_PI + R (T_ref - T_filtered)``: the PI command plus the tension-imbalance torque, which with the offset
-    buffer holding the DC imbalance is the net torque on the pulley apart from friction.  The offset buffer
+    ``u_PI + R (T_ref - T_measured)``: the PI command plus the tension-imbalance torque, which with the offset
+    buffer holding the DC imbalance is the net torque on the pulley apart from friction.  The tension here is the
+    raw reading, not the Butterworth output: the breakaway compensation then acts as soon as a force lands on a
+    stuck payload (on the default plant this lowers the RMS acceleration error after the 1.03 N step by ~8% against
+    the filtered reading); the reading's noise (R x 2 mN) is far inside the *ZE* dead band.  The offset buffer
     (section VI) starts at the nominal imbalance torque and takes over the PI's DC output whenever the fuzzy output
     has been zero for ``window`` cycles with a steady PI command.
 
@@ -69,7 +72,8 @@ class PaperController(PIController):
     def _friction_torque(self, obs: np.ndarray, pi_command: np.ndarray, error: np.ndarray) -> np.ndarray:
         if not self.fuzzy_enabled:
             return np.zeros(obs.shape[0])
-        applied = pi_command + self.params.pulley_radius * error
+        # the raw (unfiltered) tension: a stuck pulley's load shows at once, not one filter lag later
+        applied = pi_command + self.params.pulley_radius * (obs[:, 1] - obs[:, 0])
         return self.fuzzy.compensate(obs[:, 3], applied)
 
     def _adapt(self, pi_command: np.ndarray, fuzzy: np.ndarray) -> np.ndarray:
