@@ -1,7 +1,7 @@
 """Sections II-IV of the paper, reproducible: the model, the PI design by root loci, the step-disturbance simulations,
 and the identification of the cable dynamics on the simulated rig.
 
-    python -m experiments.analysis                  # every figure into results/analysis/ (about a minute)
+    python -m experiments.analysis                  # every figure into results/analysis/ (about 30 s)
     python -m experiments.analysis --quick          # coarser sweep, fewer positions (a smoke run)
 
 Each figure is also a function returning a ``matplotlib`` figure (``figure_5(params)``, ...), and each experiment a
@@ -156,8 +156,8 @@ def sine_sweep(
     """Stepped-sine test on the simulated rig, as the paper did with a signal generator (section IV, figure 10).
 
     Around the holding command (``imbalance_torque``), a torque sine of ``amplitude`` N m at each frequency (faded
-    in over ``ramp`` s), ``settle`` s for the transient to die, then ``measure`` s read by :func:`gc_env.linear.
-    sine_response` against the commanded torque.  ``measured``: read the strain gauge through the A/D (``obs[0]``),
+    in over ``ramp`` s), ``settle`` s for the transient to die, then ``measure`` s read against the commanded
+    torque by :func:`gc_env.linear.sine_response`.  ``measured``: read the strain gauge through the A/D (``obs[0]``),
     else the true tension.  All frequencies and positions run at once as one native vector env.  ``p`` is used as
     given (pass :func:`identification_plant` for the frictionless rig, the default when ``p`` is None).
     """
