@@ -65,6 +65,27 @@ class Args:
     """torch threads (1 is fastest for these small MLPs on 2 cores)"""
 
 
+class SeedCycle:
+    """Gymnasium wrapper factory: every reset takes the next seed of a fixed list, so each evaluation of the
+    EvalCallback sees the very same held-out episodes and the learning curve is not scenario noise."""
+
+    def __new__(cls, env: Any, seeds: list[int]) -> Any:
+        import gymnasium as gym
+
+        class _SeedCycle(gym.Wrapper):
+            def __init__(self, env: gym.Env) -> None:
+                super().__init__(env)
+                self._seeds = list(seeds)
+                self._k = 0
+
+            def reset(self, *, seed: int | None = None, options: dict | None = None) -> Any:
+                seed = self._seeds[self._k % len(self._seeds)]
+                self._k += 1
+                return self.env.reset(seed=seed, options=options)
+
+        return _SeedCycle(env)
+
+
 def _git_commit() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=5)
@@ -129,7 +150,10 @@ def train(args: Args) -> Path:
     run_dir = ROOT / args.run_root / f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
-    eval_env = make_vec_env(args.env, n_envs=1, seed=EVAL_SEED + 100 * args.seed, env_kwargs=args.env_kwargs)
+    eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
+    eval_env = make_vec_env(
+        args.env, n_envs=1, env_kwargs=args.env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}
+    )
     model = build_model(args.algo, env, hyper, args.seed, str(run_dir / "tb"))
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
