@@ -7,6 +7,8 @@ vector env seeded ``s`` reproduces a single env seeded ``s + b`` exactly.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 from . import dynamics as dyn
@@ -21,6 +23,9 @@ BLOCK = 256
 
 #: batches at least this large use the multi-threaded kernel
 PARALLEL_THRESHOLD = 256
+
+#: the INFO_KEYS entries of a state row given as a list
+_info_values = operator.itemgetter(*dyn._INFO_SLOTS)
 
 
 class PlantBatch:
@@ -192,4 +197,5 @@ class PlantBatch:
 
     def info(self, b: int) -> dict[str, float]:
         """The SI info dict of plant ``b`` (see ``gc_env.dynamics.INFO_KEYS``)."""
-        return dict(zip(dyn.INFO_KEYS, dyn.info_row(self.state[b]).tolist(), strict=True))
+        # = dyn.info_row(self.state[b]).tolist(), without numpy's fancy indexing: built at every step of the env
+        return dict(zip(dyn.INFO_KEYS, _info_values(self.state[b].tolist()), strict=True))
