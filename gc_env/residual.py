@@ -72,7 +72,12 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     | 16 | offset buffer - nominal imbalance torque | residual_torque |
     | 17 | fuzzy friction compensation torque (0 with ``base="pi"``) | residual_torque |
 
-    ## Rewards, Starting State, Episode End
+    ## Rewards
+
+    The base env's reward minus ``smoothness * (a_n - a_{n-1})^2`` on the residual action (default 0.1): a
+    chattering residual rings the lightly damped cable modes.  With a zero residual the reward is the base env's.
+
+    ## Starting State, Episode End
 
     As :class:`gc_env.GravityCompensationEnv` (same ``params``, ``scenario``, ``randomize``, info keys and
     termination reasons).  ``info`` also has ``base_torque`` and ``residual_torque`` (N m).
@@ -88,6 +93,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self,
         base: str = "pi",
         residual_torque: float = 0.02,
+        smoothness: float = 0.1,
         params: PlantParams | None = None,
         scenario: Scenario | str = "random",
         randomize: bool = False,
@@ -103,6 +109,9 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"base={base!r} must be 'pi' or 'pi_fuzzy'")
         if not (isinstance(residual_torque, (int, float)) and 0 < residual_torque <= 1.0):
             raise ValueError(f"residual_torque={residual_torque!r} must be a number in (0, 1] N m")
+        if not (isinstance(smoothness, (int, float)) and 0 <= smoothness < 1e6):
+            raise ValueError(f"smoothness={smoothness!r} must be a non-negative number")
+        self.smoothness = float(smoothness)
         self.inner = GravityCompensationEnv(
             params=params,
             scenario=scenario,
@@ -190,6 +199,8 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         residual_torque = residual * self.residual_torque
         total = float(np.clip(self._base_command + residual_torque / tmax, -1.0, 1.0))  # exact when residual = 0
         obs, reward, terminated, truncated, info = self.inner.step(np.array([total]))
+        # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change
+        reward = float(reward) - self.smoothness * (residual - self._last_residual) ** 2
         self._last_total = total
         self._last_residual = residual
         self._push(obs)
