@@ -1,0 +1,55 @@
+"""Collect the EvalCallback learning curves of training runs into ``agents/pretrained/learning_curves.json``.
+
+    python -m agents.curves runs/      # every run directory below runs/ with a meta.json
+
+The comparison's learning-curve figure reads that file (runs are grouped by env and algorithm, one curve per seed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from agents.pretrained import PRETRAINED_DIR
+
+__all__ = ["collect", "main"]
+
+
+def collect(root: Path) -> dict[str, list[dict]]:
+    """``{"<algo> on <env>": [{"seed", "timesteps", "mean_reward", "command"}, ...]}`` from the runs below ``root``."""
+    groups: dict[str, list[dict]] = {}
+    for meta_path in sorted(root.glob("*/meta.json")):
+        meta = json.loads(meta_path.read_text())
+        curve = meta.get("learning_curve")
+        if not curve:
+            continue
+        label = f"{meta['algo'].upper()} on {meta['env_id'].split('/')[-1]}"
+        groups.setdefault(label, []).append(
+            {"seed": meta["seed"], "command": meta["command"], "wall_time_s": meta["wall_time_s"], **curve}
+        )
+    for runs in groups.values():
+        runs.sort(key=lambda r: r["seed"])
+    return groups
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__.split("\n")[0])
+    parser.add_argument("root", type=Path, help="folder holding run directories (agents.train --run-root)")
+    parser.add_argument("--out", type=Path, default=PRETRAINED_DIR / "learning_curves.json")
+    args = parser.parse_args(argv)
+    if not args.root.is_dir():
+        parser.error(f"{args.root} is not a folder")
+    groups = collect(args.root)
+    if not groups:
+        parser.error(f"no run with a learning curve below {args.root}")
+    args.out.write_text(json.dumps(groups, indent=1) + "\n")
+    print(f"wrote {args.out}: " + ", ".join(f"{k} ({len(v)} seeds)" for k, v in groups.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    from experiments.cli import run_cli
+
+    sys.exit(run_cli(main))
