@@ -43,6 +43,10 @@ class PlantBatch:
         true_params: PlantParams | None = None,
     ) -> None:
         # checked here too, so the single and the vector env reject the same inputs with the same messages
+        if randomization is not None and not isinstance(randomization, Randomization):
+            raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
+        if not isinstance(reward_weights, RewardWeights):
+            raise ValueError(f"reward_weights={reward_weights!r} must be a gc_env.RewardWeights or None")
         if initial_position is not None and (
             isinstance(initial_position, bool)
             or not isinstance(initial_position, (int, float, np.integer, np.floating))
@@ -83,6 +87,9 @@ class PlantBatch:
         self._faulty = np.zeros(num, dtype=bool)
         self._fault_hold = np.zeros(num)
         self._prev_counts = np.zeros(num)  # encoder counts before the step (faulty plants only)
+        self._loaded = np.zeros(num, dtype=bool)  # plants whose payload picks up a load (scenarios.Overload)
+        self._extra_mass = np.zeros((num, BLOCK))  # the load at each step of the block, kg
+        self._own_mass = np.zeros(num)  # the payload's own mass, kg
         self._kernel = dyn.step_batch_parallel if num >= PARALLEL_THRESHOLD else dyn.step_batch
 
     # --- episodes ---
@@ -105,9 +112,15 @@ class PlantBatch:
         if not abs(z0) < p.half_stroke:
             raise ValueError(f"initial_position={z0!r} m must lie inside the workspace +/-{p.half_stroke} m")
         self.block_start[b] = 0.0
+        self._loaded[b] = profile.extra_mass is not None
+        self._own_mass[b] = p.payload_mass
         self._fill(b)
         command = self.nominal.imbalance_torque / self.nominal.max_torque
-        self.state[b] = dyn.initial_state(p, z0, self.support[b, 0, 0], self.force[b, 0, 0], command)
+        start = p
+        if self._loaded[b] and self._extra_mass[b, 0] > 0.0:  # loaded from t = 0: settle with the load on
+            start = p.replace(payload_mass=p.payload_mass + float(self._extra_mass[b, 0]))
+            self.params[b, dyn.P_M1] = start.payload_mass
+        self.state[b] = dyn.initial_state(start, z0, self.support[b, 0, 0], self.force[b, 0, 0], command)
         self._faulty[b] = bool(profile.sensor_faults)
         # the first sample: the sensors at rest, before any step
         dyn.sense(self.state[b], self.params[b], float(rng.standard_normal()), self.obs[b])
@@ -127,6 +140,8 @@ class PlantBatch:
         share = np.asarray(profile.share(t), dtype=np.float64)
         self.support[b] = (share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity).reshape(BLOCK, n)
         self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
+        if profile.extra_mass is not None:  # held over each control period, from its start
+            self._extra_mass[b] = np.asarray(profile.extra_mass(t[::n]), dtype=np.float64)
         rng = self.rngs[b]
         assert rng is not None
         self.noise[b] = rng.standard_normal(BLOCK)
@@ -139,8 +154,13 @@ class PlantBatch:
         if self.num == 1:
             if self._faulty[0]:
                 self._prev_counts[0] = self.state[0, dyn.S_COUNTS]
-        elif self._faulty.any():
-            self._prev_counts[self._faulty] = self.state[self._faulty, dyn.S_COUNTS]
+            if self._loaded[0]:
+                self.params[0, dyn.P_M1] = self._own_mass[0] + self._extra_mass[0, self.cursor[0]]
+        else:
+            if self._faulty.any():
+                self._prev_counts[self._faulty] = self.state[self._faulty, dyn.S_COUNTS]
+            for b in np.flatnonzero(self._loaded):
+                self.params[b, dyn.P_M1] = self._own_mass[b] + self._extra_mass[b, self.cursor[b]]
         self._kernel(
             self.state, self.params, self.weights, action, self.force, self.support, self.gain, self.noise,
             self.cursor, self.obs, self.reward, self.code,

@@ -64,22 +64,25 @@ class Profile:
     force: TimeFn = _zeros
     """external force on the payload, N (up positive)"""
     share: TimeFn = _zeros
-    """share of the robot's Earth weight carried by the static support, in [0, 1) (negative: an extra load the
-    cable must carry, see :class:`Overload`)"""
+    """share of the robot's Earth weight carried by the static support, in [0, 1)"""
     motor_gain: TimeFn = _ones
     """1 where the motor is powered, 0 where power is lost"""
     initial_position: float | None = None
     """payload height at reset, m (None: mid-stroke)"""
     sensor_faults: tuple[SensorFault, ...] = ()
+    extra_mass: TimeFn | None = None
+    """mass added to the payload, kg (a load the robot picks up, see :class:`Overload`); None: none"""
 
     def __add__(self, other: Profile) -> Profile:
         fa, fb, sa, sb, ga, gb = self.force, other.force, self.share, other.share, self.motor_gain, other.motor_gain
+        ma, mb = self.extra_mass, other.extra_mass
         return Profile(
             force=fb if fa is _zeros else fa if fb is _zeros else (lambda t: fa(t) + fb(t)),
             share=sb if sa is _zeros else sa if sb is _zeros else (lambda t: sa(t) + sb(t)),
             motor_gain=gb if ga is _ones else ga if gb is _ones else (lambda t: ga(t) * gb(t)),
             initial_position=self.initial_position if self.initial_position is not None else other.initial_position,
             sensor_faults=self.sensor_faults + other.sensor_faults,
+            extra_mass=mb if ma is None else ma if mb is None else (lambda t: ma(t) + mb(t)),
         )
 
 
@@ -213,11 +216,12 @@ class PowerLoss(Scenario):
 
 @dataclass(frozen=True)
 class Overload(Scenario):
-    """From ``at`` s on the payload carries an extra load of ``extra_mass`` kg (its weight ``extra_mass * g``; its
-    inertia is not modelled), growing linearly over ``ramp_time`` s: the tension reference rises by that weight.
-    Beyond what the motor can add to the counterweight (``max_torque / R + (m2 - m1) g`` plus breakaway friction:
-    12.3 N, 1.25 kg on the default rig) the cable cannot hold the payload, which sinks to the lower end stop
-    (``termination_reason="end_stop"``).  Above about 6 N (0.6 kg) the strain gauge's A/D saturates too (9.0 N)."""
+    """From ``at`` s the payload picks up a load of ``extra_mass`` kg, taken on gradually over ``ramp_time`` s: its
+    mass (weight and inertia, and the ideal body's) grows and the tension reference rises by ``extra_mass * g``.
+    ``episode_params.payload_mass`` stays the payload's own mass.  Beyond what the motor can add to the
+    counterweight (``max_torque / R + (m2 - m1) g`` plus breakaway friction: 12.3 N, 1.25 kg on the default rig)
+    the cable cannot hold the payload, which sinks to the lower end stop (``termination_reason="end_stop"``).
+    Above about 0.6 kg the strain gauge's A/D saturates too (at 9.0 N) and the reference observation at 8.7 N."""
 
     extra_mass: float = 2.0
     at: float = 1.0
@@ -230,10 +234,10 @@ class Overload(Scenario):
         _check("ramp_time", self.ramp_time, 0, 1e6)
 
     def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
-        at, fraction, ramp = self.at, self.extra_mass / params.payload_mass, self.ramp_time
+        at, mass, ramp = self.at, float(self.extra_mass), self.ramp_time
         if ramp == 0.0:
-            return Profile(share=lambda t: np.where(t >= at, -fraction, 0.0))
-        return Profile(share=lambda t: -fraction * np.clip((t - at) / ramp, 0.0, 1.0))
+            return Profile(extra_mass=lambda t: np.where(t >= at, mass, 0.0))
+        return Profile(extra_mass=lambda t: mass * np.clip((t - at) / ramp, 0.0, 1.0))
 
 
 SENSOR_FAULT_KINDS = ("gauge_stuck", "gauge_dropout", "gauge_spikes", "gauge_drift", "encoder_missed_counts")
