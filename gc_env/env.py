@@ -200,8 +200,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
                 scenario = as_scenario(options["scenario"])
         self._plant.reset_plant(0, self.np_random, scenario)
         self._started = True
-        if self._renderer is not None:
-            self._renderer.reset()
+        if self.render_mode is not None:
+            self._ensure_renderer().reset()
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._plant.info(0)
@@ -244,11 +244,14 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
+        return self._ensure_renderer().draw(self._plant.state[0], self._plant.info(0))
+
+    def _ensure_renderer(self) -> Any:
         if self._renderer is None:
             from .render import Renderer
 
             self._renderer = Renderer(self.params, self.render_mode)
-        return self._renderer.draw(self._plant.state[0], self._plant.info(0))
+        return self._renderer
 
     def close(self) -> None:
         if self._renderer is not None:

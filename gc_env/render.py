@@ -55,9 +55,8 @@ class Renderer:
         ax = self.ax_rig
         ax.clear()
         s = p.half_stroke
-        ax.set_xlim(-1.2, 1.2)
         ax.set_ylim(-s - 0.6, s + 0.9)
-        ax.set_aspect("auto")
+        ax.set_aspect("equal", adjustable="datalim")
         ax.axis("off")
         top = s + 0.5
         z = state[dyn.S_Z]
