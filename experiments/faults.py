@@ -79,8 +79,9 @@ CASES: tuple[FaultCase, ...] = (
         "20% of count increments lost",
     ),
     FaultCase("motor_saturation", lambda at: _moving(max_force=4.0), "robot forces to 4 N: beyond the motor's torque"),
-    FaultCase("overload 0.5 kg", lambda at: sc.rest() + sc.overload(0.5, at), "+0.5 kg load (within the motor's reach)"),
-    FaultCase("overload 2 kg", lambda at: sc.rest() + sc.overload(2.0, at), "+2 kg load (the motor holds 1.25 kg)"),
+    FaultCase("overload 0.25 kg", lambda at: sc.rest() + sc.overload(0.25, at), "payload picks up 0.25 kg"),
+    FaultCase("overload 0.5 kg", lambda at: sc.rest() + sc.overload(0.5, at), "0.5 kg: tension near the gauge's 9 N limit"),
+    FaultCase("overload 2 kg", lambda at: sc.rest() + sc.overload(2.0, at), "2 kg: beyond the motor (1.25 kg)"),
 )
 
 
