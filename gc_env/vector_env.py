@@ -19,6 +19,8 @@ from .scenarios import Scenario, as_scenario
 
 __all__ = ["GravityCompensationVectorEnv"]
 
+_INFO_INDEX = np.array(dyn._INFO_SLOTS)
+
 
 class GravityCompensationVectorEnv(VectorEnv):
     """``gym.make_vec("gc_env/GravityCompensation-v0", num_envs=N)``: N independent rigs, batched.
@@ -131,7 +133,8 @@ class GravityCompensationVectorEnv(VectorEnv):
         resets = np.flatnonzero(self._autoreset)
         for i in resets:
             self._reset_one(int(i))
-        saved = (plant.state[resets].copy(), plant.obs[resets].copy(), plant.cursor[resets].copy())
+        if len(resets):
+            saved = (plant.state[resets].copy(), plant.obs[resets].copy(), plant.cursor[resets].copy())
         plant.step(a)
         self._steps += 1
         reward = plant.reward.copy()
@@ -148,11 +151,13 @@ class GravityCompensationVectorEnv(VectorEnv):
         return self._observations(), reward, terminated, truncated, self._infos(code)
 
     def _observations(self) -> np.ndarray:
-        return np.clip(self._plant.obs, self._low, self._high).astype(np.float32)
+        # as np.clip (but for the sign of a zero at a zero bound), without its Python-level dispatch
+        return np.minimum(np.maximum(self._plant.obs, self._low), self._high).astype(np.float32)
 
     def _infos(self, code: np.ndarray | None) -> dict[str, Any]:
-        values = dyn.info_row(self._plant.state)
-        info: dict[str, Any] = {key: values[:, k].copy() for k, key in enumerate(dyn.INFO_KEYS)}
+        # one gather into a fresh (key, env) array, then a row per key: = info_row(state)[:, k].copy(), cheaper
+        values = self._plant.state.T[_INFO_INDEX]
+        info: dict[str, Any] = dict(zip(dyn.INFO_KEYS, values, strict=True))
         if code is not None and code.any():
             reasons = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(code):
