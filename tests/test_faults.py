@@ -310,3 +310,26 @@ def test_paper_controller_under_each_fault_ends_as_documented_and_never_emits_na
         assert np.all(np.isfinite(traj.action)) and np.all(np.abs(traj.action) <= 1.0)
         assert all(np.all(np.isfinite(v)) for v in traj.info.values())
         assert traj.termination_reason in DOCUMENTED_ENDS[case.name], (seed, traj.termination_reason)
+
+
+def test_vector_env_rigs_see_the_same_faults_as_single_envs() -> None:
+    """Rig i of a vector env seeded s reproduces a single env seeded s + i, faults and overload included."""
+    scenario = sc.rest() + sc.overload(0.2, at=0.3) + sc.sensor_fault("gauge_spikes", 0.2, rate=0.3) + sc.sensor_fault(
+        "encoder_missed_counts", 0.2, rate=0.3
+    )
+    commands = moving_commands(300)
+    vec = gym.make_vec(ENV_ID, num_envs=3, scenario=scenario)
+    obs_v, _ = vec.reset(seed=10)
+    out_v = [obs_v]
+    for u in commands:
+        obs_v, *_ = vec.step(np.full((3, 1), u))
+        out_v.append(obs_v)
+    out_v = np.asarray(out_v)
+    for i in range(3):
+        env = gym.make(ENV_ID, scenario=scenario, max_episode_steps=1000)
+        obs, _ = env.reset(seed=10 + i)
+        out = [obs]
+        for u in commands:
+            obs, *_ = env.step(np.array([u]))
+            out.append(obs)
+        np.testing.assert_array_equal(np.asarray(out), out_v[:, i])
