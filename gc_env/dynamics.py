@@ -144,7 +144,10 @@ def initial_state(p: PlantParams, z0: float, support: float, force: float, comma
         y = z0
     else:
         e1 = static_stretch(max(t1, 0.0), p.cable_axial_stiffness, p.payload_cable_length - z0)
-        e2 = static_stretch(t2, p.cable_axial_stiffness, p.counterweight_cable_length + z0)
+        # the counterweight segment's length depends on its own stretch: L2 = L2_0 + y, y = z0 + e1 + e2, and the
+        # strain u = e2 / L2 is fixed by the tension, so e2 = u (L2_0 + z0 + e1) / (1 - u)
+        u2 = static_stretch(t2, p.cable_axial_stiffness, 1.0)
+        e2 = u2 * (p.counterweight_cable_length + z0 + e1) / (1.0 - u2)
         theta = (z0 + e1) / p.pulley_radius
         y = z0 + e1 + e2
     s[S_Z] = z0
@@ -254,6 +257,8 @@ def _step_one(
             t2 = m2 * (g - az)
             if t1 < 0.0 or t2 < 0.0:
                 slack = True
+                t1 = max(t1, 0.0)  # a cable cannot push: report the slack cable's tension as zero
+                t2 = max(t2, 0.0)
             z = R * th
             y = z
             vz = R * om

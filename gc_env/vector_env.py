@@ -49,7 +49,9 @@ class GravityCompensationVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if not isinstance(num_envs, int) or num_envs < 1:
+        if not isinstance(randomize, bool):
+            raise ValueError(f"randomize={randomize!r} must be True or False")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
         if render_mode is not None:
             raise ValueError("the vector env does not render; use gym.make for a rendered single env")

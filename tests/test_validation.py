@@ -176,7 +176,7 @@ def test_bad_env_kwargs_raise_clear_value_errors(make: Callable[..., Any], kwarg
     "make",
     [
         make_single,
-        pytest.param(make_vector, marks=pytest.mark.xfail(reason="GravityCompensationVectorEnv does not check randomize")),
+        make_vector,
     ],
 )
 def test_randomize_must_be_a_bool(make: Callable[..., Any]) -> None:
