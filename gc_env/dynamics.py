@@ -61,8 +61,8 @@ STATE_SIZE = 22
 PARAM_SIZE = 26
 
 # --- reward weights layout ---
-W_ACC, W_VEL, W_POS, W_EFFORT, W_SACC, W_SVEL, W_SPOS = range(7)
-WEIGHT_SIZE = 7
+W_ACC, W_VEL, W_POS, W_EFFORT, W_SACC, W_SVEL, W_SPOS, W_TERM = range(8)
+WEIGHT_SIZE = 8
 
 OBS_SIZE = 5
 #: the velocity estimate saturates here (m/s), as a decoder's rate register would
@@ -320,6 +320,8 @@ def _step_one(
             finite = False
     if not finite:
         code = 3
+    if code != 0:
+        reward -= w[W_TERM]  # ending the episode early must never pay
     return reward, code
 
 

@@ -94,7 +94,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Rewards
 
     ``gc_env.reward``: ``-(w_a log(1 + (e_a/s_a)^2) + w_v log(1 + (e_v/s_v)^2) + w_p log(1 + (e_p/s_p)^2))
-    - w_u u^2`` on the acceleration, velocity and position error against the ideal body and the command ``u``.
+    - w_u u^2`` on the acceleration, velocity and position error against the ideal body and the command ``u``,
+    minus ``termination`` (500) once on a terminated step, so that ending an episode early never pays.
 
     ## Starting State
 

@@ -1,7 +1,7 @@
 """The reward: negative weighted state deviation from the ideal body, plus a small effort term.
 
     r = -( w_a * log(1 + (e_a / s_a)^2) + w_v * log(1 + (e_v / s_v)^2) + w_p * log(1 + (e_p / s_p)^2) )
-        - w_u * u^2
+        - w_u * u^2  -  w_end [episode terminated this step]
 
 with ``e_a, e_v, e_p`` the payload's acceleration, velocity and position error against the ideal body at the
 end of the step and ``u`` the command in [-1, 1].  ``log(1 + x^2)`` is quadratic for errors below the scale and
@@ -33,6 +33,9 @@ class RewardWeights:
     """m/s"""
     position_scale: float = 0.01
     """m"""
+    termination: float = 500.0
+    """subtracted once when the episode is terminated (slack cable, end stop): about the cost of the steps an
+    early end would otherwise save, so crashing never pays"""
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -2,7 +2,7 @@
 #   --env gc_env/ResidualGravityCompensation-v0 --gym-packages gc_env --conf-file agents/hyperparams/sac.yml
 #   --env-kwargs randomize:True)
 gc_env/ResidualGravityCompensation-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 6e4
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 100000
@@ -16,7 +16,7 @@ gc_env/ResidualGravityCompensation-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 gc_env/GravityCompensation-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 6e4
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 100000

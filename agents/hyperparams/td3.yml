@@ -1,6 +1,6 @@
 # rl-baselines3-zoo layout (see sac.yml)
 gc_env/ResidualGravityCompensation-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 6e4
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 100000
@@ -15,7 +15,7 @@ gc_env/ResidualGravityCompensation-v0:
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 gc_env/GravityCompensation-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 6e4
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   buffer_size: 100000
