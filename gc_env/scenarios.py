@@ -294,6 +294,10 @@ class RandomMotion(Scenario):
     forces up to ``max_force`` N, keeping the ideal body within ``max_displacement`` m of its start."""
 
     max_force: float = 1.5
+    max_push: float = 0.8
+    """peak of the sudden push pairs, N: a force step rings the cable, and steps much above 0.8 N slacken a cable of
+    the default rig (a physical limit: the counterweight cannot follow more than ~g), which the paper's controller,
+    reacting to the tension, makes more likely"""
     min_force: float = 0.15
     max_displacement: float = 0.8
     rest: tuple[float, float] = (0.3, 1.5)
@@ -310,6 +314,7 @@ class RandomMotion(Scenario):
     def __post_init__(self) -> None:
         _check("max_force", self.max_force, positive=True, hi=100)
         _check("min_force", self.min_force, 0, self.max_force)
+        _check("max_push", self.max_push, self.min_force, 100)
         _check("max_displacement", self.max_displacement, positive=True, hi=50)
         _check("duration", self.duration, positive=True, hi=1e6)
         for name in ("rest", "move_duration", "push_duration", "ramp_period"):
@@ -333,7 +338,7 @@ class RandomMotion(Scenario):
         while t < self.duration:
             t = (math.floor(t / h) + 0.5) * h
             kind = int(rng.choice(3, p=probs))
-            amp = float(rng.uniform(self.min_force, self.max_force))
+            amp = float(rng.uniform(self.min_force, self.max_push if kind == 1 else self.max_force))
             if kind == 0:  # minimum-jerk move to a random target
                 target = float(rng.uniform(-lim, lim))
                 dist = target - pos
