@@ -187,8 +187,12 @@ def train(args: Args) -> Path:
         "command": command_line(args),
         "policy_kwargs": hyper.get("policy_kwargs", "dict()"),
         "use_sde": bool(hyper.get("use_sde", False)),
-        "versions": {"python": sys.version.split()[0], "stable_baselines3": __import__("stable_baselines3").__version__,
-                     "torch": torch.__version__, "gymnasium": gym.__version__},  # fmt: skip
+        "versions": {
+            "python": sys.version.split()[0],
+            "stable_baselines3": __import__("stable_baselines3").__version__,
+            "torch": torch.__version__,
+            "gymnasium": gym.__version__,
+        },
     }
     evaluations = run_dir / "evaluations.npz"
     if evaluations.exists():

@@ -57,8 +57,9 @@ class Case:
     target_gravity: float = 0.0
 
 
-def held_out_plants(n: int, nominal: PlantParams = PlantParams()) -> list[PlantParams]:
+def held_out_plants(n: int, nominal: PlantParams | None = None) -> list[PlantParams]:
     """``n`` plants drawn from the training distribution with seeds no training run or EvalCallback uses."""
+    nominal = PlantParams() if nominal is None else nominal
     return [Randomization().sample(nominal, np.random.default_rng(TEST_SEED + 7919 * k)) for k in range(n)]
 
 
@@ -80,13 +81,21 @@ def build_suite(quick: bool = False) -> list[Case]:
         amps = steps if label == "nominal" else ([1.03, -0.286] if not quick else [1.03])
         for a in amps:
             add(f"step {a:+.3g} N", "step", label, p, sc.step(a, start=STEP_START), steps=int(1.2 * 230), window=win)
-        for r in ([RAMP_RATE, -RAMP_RATE] if not quick else [RAMP_RATE]):
+        for r in [RAMP_RATE, -RAMP_RATE] if not quick else [RAMP_RATE]:
             add(f"ramp {r:+.2g} N/s", "ramp", label, p, sc.ramp(r, start=STEP_START), steps=RAMP_STEPS)
         for k in range(1 if quick else 2):
             add(f"random motion {k + 1}", "random", label, p, sc.RandomMotion())
     add("lunar random motion", "lunar", "nominal", nominal, sc.RandomMotion(), target_gravity=1.62)
-    add("lunar step +1.03 N", "lunar", "nominal", nominal, sc.step(1.03, start=STEP_START), steps=int(1.2 * 230),
-        window=win, target_gravity=1.62)  # fmt: skip
+    add(
+        "lunar step +1.03 N",
+        "lunar",
+        "nominal",
+        nominal,
+        sc.step(1.03, start=STEP_START),
+        steps=int(1.2 * 230),
+        window=win,
+        target_gravity=1.62,
+    )
     if not quick:
         add("truss share, random motion", "truss", "nominal", nominal, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
         add("truss share, rest", "truss", "nominal", nominal, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
@@ -155,8 +164,14 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, float]:
     """The metrics of one rollout."""
     if case.group == "ramp":  # a ramp is a friction test: once the payload moves, the ideal body runs away
         nan = math.nan
-        return {"rms_acc_error": nan, "peak_vel_error": nan, "peak_pos_error": nan, "rms_torque": nan,
-                "static_friction": ev.apparent_static_friction(traj), "terminated": 0.0}  # fmt: skip
+        return {
+            "rms_acc_error": nan,
+            "peak_vel_error": nan,
+            "peak_pos_error": nan,
+            "rms_torque": nan,
+            "static_friction": ev.apparent_static_friction(traj),
+            "terminated": 0.0,
+        }
     start, duration = case.window if case.window else (0.0, None)
     out = {
         "rms_acc_error": ev.rms_acceleration_error(traj, start, duration),
@@ -181,8 +196,14 @@ def evaluate(cases: list[Case], entries: list[Entry], progress: bool = True) -> 
             env, policy = entry.make(case)
             traj = ev.rollout(env, policy, seed=case.seed)
             env.close()
-            row = {"case": case.name, "group": case.group, "plant": case.plant, "controller": entry.name,
-                   "kind": entry.kind, **case_metrics(case, traj)}  # fmt: skip
+            row = {
+                "case": case.name,
+                "group": case.group,
+                "plant": case.plant,
+                "controller": entry.name,
+                "kind": entry.kind,
+                **case_metrics(case, traj),
+            }
             rows.append(row)
             if case.plant == "nominal" and case.name in ("step +1.03 N", "step +0.286 N"):
                 traces[(case.name, entry.name)] = traj
@@ -192,9 +213,7 @@ def evaluate(cases: list[Case], entries: list[Entry], progress: bool = True) -> 
     for r in rows:
         ref = passive[(r["case"], r["plant"])]
         r["acc_reduction"] = 1.0 - r["rms_acc_error"] / ref["rms_acc_error"]
-        r["friction_reduction"] = (
-            1.0 - r["static_friction"] / ref["static_friction"] if r["group"] == "ramp" else math.nan
-        )
+        r["friction_reduction"] = 1.0 - r["static_friction"] / ref["static_friction"] if r["group"] == "ramp" else math.nan
     return rows, traces
 
 
@@ -298,13 +317,22 @@ def plot_bars(summary: dict[str, dict[str, tuple]], out: Path) -> Path:
 
     names = list(summary)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, key, title in zip(axes, ("acc_reduction", "friction_reduction"),
-                              ("RMS acceleration error reduction vs passive", "apparent static friction reduction"), strict=True):  # fmt: skip
+    for ax, key, title in zip(
+        axes,
+        ("acc_reduction", "friction_reduction"),
+        ("RMS acceleration error reduction vs passive", "apparent static friction reduction"),
+        strict=True,
+    ):
         m = np.array([summary[n][key][0] for n in names]) * 100
         lo = np.array([summary[n][key][1] for n in names]) * 100
         hi = np.array([summary[n][key][2] for n in names]) * 100
-        ax.bar(range(len(names)), np.nan_to_num(m), yerr=[np.nan_to_num(m - lo), np.nan_to_num(hi - m)], capsize=4,
-               color=["0.3" if n == "passive" else "0.6" if n == "oracle" else "tab:blue" for n in names])  # fmt: skip
+        ax.bar(
+            range(len(names)),
+            np.nan_to_num(m),
+            yerr=[np.nan_to_num(m - lo), np.nan_to_num(hi - m)],
+            capsize=4,
+            color=["0.3" if n == "passive" else "0.6" if n == "oracle" else "tab:blue" for n in names],
+        )
         ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
         ax.set_ylabel("%")
         ax.set_title(title, fontsize=10)
@@ -351,7 +379,9 @@ def plot_learning_curves(out: Path) -> Path | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.compare", description="Compare every controller on the held-out suite.")
+    parser = argparse.ArgumentParser(
+        prog="python -m experiments.compare", description="Compare every controller on the held-out suite."
+    )
     parser.add_argument("--quick", action="store_true", help="a few cases only (smoke run)")
     parser.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
     parser.add_argument("--no-agents", action="store_true", help="classical controllers and the oracle only")

@@ -16,17 +16,17 @@ import numpy as np
 from gc_env.dynamics import INFO_KEYS
 
 __all__ = [
+    "MOVE_THRESHOLD",
     "Policy",
     "Trajectory",
-    "rollout",
-    "rms_acceleration_error",
-    "peak_acceleration_error",
-    "peak_velocity_error",
-    "peak_position_error",
-    "final_velocity_error",
     "apparent_static_friction",
+    "final_velocity_error",
+    "peak_acceleration_error",
+    "peak_position_error",
+    "peak_velocity_error",
+    "rms_acceleration_error",
     "rms_torque",
-    "MOVE_THRESHOLD",
+    "rollout",
 ]
 
 #: payload speed (m/s) above which the payload counts as moving (the apparent static friction test)

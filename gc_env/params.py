@@ -38,9 +38,7 @@ def resolve_gravity(target_gravity: float | str) -> float:
     if isinstance(target_gravity, str):
         key = target_gravity.lower()
         if key not in GRAVITY_PRESETS:
-            raise ValueError(
-                f"target_gravity={target_gravity!r} is not a known preset; known: {sorted(GRAVITY_PRESETS)}"
-            )
+            raise ValueError(f"target_gravity={target_gravity!r} is not a known preset; known: {sorted(GRAVITY_PRESETS)}")
         return GRAVITY_PRESETS[key]
     if isinstance(target_gravity, bool) or not isinstance(target_gravity, (int, float, np.integer, np.floating)):
         raise ValueError(
@@ -67,7 +65,9 @@ class PlantParams:
 
     # --- bodies (Table 2) ---
     payload_mass: float = field(default=0.2615, metadata={"unit": "kg", "src": "Table 2, m1", **_range(0, 50, lo_open=True)})
-    counterweight_mass: float = field(default=0.3272, metadata={"unit": "kg", "src": "Table 2, m2", **_range(0, 50, lo_open=True)})
+    counterweight_mass: float = field(
+        default=0.3272, metadata={"unit": "kg", "src": "Table 2, m2", **_range(0, 50, lo_open=True)}
+    )
     pulley_inertia: float = field(default=65e-6, metadata={"unit": "kg m^2", "src": "Table 2, J", **_range(0, 1, lo_open=True)})
     pulley_damping: float = field(default=6.5e-6, metadata={"unit": "N m s/rad", "src": "Table 2, D", **_range(0, 1)})
     pulley_radius: float = field(default=0.0095, metadata={"unit": "m", "src": "Table 2, R", **_range(0, 1, lo_open=True)})
@@ -95,7 +95,11 @@ class PlantParams:
     )
     payload_cable_length: float = field(
         default=4.15,
-        metadata={"unit": "m", "src": "calibrated: payload-side cable length at z = 0 (mid-stroke)", **_range(0, 100, lo_open=True)},
+        metadata={
+            "unit": "m",
+            "src": "calibrated: payload-side cable length at z = 0 (mid-stroke)",
+            **_range(0, 100, lo_open=True),
+        },
     )
     counterweight_cable_length: float = field(
         default=1.85,
@@ -111,8 +115,12 @@ class PlantParams:
     )
 
     # --- motor and torque servo (Table 2) ---
-    torque_constant: float = field(default=52e-3, metadata={"unit": "N m/A", "src": "Table 2, K_T", **_range(0, 10, lo_open=True)})
-    servo_gain: float = field(default=1.482, metadata={"unit": "A/V", "src": "Table 2, servo gain", **_range(0, 100, lo_open=True)})
+    torque_constant: float = field(
+        default=52e-3, metadata={"unit": "N m/A", "src": "Table 2, K_T", **_range(0, 10, lo_open=True)}
+    )
+    servo_gain: float = field(
+        default=1.482, metadata={"unit": "A/V", "src": "Table 2, servo gain", **_range(0, 100, lo_open=True)}
+    )
     max_current: float = field(
         default=2.0,
         metadata={"unit": "A", "src": "assumed servo current limit: max torque 0.104 N m", **_range(0, 100, lo_open=True)},
@@ -127,13 +135,17 @@ class PlantParams:
     )
 
     # --- sensors ---
-    gauge_gain: float = field(default=1.06, metadata={"unit": "V/N", "src": "Table 2, strain gauge", **_range(0, 100, lo_open=True)})
+    gauge_gain: float = field(
+        default=1.06, metadata={"unit": "V/N", "src": "Table 2, strain gauge", **_range(0, 100, lo_open=True)}
+    )
     gauge_offset: float = field(default=0.438, metadata={"unit": "V", "src": "Table 2, strain gauge", **_range(-10, 10)})
     gauge_noise: float = field(
         default=2e-3, metadata={"unit": "V", "src": "assumed amplifier noise (std), ~0.4 LSB", **_range(0, 1)}
     )
     adc_bits: int = field(default=12, metadata={"unit": "bit", "src": "DT2801 12-bit A/D (section IV)", **_range(4, 24)})
-    adc_range: float = field(default=10.0, metadata={"unit": "V", "src": "A/D input range +/-adc_range", **_range(0, 100, lo_open=True)})
+    adc_range: float = field(
+        default=10.0, metadata={"unit": "V", "src": "A/D input range +/-adc_range", **_range(0, 100, lo_open=True)}
+    )
     encoder_counts: int = field(
         default=8000,
         metadata={"unit": "counts/rev", "src": "assumed 2000-line quadrature encoder (x4)", **_range(4, 10_000_000)},
@@ -147,7 +159,11 @@ class PlantParams:
     )
     half_stroke: float = field(
         default=1.5,
-        metadata={"unit": "m", "src": "vertical workspace +/- half_stroke around mid-stroke (end stops)", **_range(0, 50, lo_open=True)},
+        metadata={
+            "unit": "m",
+            "src": "vertical workspace +/- half_stroke around mid-stroke (end stops)",
+            **_range(0, 50, lo_open=True),
+        },
     )
 
     def __post_init__(self) -> None:

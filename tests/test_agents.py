@@ -12,11 +12,11 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
-import agents  # noqa: E402
-from agents.config import load_hyperparams, parse_policy_kwargs  # noqa: E402
-from agents.pretrained import PRETRAINED_DIR, load_pretrained, save_pretrained  # noqa: E402
-from gc_env import PlantParams  # noqa: E402
-from gc_env import scenarios as sc  # noqa: E402
+import agents
+from agents.config import load_hyperparams, parse_policy_kwargs
+from agents.pretrained import PRETRAINED_DIR, load_pretrained, save_pretrained
+from gc_env import PlantParams
+from gc_env import scenarios as sc
 
 
 def test_pretrained_names_match_the_files() -> None:
@@ -36,7 +36,7 @@ def test_every_shipped_agent_loads_and_predicts(name: str) -> None:
     env = agent.make_env(scenario=sc.step(1.03), true_params=PlantParams(), randomize=False)
     obs, _ = env.reset(seed=0)
     for _ in range(20):
-        action, state = agent.predict(obs, deterministic=True)
+        action, _state = agent.predict(obs, deterministic=True)
         assert action.shape == env.action_space.shape and np.all(np.abs(action) <= 1.0)
         obs, *_ = env.step(action)
     a1, _ = agent.predict(obs)

@@ -94,8 +94,8 @@ def test_out_of_range_actions_are_clipped() -> None:
     a.reset(seed=0)
     b.reset(seed=0)
     for _ in range(3):
-        oa, ra, *_ , ia = a.step(np.array([7.0]))
-        ob, rb, *_ , ib = b.step(np.array([1.0]))
+        oa, _ra, *_ , ia = a.step(np.array([7.0]))
+        ob, _rb, *_ , ib = b.step(np.array([1.0]))
     np.testing.assert_array_equal(oa, ob)
     assert ia["motor_torque"] == ib["motor_torque"] == pytest.approx(a.params.max_torque, rel=1e-3)  # servo lag
 
@@ -123,7 +123,7 @@ def test_end_stop_terminates_with_reason() -> None:
     env = gym.make(ENV_ID, scenario="rest")
     env.reset(seed=0)
     for _ in range(2000):
-        _, _, term, trunc, info = env.step(np.array([0.5], np.float32))
+        _, _, term, _trunc, info = env.step(np.array([0.5], np.float32))
         if term:
             break
     assert term and info["termination_reason"] == "end_stop"
@@ -253,5 +253,5 @@ def test_vector_env_declares_autoreset_mode() -> None:
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     obs, info = venv.reset(seed=0)
     assert obs.shape == (4, 5)
-    obs, r, term, trunc, info = venv.step(np.zeros((4, 1), np.float32))
+    obs, r, _term, _trunc, info = venv.step(np.zeros((4, 1), np.float32))
     assert r.shape == (4,) and info["tension"].shape == (4,)

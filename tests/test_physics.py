@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 import gc_env  # noqa: F401  (registers the env ids)
-from gc_env import PlantParams
+from gc_env import PlantParams, linear
 from gc_env import dynamics as dyn
-from gc_env import linear
 from gc_env import scenarios as sc
 from gc_env.friction import pulley_velocity_update, tustin_friction
 
@@ -30,7 +29,7 @@ def run(env: gym.Env, actions: np.ndarray | float, steps: int, seed: int = 0) ->
     acts = np.broadcast_to(np.asarray(actions, dtype=float), (steps,))
     out: dict[str, list] = {k: [] for k in (*dyn.INFO_KEYS, "theta")}
     for k in range(steps):
-        _, _, term, trunc, info = env.step(np.array([acts[k]]))
+        _, _, term, _trunc, info = env.step(np.array([acts[k]]))
         for key in dyn.INFO_KEYS:
             out[key].append(info[key])
         out["theta"].append(env.unwrapped.plant.state[0, dyn.S_TH])

@@ -40,7 +40,7 @@ def test_zero_residual_is_the_base_controller(base: str, controller: type) -> No
     for _ in range(600):
         action, _ = ctrl.predict(obs)
         obs, reward, term, trunc, info = env.step(action)
-        _, r_reward, r_term, r_trunc, r_info = res.step(np.zeros(1, np.float32))
+        _, r_reward, _r_term, _r_trunc, r_info = res.step(np.zeros(1, np.float32))
         assert r_info["base_torque"] == pytest.approx(float(action[0]) * env.unwrapped.params.max_torque, abs=1e-15)
         assert r_info["motor_torque"] == info["motor_torque"]
         assert r_reward == reward
