@@ -196,13 +196,12 @@ def sense(s: np.ndarray, p: np.ndarray, noise: float, obs: np.ndarray) -> None:
 
 @njit()
 def _reward(s: np.ndarray, w: np.ndarray, command: float) -> float:
-    """Negative weighted state deviation from the ideal body plus a small effort term (see gc_env.reward)."""
+    """Negative bounded weighted state deviation from the ideal body plus effort: -c / (1 + c) (see gc_env.reward)."""
     ea = (s[S_ACC] - s[S_AI]) / w[W_SACC]
     ev = (s[S_VZ] - s[S_VI]) / w[W_SVEL]
     ep = (s[S_Z] - s[S_ZI]) / w[W_SPOS]
-    return -(
-        w[W_ACC] * math.log1p(ea * ea) + w[W_VEL] * math.log1p(ev * ev) + w[W_POS] * math.log1p(ep * ep)
-    ) - w[W_EFFORT] * command * command
+    cost = w[W_ACC] * ea * ea + w[W_VEL] * ev * ev + w[W_POS] * ep * ep + w[W_EFFORT] * command * command
+    return -cost / (1.0 + cost)
 
 
 @njit()
@@ -320,8 +319,8 @@ def _step_one(
             finite = False
     if not finite:
         code = 3
-    if code != 0:
-        reward -= w[W_TERM]  # ending the episode early must never pay
+    if code != 0:  # ending early must never pay: the worst reward (-1) for each step of the episode left
+        reward -= max(w[W_TERM] - s[S_TIME], 0.0) * p[P_FS]
     return reward, code
 
 

@@ -93,9 +93,10 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``gc_env.reward``: ``-(w_a log(1 + (e_a/s_a)^2) + w_v log(1 + (e_v/s_v)^2) + w_p log(1 + (e_p/s_p)^2))
-    - w_u u^2`` on the acceleration, velocity and position error against the ideal body and the command ``u``,
-    minus ``termination`` (500) once on a terminated step, so that ending an episode early never pays.
+    ``gc_env.reward``: ``-c / (1 + c)`` with ``c = w_a (e_a/s_a)^2 + w_v (e_v/s_v)^2 + w_p (e_p/s_p)^2 + w_u u^2``,
+    the weighted squared acceleration, velocity and position error against the ideal body and the command ``u``
+    (scales 1 m/s^2, 0.1 m/s, 0.05 m): in (-1, 0], 0 for a perfect match.  A terminated step also costs -1 for every
+    step left of a 5 s episode, so ending early never pays.
 
     ## Starting State
 

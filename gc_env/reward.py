@@ -1,12 +1,14 @@
-"""The reward: negative weighted state deviation from the ideal body, plus a small effort term.
+"""The reward: the negative weighted state deviation from the ideal body plus a small effort term, bounded.
 
-    r = -( w_a * log(1 + (e_a / s_a)^2) + w_v * log(1 + (e_v / s_v)^2) + w_p * log(1 + (e_p / s_p)^2) )
-        - w_u * u^2  -  w_end [episode terminated this step]
+    c = w_a (e_a / s_a)^2 + w_v (e_v / s_v)^2 + w_p (e_p / s_p)^2 + w_u u^2
+    r = -c / (1 + c)                                  in (-1, 0]
 
-with ``e_a, e_v, e_p`` the payload's acceleration, velocity and position error against the ideal body at the
-end of the step and ``u`` the command in [-1, 1].  ``log(1 + x^2)`` is quadratic for errors below the scale and
-grows only logarithmically beyond it, so one large error (a slipped start, a drifted position) does not swamp the
-return.  The kernel evaluates it (``gc_env.dynamics._reward``); this module holds the weights.
+with ``e_a, e_v, e_p`` the payload's acceleration, velocity and position error against the ideal body at the end of
+the step and ``u`` the command in [-1, 1].  ``c / (1 + c)`` is the weighted squared deviation for small errors and
+saturates at 1 for large ones, so one large error (a slipped start, a drifted position) does not swamp the return.
+A terminated step (slack cable, end stop) also costs the worst reward, -1, for every step left of an
+``episode_seconds`` episode: crashing early never pays.  The kernel evaluates it (``gc_env.dynamics._reward``);
+this module holds the weights.
 """
 
 from __future__ import annotations
@@ -24,18 +26,17 @@ class RewardWeights:
     """Weights and scales of the reward (scales in SI units)."""
 
     acceleration: float = 1.0
-    velocity: float = 0.5
-    position: float = 0.2
+    velocity: float = 1.0
+    position: float = 1.0
     effort: float = 0.01
-    acceleration_scale: float = 0.5
+    acceleration_scale: float = 1.0
     """m/s^2"""
-    velocity_scale: float = 0.02
+    velocity_scale: float = 0.1
     """m/s"""
-    position_scale: float = 0.01
+    position_scale: float = 0.05
     """m"""
-    termination: float = 500.0
-    """subtracted once when the episode is terminated (slack cable, end stop): about the cost of the steps an
-    early end would otherwise save, so crashing never pays"""
+    episode_seconds: float = 5.0
+    """s: a terminated step costs -1 for every control step left of an episode this long"""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -49,11 +50,13 @@ class RewardWeights:
         return np.asarray(astuple(self), dtype=np.float64)
 
 
-def reward(acc_error, vel_error, pos_error, command, weights: RewardWeights = RewardWeights()):
-    """The reward of the module docstring, on numbers or arrays (a reference for tests and analysis)."""
+def reward(acc_error, vel_error, pos_error, command, weights: RewardWeights = RewardWeights()):  # noqa: ANN001, ANN201, B008
+    """The per-step reward of the module docstring on numbers or arrays (a reference for tests and analysis)."""
     w = weights
-    return -(
-        w.acceleration * np.log1p((np.asarray(acc_error) / w.acceleration_scale) ** 2)
-        + w.velocity * np.log1p((np.asarray(vel_error) / w.velocity_scale) ** 2)
-        + w.position * np.log1p((np.asarray(pos_error) / w.position_scale) ** 2)
-    ) - w.effort * np.asarray(command) ** 2
+    cost = (
+        w.acceleration * (np.asarray(acc_error) / w.acceleration_scale) ** 2
+        + w.velocity * (np.asarray(vel_error) / w.velocity_scale) ** 2
+        + w.position * (np.asarray(pos_error) / w.position_scale) ** 2
+        + w.effort * np.asarray(command) ** 2
+    )
+    return -cost / (1.0 + cost)

@@ -255,3 +255,32 @@ def test_vector_env_declares_autoreset_mode() -> None:
     assert obs.shape == (4, 5)
     obs, r, _term, _trunc, info = venv.step(np.zeros((4, 1), np.float32))
     assert r.shape == (4,) and info["tension"].shape == (4,)
+
+
+def test_reward_is_the_documented_function_of_the_errors() -> None:
+    from gc_env.reward import RewardWeights, reward
+
+    env = gym.make(ENV_ID, randomize=True)
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        action = rng.uniform(-0.2, 0.2, size=1)
+        _, r, term, _, info = env.step(action)
+        assert not term
+        expected = reward(info["payload_acc"] - info["ideal_acc"], info["payload_vel"] - info["ideal_vel"],
+                          info["payload_pos"] - info["ideal_pos"], float(action[0]), RewardWeights())  # fmt: skip
+        assert r == pytest.approx(float(expected), rel=1e-12, abs=1e-15)
+        assert -1.0 < r <= 0.0
+
+
+def test_terminating_costs_the_rest_of_the_episode() -> None:
+    env = gym.make(ENV_ID, scenario="rest")
+    env.reset(seed=0)
+    n = 0
+    while True:
+        _, r, term, _, info = env.step(np.array([0.5], np.float32))
+        n += 1
+        if term:
+            break
+    assert info["termination_reason"] == "end_stop"
+    assert r == pytest.approx(-(1150 - n), abs=1.0)  # plus the last step's own reward in (-1, 0]
