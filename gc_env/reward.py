@@ -50,9 +50,14 @@ class RewardWeights:
         return np.asarray(astuple(self), dtype=np.float64)
 
 
-def reward(acc_error, vel_error, pos_error, command, weights: RewardWeights = RewardWeights()):  # noqa: ANN001, ANN201, B008
+ArrayLike = float | np.ndarray
+
+
+def reward(
+    acc_error: ArrayLike, vel_error: ArrayLike, pos_error: ArrayLike, command: ArrayLike, weights: RewardWeights | None = None
+) -> ArrayLike:
     """The per-step reward of the module docstring on numbers or arrays (a reference for tests and analysis)."""
-    w = weights
+    w = RewardWeights() if weights is None else weights
     cost = (
         w.acceleration * (np.asarray(acc_error) / w.acceleration_scale) ** 2
         + w.velocity * (np.asarray(vel_error) / w.velocity_scale) ** 2
