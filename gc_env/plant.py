@@ -8,6 +8,8 @@ vector env seeded ``s`` reproduces a single env seeded ``s + b`` exactly.
 from __future__ import annotations
 
 import operator
+import time
+from typing import Any
 
 import numpy as np
 
@@ -21,11 +23,48 @@ __all__ = ["BLOCK", "PlantBatch"]
 #: control steps of scenario signals and noise precomputed at a time, per plant
 BLOCK = 256
 
-#: batches at least this large use the multi-threaded kernel
+#: batches at least this large may use the multi-threaded kernel (when it is the faster one, see _FasterKernel)
 PARALLEL_THRESHOLD = 256
 
 #: the INFO_KEYS entries of a state row given as a list
 _info_values = operator.itemgetter(*dyn._INFO_SLOTS)
+
+
+class _FasterKernel:
+    """Steps a large batch with whichever of the serial and the threaded kernel has lately been faster.
+
+    Threads pay off on idle cores (x2 at 1024 rigs on 2 cores), but when other processes load the cores (a sweep of
+    runs, a training job next door) OpenMP's spin-waiting barrier waits for descheduled threads and the threaded
+    kernel turns many times slower than the serial loop (x20 measured on 2 cores).  Both compute exactly the same
+    numbers, so only the time changes: each call is timed, and every ``PROBE_EVERY`` calls the other kernel gets
+    one call, whose time replaces its estimate."""
+
+    PROBE_EVERY = 500
+
+    def __init__(self) -> None:
+        self._kernels = (dyn.step_batch, dyn.step_batch_parallel)
+        self._cost = [0.0, 0.0]  # recent seconds per call, serial and threaded
+        self._calls = [0, 0]
+        self._best = 1
+        self._since_probe = 0
+
+    def __call__(self, *args: Any) -> None:
+        k = self._best
+        self._since_probe += 1
+        probe = self._calls[1 - k] < 2 or self._since_probe >= self.PROBE_EVERY
+        if probe:
+            k = 1 - k
+            self._since_probe = 0
+        start = time.perf_counter()
+        self._kernels[k](*args)
+        elapsed = time.perf_counter() - start
+        self._calls[k] += 1
+        if self._calls[k] == 1:  # the first call loads (or compiles) the kernel and starts the threads
+            return
+        cost = self._cost[k]
+        self._cost[k] = elapsed if probe or self._calls[k] == 2 else cost + 0.25 * (elapsed - cost)
+        if min(self._calls) >= 2:
+            self._best = 0 if self._cost[0] <= self._cost[1] else 1
 
 
 class PlantBatch:
@@ -90,7 +129,7 @@ class PlantBatch:
         self._loaded = np.zeros(num, dtype=bool)  # plants whose payload picks up a load (scenarios.Overload)
         self._extra_mass = np.zeros((num, BLOCK))  # the load at each step of the block, kg
         self._own_mass = np.zeros(num)  # the payload's own mass, kg
-        self._kernel = dyn.step_batch_parallel if num >= PARALLEL_THRESHOLD else dyn.step_batch
+        self._kernel = _FasterKernel() if num >= PARALLEL_THRESHOLD else dyn.step_batch
 
     # --- episodes ---
 
