@@ -148,7 +148,8 @@ class GravityCompensationVectorEnv(VectorEnv):
             code[resets] = 0
         reward[~np.isfinite(reward)] = -1e3
         terminated = code != 0
-        truncated = ~terminated & (self._steps >= self.max_episode_steps) if self.max_episode_steps else np.zeros_like(terminated)
+        # as gym.make's TimeLimit (and CartPoleVectorEnv): the time limit truncates whether or not the step also terminated
+        truncated = self._steps >= self.max_episode_steps if self.max_episode_steps else np.zeros_like(terminated)
         self._autoreset = terminated | truncated
         return self._observations(), reward, terminated, truncated, self._infos(code)
 
