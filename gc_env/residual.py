@@ -27,6 +27,7 @@ RESIDUAL_OBS_NAMES = (
     "encoder_position",  # / half_stroke
     "last_total_command",  # in [-1, 1] of max_torque
     "last_residual",  # the agent's last action, in [-1, 1]
+    "applied_residual",  # the low-passed residual the motor gets, in [-1, 1] of residual_torque
     *(f"tension_error_lag{k}" for k in range(1, HISTORY + 1)),
     *(f"velocity_lag{k}" for k in range(1, HISTORY + 1)),
     "filtered_tension_error",  # (filtered tension - reference) / 0.2 N, the PI's input
@@ -43,12 +44,13 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     The rig of :class:`gc_env.GravityCompensationEnv` with the paper's controller in the loop: every step the
     base controller (Butterworth filter + PI + offset buffer, ``base="pi"``; or with the fuzzy friction compensator,
     ``base="pi_fuzzy"``) computes its torque from the sensors, the agent's action in [-1, 1] is scaled to
-    ``+/- residual_torque`` N m and added, and the sum saturates at the motor limit.  The question it poses: can an
+    ``+/- residual_torque`` N m, low-passed (first order, ``residual_time_constant``) and added, and the sum
+    saturates at the motor limit.  The question it poses: can an
     agent learn the friction (and inertia) compensation the fuzzy system was designed for?
 
     ## Action Space
 
-    ``Box(-1, 1, (1,), float32)``: residual torque / ``residual_torque`` (0.02 N m by default, three times the
+    ``Box(-1, 1, (1,), float32)``: residual torque / ``residual_torque`` (0.01 N m by default, 1.5 times the
     nominal breakaway torque).  Clipped if out of range; NaN/inf raise ``ValueError``.
 
     ## Observation Space
@@ -65,16 +67,17 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     | 3 | encoder position | half_stroke |
     | 4 | last total command (base + residual, saturated) | max_torque |
     | 5 | last residual action | 1 |
-    | 6-9 | tension error 1-4 samples ago | 0.2 N |
-    | 10-13 | velocity estimate 1-4 samples ago | 0.2 m/s |
-    | 14 | base controller's filtered tension - reference | 0.2 N |
-    | 15 | base controller's PI torque (integral state) | residual_torque |
-    | 16 | offset buffer - nominal imbalance torque | residual_torque |
-    | 17 | fuzzy friction compensation torque (0 with ``base="pi"``) | residual_torque |
+    | 6 | applied (low-passed) residual | residual_torque |
+    | 7-10 | tension error 1-4 samples ago | 0.2 N |
+    | 11-14 | velocity estimate 1-4 samples ago | 0.2 m/s |
+    | 15 | base controller's filtered tension - reference | 0.2 N |
+    | 16 | base controller's PI torque (integral state) | residual_torque |
+    | 17 | offset buffer - nominal imbalance torque | residual_torque |
+    | 18 | fuzzy friction compensation torque (0 with ``base="pi"``) | residual_torque |
 
     ## Rewards
 
-    The base env's reward minus ``smoothness * (a_n - a_{n-1})^2`` on the residual action (default 0.1): a
+    The base env's reward minus ``smoothness * (a_n - a_{n-1})^2`` on the residual action (default 1.0): a
     chattering residual rings the lightly damped cable modes.  With a zero residual the reward is the base env's.
 
     ## Starting State, Episode End
@@ -92,8 +95,9 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         base: str = "pi",
-        residual_torque: float = 0.02,
-        smoothness: float = 0.1,
+        residual_torque: float = 0.01,
+        residual_time_constant: float = 0.02,
+        smoothness: float = 1.0,
         params: PlantParams | None = None,
         scenario: Scenario | str = "random",
         randomize: bool = False,
@@ -112,6 +116,11 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         if not (isinstance(smoothness, (int, float)) and 0 <= smoothness < 1e6):
             raise ValueError(f"smoothness={smoothness!r} must be a non-negative number")
         self.smoothness = float(smoothness)
+        if not (isinstance(residual_time_constant, (int, float)) and 0 <= residual_time_constant <= 1.0):
+            raise ValueError(f"residual_time_constant={residual_time_constant!r} must be a number in [0, 1] s")
+        dt = (params or PlantParams()).sample_period
+        #: weight of the new action in the residual's first-order low-pass (1 = no filter)
+        self._blend = 1.0 - float(np.exp(-dt / residual_time_constant)) if residual_time_constant > 0 else 1.0
         self.inner = GravityCompensationEnv(
             params=params,
             scenario=scenario,
@@ -138,6 +147,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._velocities = np.zeros(HISTORY + 1)
         self._last_total = 0.0
         self._last_residual = 0.0
+        self._applied = 0.0
         self._base_command = 0.0
 
     @property
@@ -164,6 +174,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
                 obs[2] / self.params.half_stroke,
                 self._last_total,
                 self._last_residual,
+                self._applied,
             ]
         )
         c = self.controller.internal_state()[0]  # columns: baselines.pi.INTERNAL_STATE_NAMES
@@ -187,6 +198,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self._velocities[:] = 0.0
         self._last_total = float(obs[4])
         self._last_residual = 0.0
+        self._applied = 0.0
         base, _ = self.controller.predict(obs, deterministic=True)
         self._base_command = float(np.asarray(base).reshape(-1)[0])
         info = dict(info, base_torque=self._base_command * self.params.max_torque, residual_torque=0.0)
@@ -196,7 +208,9 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         residual = float(check_action(action, 1)[0])
         tmax = self.params.max_torque
         base_torque = self._base_command * tmax
-        residual_torque = residual * self.residual_torque
+        # a first-order low-pass keeps the residual's energy below the cable modes (18-28 Hz)
+        self._applied += self._blend * (residual - self._applied)
+        residual_torque = self._applied * self.residual_torque
         total = float(np.clip(self._base_command + residual_torque / tmax, -1.0, 1.0))  # exact when residual = 0
         obs, reward, terminated, truncated, info = self.inner.step(np.array([total]))
         # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change

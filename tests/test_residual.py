@@ -49,7 +49,7 @@ def test_zero_residual_is_the_base_controller(base: str, controller: type) -> No
 
 
 def test_residual_torque_is_scaled_added_and_saturated() -> None:
-    res = gym.make(RESIDUAL_ID, residual_torque=0.02, scenario="rest").unwrapped
+    res = gym.make(RESIDUAL_ID, residual_torque=0.02, residual_time_constant=0.0, scenario="rest").unwrapped
     res.reset(seed=0)
     _, _, _, _, info = res.step(np.array([0.5], np.float32))
     assert info["residual_torque"] == pytest.approx(0.01)
@@ -107,3 +107,15 @@ def test_bad_base_is_rejected() -> None:
         gym.make(RESIDUAL_ID, base="pid")
     with pytest.raises(ValueError, match="residual_torque"):
         gym.make(RESIDUAL_ID, residual_torque=-1.0)
+
+
+def test_residual_is_low_passed_with_its_time_constant() -> None:
+    tau = 0.02
+    res = gym.make(RESIDUAL_ID, residual_torque=0.01, residual_time_constant=tau, scenario="rest").unwrapped
+    res.reset(seed=0)
+    dt = res.params.sample_period
+    for n in range(1, 30):
+        _, _, _, _, info = res.step(np.ones(1, np.float32))
+        assert info["residual_torque"] == pytest.approx(0.01 * (1 - np.exp(-n * dt / tau)), rel=1e-9)
+    with pytest.raises(ValueError, match="residual_time_constant"):
+        gym.make(RESIDUAL_ID, residual_time_constant=-1.0)
