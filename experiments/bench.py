@@ -1,10 +1,11 @@
 """Speed of the simulation against Gymnasium's own envs, measured side by side in one run (issue 4).
 
     python -m experiments.bench            # about 5 min on 2 cores
-    python -m experiments.bench --quick    # smoke run, under a minute
+    python -m experiments.bench --quick    # smoke run, about a minute
 
-Every figure is the median of ``--repeats`` runs, and the cases are interleaved: each repeat runs every case once,
-the order reversed on odd repeats, so a load spike on a shared machine hits all of them alike.  Ratios are medians
+Every figure is the median of ``--repeats`` runs (of 4x as many shorter ones for the single envs), and the cases are
+interleaved: each repeat runs every case once, the order reversed on odd repeats, so a load spike on a shared
+machine hits all of them alike.  Ratios are medians
 of the per-repeat ratios of cases measured next to each other.  Episode ends are included everywhere (reset
 costs are part of a training loop), and the number of steps per episode during the measurement is reported with
 each rate, since the action policy decides it:
@@ -64,6 +65,8 @@ EPISODE = gc_env.EPISODE_STEPS
 VECTOR_SIZES = (1, 64, 1024)
 SUBSTEPS = (2, 4, 8, 16, 32)
 TARGET_SINGLE = 1.0
+#: the single-env figures take this many short runs per repeat
+SINGLE_ROUNDS = 4
 TARGET_VECTOR = 0.2
 TARGET_ENV_FRACTION = 0.10
 
@@ -198,7 +201,8 @@ def paired_ratio(a: Case, b: Case) -> float:
 
 def bench_single(args: Args, bar: tqdm, rng: np.random.Generator) -> dict[str, Any]:
     """Table 1: single envs through gym.make, Pendulum-v1 side by side."""
-    steps = EPISODE * (3 if args.quick else 20)
+    # short runs, many of them: finer interleaving makes the paired ratios robust to the machine's slow phases
+    steps = EPISODE * (2 if args.quick else 4)
     max_seconds = 1.0 if args.quick else 3.0
     base = gym.make(BASE_ID)
     hold = hold_command(base.unwrapped.params)
@@ -215,7 +219,7 @@ def bench_single(args: Args, bar: tqdm, rng: np.random.Generator) -> dict[str, A
             cases.append(Case(f"{name} {policy}", partial(single_env_rate, env, acts, args.seed, max_seconds)))
     for env in envs.values():  # compile, fill caches
         single_env_rate(env, _actions("random", 200, None, rng, 0.0), args.seed)
-    interleave(cases, args.repeats, bar)
+    interleave(cases, SINGLE_ROUNDS * args.repeats, bar)
     resets = {name: reset_seconds(env, 5 if args.quick else 20, args.seed) for name, env in envs.items()}
     pend = cases[0]
     rows = []
@@ -527,7 +531,8 @@ def report(res: dict[str, Any]) -> str:
         f"{m['cores']} cores ({m['usable_cores']} usable), {m['processor']}, {m['platform']}; numba {m['numba']} "
         f"({m['numba_threading_layer']}, {m['numba_threads']} threads), numpy {m['numpy']}, gymnasium {m['gymnasium']}.",
         f"Load average before / after: {res['load_before']:.2f} / {res['load_after']:.2f}. "
-        f"Medians of {res['args']['repeats']} interleaved repeats; wall time {res['wall_s']:.0f} s.",
+        f"Medians of {res['args']['repeats']} interleaved repeats ({SINGLE_ROUNDS * res['args']['repeats']} shorter ones "
+        f"for the single envs); wall time {res['wall_s']:.0f} s.",
         "",
         "## 1. Single env, through gym.make (wrappers included), episode ends included",
         "",
@@ -666,7 +671,7 @@ def run(args: Args) -> dict[str, Any]:
     res: dict[str, Any] = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(args).items()}}
     res["load_before"] = os.getloadavg()[0]
     start = time.perf_counter()
-    n_single = args.repeats * (5 if RESIDUAL_ID in gym.registry else 3)
+    n_single = SINGLE_ROUNDS * args.repeats * (5 if RESIDUAL_ID in gym.registry else 3)
     n_vector = args.repeats * 3 * len(args.sizes)
     n_scaling = len(SUBSTEPS) * len(args.sizes) + 1
     n_sb3 = 0 if args.skip_sb3 else 2 * (2 if RESIDUAL_ID in gym.registry else 1)
