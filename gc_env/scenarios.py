@@ -332,30 +332,39 @@ class RandomMotion(Scenario):
         # multiples of h, so a balanced push sampled at the substeps is still balanced: no net impulse, and the ideal
         # body does not pick up a residual velocity (and drift) at every push over long runs.
         h = params.sample_period / params.substeps
+        # rng.choice(3, p=probs) and rng.uniform(lo, hi) spelled out as numpy computes them (the same draws, the same
+        # numbers), without their per-call overhead: hundreds of segments are drawn at every reset
+        cdf = probs.cumsum()
+        cdf /= cdf[-1]
+        draw = rng.random
+
+        def uniform(lo: float, hi: float) -> float:
+            return lo + (hi - lo) * draw()
+
         starts, periods, kinds, amps = [], [], [], []
         t = self.first_rest
         pos = 0.0
         while t < self.duration:
             t = (math.floor(t / h) + 0.5) * h
-            kind = int(rng.choice(3, p=probs))
-            amp = float(rng.uniform(self.min_force, self.max_push if kind == 1 else self.max_force))
+            kind = int(cdf.searchsorted(draw(), side="right"))
+            amp = uniform(self.min_force, self.max_push if kind == 1 else self.max_force)
             if kind == 0:  # minimum-jerk move to a random target
-                target = float(rng.uniform(-lim, lim))
+                target = uniform(-lim, lim)
                 dist = target - pos
-                dur = float(rng.uniform(*self.move_duration))
+                dur = uniform(*self.move_duration)
                 dur = max(dur, math.sqrt(_MIN_JERK_PEAK * abs(dist) * m / self.max_force))  # peak force <= max_force
                 dur = math.ceil(dur / h) * h
                 amp = dist
                 pos = target
             else:
                 if kind == 1:  # +A for d, then -A for d: displacement A d^2 / m
-                    dur = max(round(float(rng.uniform(*self.push_duration)) / h), 1) * h
+                    dur = max(round(uniform(*self.push_duration) / h), 1) * h
                     disp = amp * dur * dur / m
                     dur = 2 * dur
                 else:  # triangle-wave ramp of period P: displacement c A P^2 / m
-                    dur = max(round(float(rng.uniform(*self.ramp_period)) / h), 1) * h
+                    dur = max(round(uniform(*self.ramp_period) / h), 1) * h
                     disp = _TRIANGLE_DISPLACEMENT * amp * dur * dur / m
-                sign = 1.0 if rng.uniform() < 0.5 else -1.0
+                sign = 1.0 if draw() < 0.5 else -1.0
                 if abs(pos + sign * disp) > lim:
                     sign = -sign
                 if abs(pos + sign * disp) > lim:  # too big either way: shrink the amplitude
@@ -369,7 +378,7 @@ class RandomMotion(Scenario):
             periods.append(dur)
             kinds.append(kind)
             amps.append(amp)
-            t += dur + float(rng.uniform(*self.rest))
+            t += dur + uniform(*self.rest)
         st = np.asarray(starts + [math.inf])
         pe = np.asarray(periods + [1.0])
         ki = np.asarray(kinds + [-1])
