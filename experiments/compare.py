@@ -217,18 +217,18 @@ def evaluate(cases: list[Case], entries: list[Entry], progress: bool = True) -> 
     return rows, traces
 
 
-def mean_ci(values: list[float]) -> tuple[float, float, float]:
-    """Mean and a 95% t-interval (NaN-aware); a NaN friction (never moved) counts as the ramp's limit."""
+def mean_ci(values: list[float], resamples: int = 2000) -> tuple[float, float, float]:
+    """Mean and a 95% bootstrap percentile interval over the cases (NaNs, i.e. not measurable, are left out)."""
     x = np.asarray([v for v in values if not math.isnan(v)], dtype=float)
     if x.size == 0:
         return math.nan, math.nan, math.nan
     m = float(x.mean())
     if x.size < 2:
         return m, m, m
-    from scipy import stats
-
-    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
-    return m, m - half, m + half
+    rng = np.random.default_rng(0)
+    means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return m, float(lo), float(hi)
 
 
 COLUMNS = (
@@ -400,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
     text = [
         "# Controller comparison on the held-out suite",
         "",
-        f"{len(cases)} cases x {len(entries)} controllers; mean [95% interval] over the cases. Step metrics over 1 s "
+        f"{len(cases)} cases x {len(entries)} controllers; mean [95% bootstrap interval] over the cases. Step metrics over 1 s "
         "after the step; static friction from slow ramps (force when the payload first exceeds 1 mm/s).",
         "",
         "## All cases",

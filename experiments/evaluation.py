@@ -162,11 +162,15 @@ def apparent_static_friction(traj: Trajectory, threshold: float = MOVE_THRESHOLD
     """External force (N) when the payload first moves faster than ``threshold`` m/s (NaN if it never does).
 
     Meant for a slow force ramp (``gc_env.scenarios.ramp``): the force a robot must exert before the payload moves.
+    NaN too if the payload moves before any force acts (a controller that shakes it has no static friction to show).
     """
     moving = np.flatnonzero(np.abs(traj.info["payload_vel"]) > threshold)
     if moving.size == 0:
         return float("nan")
-    return float(abs(traj.info["external_force"][moving[0]]))
+    force = float(abs(traj.info["external_force"][moving[0]]))
+    if force == 0.0:  # moving before any force is applied: the controller itself moves the payload, nothing to measure
+        return float("nan")
+    return force
 
 
 def rms_torque(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
