@@ -87,9 +87,11 @@ class SeedCycle:
 
 
 def _git_commit() -> str:
+    """HEAD, with ``+dirty`` when tracked files differ from it."""
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() or "unknown"
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain", "-uno"], cwd=ROOT, capture_output=True, text=True, timeout=5)
+        return (head.stdout.strip() or "unknown") + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -171,6 +173,7 @@ def train(args: Args) -> Path:
             CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model"),
         ]
     )
+    commit = _git_commit()  # the code the run starts from (the tree may change while it trains)
     start = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=args.progress)
     wall = time.perf_counter() - start
@@ -183,7 +186,7 @@ def train(args: Args) -> Path:
         "timesteps": timesteps,
         "wall_time_s": round(wall, 1),
         "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
-        "git_commit": _git_commit(),
+        "git_commit": commit,
         "command": command_line(args),
         "policy_kwargs": hyper.get("policy_kwargs", "dict()"),
         "use_sde": bool(hyper.get("use_sde", False)),
