@@ -344,6 +344,23 @@ def plot_bars(summary: dict[str, dict[str, tuple]], out: Path) -> Path:
     return path
 
 
+def _reference_returns(episodes: int = 5) -> list[tuple[str, float, str]]:
+    """Returns of the classical controllers on the EvalCallback's episodes (``agents.train``: seeds EVAL_SEED + k,
+    randomised plants), the lines a learning curve must cross."""
+    import baselines
+    from agents.config import EVAL_SEED
+
+    out = []
+    for label, cls, style in (("PI (zero residual)", baselines.PIController, "--"),
+                              ("PI + fuzzy (paper)", baselines.PaperController, ":")):  # fmt: skip
+        total = 0.0
+        for k in range(episodes):
+            env = gym.make("gc_env/GravityCompensation-v0", randomize=True)
+            total += float(ev.rollout(env, cls(env), seed=EVAL_SEED + k).reward.sum())
+        out.append((label, total / episodes, style))
+    return out
+
+
 def plot_learning_curves(out: Path) -> Path | None:
     """Learning curves (EvalCallback on held-out seeds) of the shipped agents and their sibling seeds."""
     import json
@@ -367,6 +384,8 @@ def plot_learning_curves(out: Path) -> Path | None:
         x = xs[0][:n]
         (line,) = ax.plot(x, ys.mean(axis=0), label=f"{group} ({len(runs)} seeds)")
         ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
+    for label, value, style in _reference_returns():
+        ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("mean episode return (held-out eval seeds)")
     ax.legend(fontsize=8)
