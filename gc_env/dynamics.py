@@ -372,7 +372,11 @@ def step_batch_parallel(
     reward: np.ndarray,
     code: np.ndarray,
 ) -> None:
-    """``step_batch`` with the batch spread over threads (large batches)."""
+    """``step_batch`` with the batch spread over threads (large batches).
+
+    The loop is spelled out twice on purpose: numba fixes ``parallel`` per compiled function, and one Python function
+    compiled under both flags would share one on-disk cache entry.  The physics lives once, in ``_step_one``.
+    """
     for b in prange(state.shape[0]):
         c = cursor[b]
         r, k = _step_one(
