@@ -1,0 +1,49 @@
+"""Ship a finished training run as a pretrained agent (weights-only ``.pt`` + metadata ``.json``).
+
+    python -m agents.ship runs/ResidualGravityCompensation-v0_sac_s3_<time> sac_residual_long
+
+Loads the run's ``model.zip`` (a Stable-Baselines3 archive with pickled objects: only for runs you made yourself)
+and writes ``agents/pretrained/<name>.{pt,json}`` with the run's ``meta.json``, exactly as ``--save-as`` would have.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from agents.pretrained import PRETRAINED_DIR, save_pretrained
+
+__all__ = ["main", "ship"]
+
+
+def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR) -> Path:
+    """Write the run's final model as the shipped agent ``name``; returns the weights file."""
+    import stable_baselines3 as sb3
+
+    meta_path = run_dir / "meta.json"
+    model_path = run_dir / "model.zip"
+    if not meta_path.is_file() or not model_path.is_file():
+        raise FileNotFoundError(f"{run_dir} is not a finished run (needs meta.json and model.zip)")
+    meta = json.loads(meta_path.read_text())
+    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[meta["algo"]]
+    model = cls.load(model_path, device="cpu")
+    meta["command"] = f"{meta['command']} --save-as {name}" if "--save-as" not in meta["command"] else meta["command"]
+    return save_pretrained(model, name, meta, directory)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.ship", description=__doc__.split("\n")[0])
+    parser.add_argument("run_dir", type=Path, help="a run directory written by agents.train")
+    parser.add_argument("name", help="the shipped agent's name")
+    args = parser.parse_args(argv)
+    path = ship(args.run_dir, args.name)
+    print(f"wrote {path} and {path.with_suffix('.json')}")
+    return 0
+
+
+if __name__ == "__main__":
+    from experiments.cli import run_cli
+
+    sys.exit(run_cli(main))
