@@ -113,3 +113,21 @@ def test_compare_quick_runs(tmp_path: Path) -> None:
         assert name in text
     assert (tmp_path / "results.csv").exists() and (tmp_path / "bars.png").exists()
     shutil.rmtree(tmp_path)
+
+
+def test_train_cli_writes_a_run_that_ships_and_loads(tmp_path: Path) -> None:
+    """The whole path: agents.train (tiny budget) -> run directory -> agents.ship -> load_pretrained."""
+    from agents.ship import ship
+    from agents.train import parse_args, train
+
+    args = parse_args(["--algo", "td3", "--seed", "5", "--timesteps", "200", "--eval-freq", "100",
+                       "--eval-episodes", "1", "--run-root", str(tmp_path / "runs"), "--no-progress"])  # fmt: skip
+    run_dir = train(args)
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["seed"] == 5 and meta["timesteps"] == 200 and meta["git_commit"]
+    assert (run_dir / "config.yaml").exists() and (run_dir / "evaluations.npz").exists()
+    ship(run_dir, "tiny", directory=tmp_path)
+    agent = load_pretrained("tiny", directory=tmp_path)
+    assert "--save-as tiny" in agent.meta["command"]
+    obs, _ = agent.make_env().reset(seed=0)
+    assert agent.predict(obs)[0].shape == (1,)
