@@ -25,7 +25,9 @@ def collect(root: Path) -> dict[str, list[dict]]:
         curve = meta.get("learning_curve")
         if not curve:
             continue
-        label = f"{meta['algo'].upper()} on {meta['env_id'].split('/')[-1]}"
+        base = meta.get("env_kwargs", {}).get("base")
+        env = meta["env_id"].split("/")[-1] + (f", base={base}" if base else "")
+        label = f"{meta['algo'].upper()} on {env}, {meta['timesteps']:,} steps"
         groups.setdefault(label, []).append(
             {"seed": meta["seed"], "command": meta["command"], "wall_time_s": meta["wall_time_s"], **curve}
         )
