@@ -400,21 +400,12 @@ def _plot_root_locus(out: Path, p: PlantParams, design: Any) -> None:
 def _plot_fuzzy(out: Path, env: gym.Env) -> None:
     import matplotlib.pyplot as plt
 
+    from experiments.analysis import figure_15  # the one gain-surface figure, shared with the analysis command
+
     fz = FuzzyFrictionCompensator(env)
     s = fz.sets
     p = fz.params
-    v = np.linspace(-3 * s.velocity_width, 3 * s.velocity_width, 61)
-    tau = np.linspace(-1.2 * s.torque_big * 1.5, 1.2 * s.torque_big * 1.5, 81)
-    surf = fz.surface(v, tau)
-    vv, tt = np.meshgrid(v, tau, indexing="ij")
-    fig = plt.figure(figsize=(7, 5.5))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(1e3 * vv, 1e3 * tt, 1e3 * surf, cmap="coolwarm", lw=0, antialiased=True)
-    ax.set_xlabel("velocity (mm/s)")
-    ax.set_ylabel("applied torque (mN m)")
-    ax.set_zlabel("compensation (mN m)")
-    ax.set_title("Fig. 15: fuzzy gain surface")
-    fig.tight_layout()
+    fig = figure_15(p)
     fig.savefig(out / "fig15_fuzzy_surface.png", dpi=120)
     plt.close(fig)
 

@@ -102,6 +102,12 @@ def perturb(plant: PlantBatch, p: PlantParams, stretch: float, velocity: float, 
     """Kick plant 0 out of equilibrium: extra pulley angle (``stretch`` m of cable), a common velocity and
     per-body velocity differences (m/s) that excite the cable modes."""
     s = plant.state[0]
+    if p.cable_model == "rigid":  # one body: a common velocity only
+        v = velocity + spread[0]
+        s[dyn.S_VZ] += v
+        s[dyn.S_VY] += v
+        s[dyn.S_W] += v / p.pulley_radius
+        return
     s[dyn.S_TH] += stretch / p.pulley_radius
     s[dyn.S_VZ] += velocity + spread[0]
     s[dyn.S_W] += (velocity + spread[1]) / p.pulley_radius
@@ -111,10 +117,10 @@ def perturb(plant: PlantBatch, p: PlantParams, stretch: float, velocity: float, 
 def settle_exactly(plant: PlantBatch, p: PlantParams) -> float:
     """Put elastic plant 0 in exact equilibrium and return the command that holds it there.
 
-    ``dynamics.initial_state`` stretches the counterweight cable for its length at ``y = z0`` rather than at the
-    stretched ``y`` (2.4 mN off on the default rig, nothing once friction holds the pulley); a frictionless rig
-    would slowly run away on that.  Here the counterweight's stretch is solved at its own length and the motor
-    torque balances the pulley exactly: ``R (EA e1 / L1 - EA e2 / L2)``.
+    ``dynamics.initial_state`` balances the bodies but holds the motor at the nominal imbalance torque, while the
+    pulley feels ``EA e / L`` of each segment (second order in the strain apart from the bodies' force); friction
+    absorbs the difference, a frictionless rig would slowly run away on it.  Here the motor torque balances the
+    pulley exactly: ``R (EA e1 / L1 - EA e2 / L2)``.
     """
     s = plant.state[0]
     r, ea = p.pulley_radius, p.cable_axial_stiffness
@@ -184,12 +190,7 @@ def test_energy_is_conserved_without_friction_and_damping(
     initial motion and (constant) motor torque on top of the one that holds the masses."""
     p = stable_params(cable_model=cable, **rig, **CONSERVATIVE)
     plant = batch(p, sc.rest())
-    if cable == "elastic":
-        perturb(plant, p, stretch, velocity, spread)
-    else:
-        v = velocity + spread[0]
-        plant.state[0, [dyn.S_VZ, dyn.S_VY]] = v
-        plant.state[0, dyn.S_W] = v / p.pulley_radius
+    perturb(plant, p, stretch, velocity, spread)
     command = hold(p) + torque / p.max_torque
     assume(abs(command) < 1.0)
     states, work, codes = run_recording(plant, command, 1150)
@@ -245,12 +246,7 @@ def test_damping_and_friction_never_add_energy(
         coulomb_friction=0.5 * friction, gauge_noise=0.0, motor_time_constant=0.0, **rig,
     )  # fmt: skip
     plant = batch(p, sc.rest())
-    if cable == "elastic":
-        perturb(plant, p, stretch, velocity, spread)
-    else:
-        v = velocity + spread[0]
-        plant.state[0, [dyn.S_VZ, dyn.S_VY]] = v
-        plant.state[0, dyn.S_W] = v / p.pulley_radius
+    perturb(plant, p, stretch, velocity, spread)
     states, work, codes = run_recording(plant, hold(p), 1150)
     end = int(np.argmax(codes != 0)) if codes.any() else len(codes)
     assume(end > 100)
