@@ -16,7 +16,7 @@ import numpy as np
 from . import dynamics as dyn
 from .params import PlantParams, Randomization
 from .reward import RewardWeights
-from .scenarios import Profile, Scenario, SensorFault
+from .scenarios import Profile, Scenario, SensorFault, _ones, _zeros
 
 __all__ = ["BLOCK", "PlantBatch"]
 
@@ -109,6 +109,7 @@ class PlantBatch:
         self.weights = reward_weights.as_array()
         n = params.substeps
         self.dt_sub = params.sample_period / n
+        self._offsets = np.arange(BLOCK * n) * self.dt_sub  # substep times within a block, s
         self.state = np.zeros((num, dyn.STATE_SIZE))
         self.params = np.tile(dyn.pack_params(params), (num, 1))
         self.force = np.zeros((num, BLOCK, n))
@@ -173,12 +174,15 @@ class PlantBatch:
         """Precompute the next BLOCK control steps of plant ``b``'s signals."""
         p = self.episode_params[b]
         n = self.force.shape[2]
-        t = self.block_start[b] + np.arange(BLOCK * n) * self.dt_sub
+        t = self.block_start[b] + self._offsets
         profile = self.profiles[b]
         self.force[b] = np.asarray(profile.force(t), dtype=np.float64).reshape(BLOCK, n)
-        share = np.asarray(profile.share(t), dtype=np.float64)
-        self.support[b] = (share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity).reshape(BLOCK, n)
-        self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
+        constant_share = profile.share is _zeros
+        if not constant_share or self.block_start[b] == 0.0:  # a constant support is written once per episode
+            share = 0.0 if constant_share else np.asarray(profile.share(t), dtype=np.float64).reshape(BLOCK, n)
+            self.support[b] = share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity
+        if profile.motor_gain is not _ones or self.block_start[b] == 0.0:
+            self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
         if profile.extra_mass is not None:  # held over each control period, from its start
             self._extra_mass[b] = np.asarray(profile.extra_mass(t[::n]), dtype=np.float64)
         rng = self.rngs[b]

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import njit
 from .params import PlantParams
 
 __all__ = [
@@ -273,11 +274,6 @@ class SensorFault(Scenario):
 _MIN_JERK_PEAK = 10.0 / math.sqrt(3.0)
 
 
-def _min_jerk_acc(s: np.ndarray) -> np.ndarray:
-    """Second derivative of the minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1]."""
-    return 60 * s - 180 * s**2 + 120 * s**3
-
-
 def _triangle(s: np.ndarray) -> np.ndarray:
     """One period of a triangle wave on s in [0, 1): 0 -> 1 -> -1 -> 0 (zero mean, zero first moment of v)."""
     return np.where(s < 0.25, 4 * s, np.where(s < 0.75, 2 - 4 * s, 4 * s - 4))
@@ -325,44 +321,67 @@ class RandomMotion(Scenario):
             raise ValueError(f"weights={self.weights!r} must be non-negative with a positive sum")
 
     def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
-        m = params.payload_mass
-        lim = min(self.max_displacement, 0.9 * params.half_stroke)
-        probs = np.asarray(self.weights, dtype=float) / sum(self.weights)
+        # the motion draws from its own generator, seeded by one draw of ``rng``, and is generated lazily as the
+        # episode reaches it: an episode costs what it uses, and the segments do not depend on how far ahead, or in
+        # what chunks, anyone asks for the force
+        child = np.random.default_rng(int(rng.integers(1 << 63)))
+        return Profile(force=_MotionForce(self, params, child), initial_position=self.initial_position)
+
+
+class _MotionForce:
+    """The force profile of one realised :class:`RandomMotion`: segments (start, duration, kind, amplitude) drawn
+    on demand, evaluated by the compiled :func:`_segment_force`."""
+
+    #: seconds of motion drawn beyond the latest time asked for
+    LOOKAHEAD = 5.0
+
+    def __init__(self, motion: RandomMotion, params: PlantParams, rng: np.random.Generator) -> None:
+        self.motion = motion
+        self.mass = params.payload_mass
+        self.lim = min(motion.max_displacement, 0.9 * params.half_stroke)
         # Segment edges sit half-way between the plant's force samples (every substep h) and durations are whole
         # multiples of h, so a balanced push sampled at the substeps is still balanced: no net impulse, and the ideal
         # body does not pick up a residual velocity (and drift) at every push over long runs.
-        h = params.sample_period / params.substeps
-        # rng.choice(3, p=probs) and rng.uniform(lo, hi) spelled out as numpy computes them (the same draws, the same
-        # numbers), without their per-call overhead: hundreds of segments are drawn at every reset
-        cdf = probs.cumsum()
-        cdf /= cdf[-1]
-        draw = rng.random
+        self.h = params.sample_period / params.substeps
+        probs = np.asarray(motion.weights, dtype=float) / sum(motion.weights)
+        self.cdf = probs.cumsum()
+        self.cdf /= self.cdf[-1]
+        self.draw = rng.random
+        self.t = motion.first_rest  # where the next segment may start
+        self.pos = 0.0  # the ideal body's position at the end of the segments drawn so far (from its start)
+        self.segments = np.empty((0, 4))  # rows: start, duration, kind, amplitude; a sentinel row closes the table
+        self._rows: list[tuple[float, float, float, float]] = []
+        self._extend(0.0)
 
-        def uniform(lo: float, hi: float) -> float:
-            return lo + (hi - lo) * draw()
+    def _uniform(self, lo: float, hi: float) -> float:
+        return lo + (hi - lo) * self.draw()
 
-        starts, periods, kinds, amps = [], [], [], []
-        t = self.first_rest
-        pos = 0.0
-        while t < self.duration:
+    def _extend(self, until: float) -> None:
+        """Draw segments until the motion is known up to ``until`` (+ LOOKAHEAD) s or its ``duration`` ends."""
+        mo, h, m, lim, draw, uniform = self.motion, self.h, self.mass, self.lim, self.draw, self._uniform
+        horizon = min(until + self.LOOKAHEAD, mo.duration)
+        t, pos = self.t, self.pos
+        # rng.choice(3, p=probs) and rng.uniform(lo, hi) spelled out as numpy computes them, without their per-call
+        # overhead
+        while t < horizon:
             t = (math.floor(t / h) + 0.5) * h
-            kind = int(cdf.searchsorted(draw(), side="right"))
-            amp = uniform(self.min_force, self.max_push if kind == 1 else self.max_force)
+            kind = int(self.cdf.searchsorted(draw(), side="right"))
+            amp = uniform(mo.min_force, mo.max_push if kind == 1 else mo.max_force)
             if kind == 0:  # minimum-jerk move to a random target
                 target = uniform(-lim, lim)
                 dist = target - pos
-                dur = uniform(*self.move_duration)
-                dur = max(dur, math.sqrt(_MIN_JERK_PEAK * abs(dist) * m / self.max_force))  # peak force <= max_force
+                dur = uniform(*mo.move_duration)
+                dur = max(dur, math.sqrt(_MIN_JERK_PEAK * abs(dist) * m / mo.max_force))  # peak force <= max_force
                 dur = math.ceil(dur / h) * h
-                amp = dist
+                amp = m * dist / (dur * dur)  # force = amp * (min-jerk acceleration profile)
                 pos = target
             else:
                 if kind == 1:  # +A for d, then -A for d: displacement A d^2 / m
-                    dur = max(round(uniform(*self.push_duration) / h), 1) * h
+                    dur = max(round(uniform(*mo.push_duration) / h), 1) * h
                     disp = amp * dur * dur / m
                     dur = 2 * dur
                 else:  # triangle-wave ramp of period P: displacement c A P^2 / m
-                    dur = max(round(uniform(*self.ramp_period) / h), 1) * h
+                    dur = max(round(uniform(*mo.ramp_period) / h), 1) * h
                     disp = _TRIANGLE_DISPLACEMENT * amp * dur * dur / m
                 sign = 1.0 if draw() < 0.5 else -1.0
                 if abs(pos + sign * disp) > lim:
@@ -374,31 +393,48 @@ class RandomMotion(Scenario):
                     sign = -math.copysign(1.0, pos) if pos != 0 else 1.0
                 amp *= sign
                 pos += sign * disp
-            starts.append(t)
-            periods.append(dur)
-            kinds.append(kind)
-            amps.append(amp)
-            t += dur + uniform(*self.rest)
-        st = np.asarray(starts + [math.inf])
-        pe = np.asarray(periods + [1.0])
-        ki = np.asarray(kinds + [-1])
-        am = np.asarray(amps + [0.0])
+            self._rows.append((t, dur, float(kind), amp))
+            t += dur + uniform(*mo.rest)
+        self.t, self.pos = t, pos
+        # the next segment starts at or after t - h/2 (edges snap to the substep grid); past its duration the
+        # motion rests for good
+        known = math.inf if t >= mo.duration else t - h
+        self.known = known
+        self.segments = np.array(self._rows + [(known, 1.0, -1.0, 0.0)], dtype=np.float64).reshape(-1, 4)
 
-        def force(time: np.ndarray) -> np.ndarray:
-            i = np.searchsorted(st, time, side="right") - 1
-            i = np.where(i < 0, len(st) - 1, i)  # before the first segment: the empty sentinel
-            k = ki[i]
-            s = np.where(k >= 0, (time - st[i]) / pe[i], -1.0)
-            inside = (s >= 0) & (s < 1)
-            a = am[i]
-            d = pe[i]
-            move = m * a * _min_jerk_acc(s) / (d * d)
-            push = np.where(s < 0.5, a, -a)
-            tri = a * _triangle(np.clip(s, 0, 1))
-            out = np.where(k == 0, move, np.where(k == 1, push, tri))
-            return np.where(inside & (k >= 0), out, 0.0)
+    def __call__(self, time: np.ndarray) -> np.ndarray:
+        time = np.asarray(time, dtype=np.float64)
+        if time.size and float(time.max()) >= self.known:
+            self._extend(float(time.max()))
+        out = np.empty(time.size)
+        _segment_force(time.reshape(-1), self.segments, out)
+        return out.reshape(time.shape)
 
-        return Profile(force=force, initial_position=self.initial_position)
+
+@njit()
+def _segment_force(time: np.ndarray, seg: np.ndarray, out: np.ndarray) -> None:
+    """The force at ``time`` (any order; fastest ascending) of a segment table (rows start, duration, kind,
+    amplitude; the last row a sentinel): 0 a minimum-jerk move, 1 a balanced push pair, 2 a triangle-wave ramp."""
+    last = seg.shape[0] - 1
+    i = -1  # the segment starting last at or before the time (-1: before the first)
+    for j in range(time.size):
+        t = time[j]
+        if i >= 0 and t < seg[i, 0]:  # out of order: start the scan again
+            i = -1
+        while i < last and seg[i + 1, 0] <= t:
+            i += 1
+        f = 0.0
+        if 0 <= i < last:
+            s = (t - seg[i, 0]) / seg[i, 1]
+            if s < 1.0:
+                kind, a = seg[i, 2], seg[i, 3]
+                if kind == 0.0:  # the second derivative of the minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5
+                    f = a * (60.0 * s - 180.0 * s * s + 120.0 * s * s * s)
+                elif kind == 1.0:
+                    f = a if s < 0.5 else -a
+                else:
+                    f = a * (4.0 * s if s < 0.25 else (2.0 - 4.0 * s if s < 0.75 else 4.0 * s - 4.0))
+        out[j] = f
 
 
 # --- the short names of the issue's API ---

@@ -284,3 +284,20 @@ def test_terminating_costs_the_rest_of_the_episode() -> None:
             break
     assert info["termination_reason"] == "end_stop"
     assert r == pytest.approx(-(1150 - n), abs=1.0)  # plus the last step's own reward in (-1, 0]
+
+
+def test_random_motion_is_drawn_lazily_and_the_same_whatever_is_asked_first() -> None:
+    """The motion is generated as the episode reaches it (a reset costs what the episode uses), from its own
+    generator: asking for the force in blocks, in one go, or out of order gives the same numbers."""
+    p = PlantParams()
+    t = np.arange(0.0, 40.0, 1e-4)
+    whole = sc.RandomMotion().realize(np.random.default_rng(3), p).force(t)
+    blocks = sc.RandomMotion().realize(np.random.default_rng(3), p)
+    assert blocks.force.known < 10.0  # nothing drawn far beyond what was asked for
+    np.testing.assert_array_equal(np.concatenate([blocks.force(c) for c in np.array_split(t, 301)]), whole)
+    backwards = sc.RandomMotion().realize(np.random.default_rng(3), p)
+    np.testing.assert_array_equal(backwards.force(t[::-1])[::-1], whole)
+    short = sc.RandomMotion(duration=12.0).realize(np.random.default_rng(3), p).force(t)
+    cut = t > 12.0 + 3.0  # the last segment drawn may start before 12 s and run on a little
+    np.testing.assert_array_equal(short[~cut & (t < 11.0)], whole[~cut & (t < 11.0)])
+    assert np.all(short[cut] == 0.0)
