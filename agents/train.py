@@ -138,6 +138,8 @@ def train(args: Args) -> Path:
 
     import gc_env  # noqa: F401  (registers the envs)
 
+    from .vec_env import make_native_vec_env
+
     if args.algo not in ALGOS:
         raise ValueError(f"--algo {args.algo!r} is not one of {list(ALGOS)}")
     if args.env not in (RESIDUAL_ENV_ID, BASE_ENV_ID):
@@ -151,7 +153,10 @@ def train(args: Args) -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = ROOT / args.run_root / f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
+    if n_envs > 1:  # one batched env (agents.vec_env): the same episodes as a DummyVecEnv, a fraction of the cost
+        env = make_native_vec_env(args.env, n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
+    else:
+        env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
     eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
     eval_env = make_vec_env(
         args.env, n_envs=1, env_kwargs=args.env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}

@@ -90,6 +90,22 @@ class BatchController:
         action = (torque / self.max_torque).astype(np.float32).reshape(n, 1)
         return (action[0] if single else action), state
 
+    def predict_rows(
+        self, observation: np.ndarray, rows: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``predict`` for the envs in the mask ``rows`` only: every other env's state stays as it was (their
+        actions in the result are meaningless).  For a vector env that starts some episodes between steps."""
+        keep = ~np.asarray(rows, dtype=bool)
+        saved = [(owner, name, getattr(owner, name)[keep].copy()) for owner, name in self._state_arrays()]
+        action, _ = self.predict(observation, episode_start=episode_start)
+        for owner, name, old in saved:
+            getattr(owner, name)[keep] = old
+        return action
+
+    def _state_arrays(self) -> list[tuple[Any, str]]:
+        """``(owner, attribute)`` of every per-env state array (first axis: env); subclasses add theirs."""
+        return [(self, "_last_obs"), (self, "_torque_out")]
+
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """``predict`` without episode bookkeeping (a plain obs -> action function)."""
         return self.predict(observation)[0]

@@ -64,6 +64,10 @@ class PaperController(PIController):
             self.adapter.resize(n)
             self._offset = self.adapter.buffer
 
+    def _state_arrays(self) -> list[tuple[Any, str]]:
+        names = ("buffer", "count", "total", "total_sq", "transfers", "suppressed")
+        return super()._state_arrays() + [(self.adapter, name) for name in names]
+
     def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         super()._start(obs, mask)
         self.adapter.start(mask)

@@ -87,6 +87,10 @@ class PIController(BatchController):
         self._fz[mask] = 0.0
         self._offset[mask] = self.offset_initial
 
+    def _state_arrays(self) -> list[tuple[Any, str]]:
+        own = [(self, name) for name in ("_t_f", "_e", "_u", "_fz", "_offset")]
+        return super()._state_arrays() + own + [(self._filter, "state")]
+
     def internal_state(self) -> np.ndarray:
         """(n, 7) float array per env after the last ``predict``, columns :data:`INTERNAL_STATE_NAMES`: what a
         residual-RL agent may observe of the controller (filter state, last error, PI output, offset buffer,

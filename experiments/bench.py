@@ -389,7 +389,30 @@ def timed(env: gym.Env, clock: _EnvClock) -> gym.Env:
     return Timed(env)
 
 
-def _train_fraction(env_id: str, algo: str, quick: bool, seed: int) -> dict[str, Any]:
+def _timed_vec(venv: Any, clock: _EnvClock) -> Any:
+    """An SB3 VecEnv with its reset and step_wait time added to ``clock``."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class TimedVec(VecEnvWrapper):
+        def reset(self) -> Any:
+            start = time.perf_counter()
+            out = self.venv.reset()
+            clock.seconds += time.perf_counter() - start
+            clock.episodes += self.num_envs
+            return out
+
+        def step_wait(self) -> Any:
+            start = time.perf_counter()
+            out = self.venv.step_wait()
+            clock.seconds += time.perf_counter() - start
+            clock.steps += self.num_envs
+            clock.episodes += int(out[2].sum())
+            return out
+
+    return TimedVec(venv)
+
+
+def _train_fraction(env_id: str, algo: str, quick: bool, seed: int, native: bool = False) -> dict[str, Any]:
     """Train ``algo`` briefly with the project's hyperparameters; the share of the wall time spent in the env,
     over the whole run and over the part after SAC's random warm-up (``learning_starts``), which is what a long run
     is made of."""
@@ -416,7 +439,16 @@ def _train_fraction(env_id: str, algo: str, quick: bool, seed: int) -> dict[str,
         total = warm + (200 if quick else 2000)
     clock = _EnvClock()
     kwargs = dict(TRAIN_ENV_KWARGS)
-    vec = make_vec_env(lambda **kw: timed(gym.make(env_id, **kw), clock), n_envs=n_envs, seed=seed, env_kwargs=kwargs)
+    if native:  # one batched env through agents.vec_env (what agents.train uses when n_envs > 1)
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from agents.vec_env import NativeVecEnv
+
+        inner = NativeVecEnv(gym.make_vec(env_id, num_envs=n_envs, **kwargs))
+        inner.seed(seed)
+        vec = VecMonitor(_timed_vec(inner, clock))
+    else:  # n_envs single envs in SB3's DummyVecEnv
+        vec = make_vec_env(lambda **kw: timed(gym.make(env_id, **kw), clock), n_envs=n_envs, seed=seed, env_kwargs=kwargs)
     model = build_model(algo, vec, hyper, seed, None)
     mark: dict[str, float] = {}
 
@@ -435,6 +467,7 @@ def _train_fraction(env_id: str, algo: str, quick: bool, seed: int) -> dict[str,
     return {
         "env": env_id.split("/")[-1],
         "algo": algo,
+        "vec_env": "native" if native else "DummyVecEnv",
         "timesteps": total,
         "n_envs": n_envs,
         "learn_s": end - start,
@@ -451,9 +484,9 @@ def bench_sb3(args: Args, bar: tqdm) -> list[dict[str, Any]]:
     ids = [BASE_ID] + ([RESIDUAL_ID] if RESIDUAL_ID in gym.registry else [])
     rows = []
     for env_id in ids:
-        for algo in ("sac", "ppo"):
+        for algo, native in (("sac", False), ("ppo", False), ("ppo", True)):
             bar.set_postfix_str(f"{algo} {env_id}")
-            rows.append(_train_fraction(env_id, algo, args.quick, args.seed))
+            rows.append(_train_fraction(env_id, algo, args.quick, args.seed, native=native))
             bar.update()
     return rows
 
@@ -587,15 +620,20 @@ def report(res: dict[str, Any]) -> str:
             "",
             "## 4. Share of SB3 training wall time spent inside the env (randomize=True, project hyperparameters)",
             "",
-            "| env | algo | timesteps | learn s | in env s | fraction | after warm-up | steps/episode |",
-            "|---|---|---|---|---|---|---|---|",
+            "| env | algo | vec env | timesteps | learn s | in env s | fraction | after warm-up | steps/episode |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for r in res["sb3"]:
             lines.append(
-                f"| {r['env']} | {r['algo']} | {r['timesteps']} | {r['learn_s']:.1f} | {r['env_s']:.2f} | "
+                f"| {r['env']} | {r['algo']} | {r.get('vec_env', 'DummyVecEnv')} | {r['timesteps']} | {r['learn_s']:.1f} | "
+                f"{r['env_s']:.2f} | "
                 f"{r['fraction']:.1%} | {r['fraction_after_warmup']:.1%} | {r['steps_per_episode']:.0f} |"
             )
-        lines.append("\n(after warm-up: past SAC's `learning_starts` random steps; PPO has no warm-up.)")
+        lines.append(
+            "\n(after warm-up: past SAC's `learning_starts` random steps; PPO has no warm-up.  vec env: `DummyVecEnv` "
+            "of single envs, or `native`, the batched env through `agents.vec_env.NativeVecEnv`, which "
+            "`agents.train` uses when `n_envs > 1`.)"
+        )
     lines += ["", "## 5. First steps in a fresh process (s): JIT compile vs numba cache", ""]
     lines += ["| cache | single env steps 1, 2, 3 | vector env (256) steps 1, 2, 3 |", "|---|---|---|"]
     note = "(the vector env's first two steps run the serial kernel, its third the first threaded call)"
@@ -627,7 +665,7 @@ def checks(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
         out.append((name, r >= TARGET_VECTOR, f"{r:.3f}"))
     for row in res.get("sb3") or []:
         f = row["fraction_after_warmup"]
-        name = f"{row['algo']} on {row['env']}: time in env < {TARGET_ENV_FRACTION:.0%}"
+        name = f"{row['algo']} on {row['env']} ({row.get('vec_env', 'DummyVecEnv')}): time in env < {TARGET_ENV_FRACTION:.0%}"
         out.append((name, f < TARGET_ENV_FRACTION, f"{f:.1%}"))
     return out
 
@@ -674,7 +712,7 @@ def run(args: Args) -> dict[str, Any]:
     n_single = SINGLE_ROUNDS * args.repeats * (5 if RESIDUAL_ID in gym.registry else 3)
     n_vector = args.repeats * 3 * len(args.sizes)
     n_scaling = len(SUBSTEPS) * len(args.sizes) + 1
-    n_sb3 = 0 if args.skip_sb3 else 2 * (2 if RESIDUAL_ID in gym.registry else 1)
+    n_sb3 = 0 if args.skip_sb3 else 3 * (2 if RESIDUAL_ID in gym.registry else 1)
     with tqdm(total=n_single + n_vector + n_scaling + n_sb3 + 2, desc="bench", unit="run") as bar:
         res["single"] = bench_single(args, bar, rng)
         res["vector"] = bench_vector(args, bar, rng)

@@ -11,7 +11,7 @@ from gymnasium.envs.registration import register, registry
 from . import scenarios
 from .env import OBS_NAMES, GravityCompensationEnv
 from .params import GRAVITY_PRESETS, PlantParams, Randomization, resolve_gravity
-from .residual import RESIDUAL_OBS_NAMES, ResidualGravityCompensationEnv
+from .residual import RESIDUAL_OBS_NAMES, ResidualGravityCompensationEnv, ResidualGravityCompensationVectorEnv
 from .reward import RewardWeights
 from .vector_env import GravityCompensationVectorEnv
 
@@ -25,6 +25,7 @@ __all__ = [
     "PlantParams",
     "Randomization",
     "ResidualGravityCompensationEnv",
+    "ResidualGravityCompensationVectorEnv",
     "RewardWeights",
     "resolve_gravity",
     "scenarios",
@@ -46,5 +47,6 @@ if "gc_env/ResidualGravityCompensation-v0" not in registry:
     register(
         id="gc_env/ResidualGravityCompensation-v0",
         entry_point="gc_env.residual:ResidualGravityCompensationEnv",
+        vector_entry_point="gc_env.residual:ResidualGravityCompensationVectorEnv",
         max_episode_steps=EPISODE_STEPS,
     )

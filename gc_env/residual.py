@@ -7,13 +7,17 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from .env import GravityCompensationEnv, check_action
 from .params import PlantParams, Randomization
+from .plant import PlantBatch
 from .reward import RewardWeights
 from .scenarios import Scenario
+from .vector_env import GravityCompensationVectorEnv
 
-__all__ = ["RESIDUAL_OBS_NAMES", "ResidualGravityCompensationEnv"]
+__all__ = ["RESIDUAL_OBS_NAMES", "ResidualCore", "ResidualGravityCompensationEnv", "ResidualGravityCompensationVectorEnv"]
 
 #: scales of the residual observation (each entry is divided by its scale)
 TENSION_SCALE = 0.2  # N
@@ -35,6 +39,143 @@ RESIDUAL_OBS_NAMES = (
     "offset_drift",  # (offset buffer - nominal imbalance torque) / residual_torque
     "fuzzy_torque",  # / residual_torque
 )
+
+
+def check_residual_args(base: str, residual_torque: float, residual_time_constant: float, smoothness: float) -> None:
+    """The residual envs' own arguments, with errors that name the argument, its value and the allowed range."""
+    if base not in ("pi", "pi_fuzzy"):
+        raise ValueError(f"base={base!r} must be 'pi' or 'pi_fuzzy'")
+    if not (isinstance(residual_torque, (int, float)) and 0 < residual_torque <= 1.0):
+        raise ValueError(f"residual_torque={residual_torque!r} must be a number in (0, 1] N m")
+    if not (isinstance(smoothness, (int, float)) and 0 <= smoothness < 1e6):
+        raise ValueError(f"smoothness={smoothness!r} must be a non-negative number")
+    if not (isinstance(residual_time_constant, (int, float)) and 0 <= residual_time_constant <= 1.0):
+        raise ValueError(f"residual_time_constant={residual_time_constant!r} must be a number in [0, 1] s")
+
+
+_ONE = np.ones(1, dtype=bool)
+
+
+class ResidualCore:
+    """The residual construction on a batch of ``num`` rigs, shared by the single and the vector residual env:
+    the base controller, the residual's scaling and low-pass, the smoothness penalty and the observation.
+
+    Per control step: :meth:`command` (the agent's actions -> total commands for the plant), then
+    :meth:`observe` (the plant's new sensor readings -> the smoothness penalty; runs the base controller for the
+    next step), then :meth:`features`.  :meth:`start` begins the episodes of the rigs in a mask."""
+
+    def __init__(
+        self,
+        num: int,
+        env: Any,
+        base: str,
+        residual_torque: float,
+        residual_time_constant: float,
+        smoothness: float,
+    ) -> None:
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness)
+        from baselines import PaperController, PIController  # baselines builds on gc_env: import late
+
+        self.params = p = env.params
+        self.num = num
+        self.base = base
+        self.controller = PIController(env) if base == "pi" else PaperController(env)
+        self.residual_torque = float(residual_torque)
+        self.smoothness = float(smoothness)
+        #: weight of the new action in the residual's first-order low-pass (1 = no filter)
+        dt = p.sample_period
+        self.blend = 1.0 - float(np.exp(-dt / residual_time_constant)) if residual_time_constant > 0 else 1.0
+        self._weight = p.payload_mass * p.gravity
+        self._errors = np.zeros((num, HISTORY + 1))
+        self._velocities = np.zeros((num, HISTORY + 1))
+        self.last_total = np.zeros(num)
+        self.last_residual = np.zeros(num)
+        self.applied = np.zeros(num)  # the low-passed residual, in [-1, 1] of residual_torque
+        self.base_command = np.zeros(num)  # the base controller's command for the next step, in [-1, 1]
+        self._started = False
+
+    @property
+    def base_torque(self) -> np.ndarray:
+        """The base controller's torque for the next step, N m."""
+        return self.base_command * self.params.max_torque
+
+    @property
+    def applied_torque(self) -> np.ndarray:
+        """The residual torque the motor got in the last step, N m."""
+        return self.applied * self.residual_torque
+
+    def _base(self, obs: np.ndarray, starts: np.ndarray) -> None:
+        action, _ = self.controller.predict(obs, episode_start=starts, deterministic=True)
+        self.base_command = np.asarray(action, dtype=np.float64).reshape(self.num)
+
+    def _begin(self, obs: np.ndarray, mask: np.ndarray) -> None:
+        """The residual's own state of new episodes (rigs in ``mask``) at their first observation."""
+        self._errors[mask] = ((obs[mask, 1] - obs[mask, 0]) / TENSION_SCALE)[:, None]
+        self._velocities[mask] = 0.0
+        self.last_total[mask] = obs[mask, 4]
+        self.last_residual[mask] = 0.0
+        self.applied[mask] = 0.0
+
+    def start(self, obs: np.ndarray, mask: np.ndarray) -> None:
+        """Begin the episodes of the rigs in ``mask`` from their first observations ``obs`` (num, 5), between
+        steps; the other rigs are left as they were."""
+        mask = np.asarray(mask, dtype=bool)
+        self._begin(obs, mask)
+        if not self._started or mask.all():  # every episode begins: a fresh controller, as a single env's reset
+            self._started = True
+            self.controller.reset()
+            self._base(obs, np.ones(self.num, dtype=bool))
+        else:
+            action = self.controller.predict_rows(obs, mask, episode_start=mask)
+            self.base_command[mask] = np.asarray(action, dtype=np.float64).reshape(self.num)[mask]
+
+    def command(self, residual: np.ndarray) -> np.ndarray:
+        """The agent's actions (num,) in [-1, 1] -> the total commands (num,) in [-1, 1] for this step."""
+        # a first-order low-pass keeps the residual's energy below the cable modes (18-28 Hz)
+        self.applied += self.blend * (residual - self.applied)
+        torque = self.applied * self.residual_torque
+        total = np.clip(self.base_command + torque / self.params.max_torque, -1.0, 1.0)  # exact when residual = 0
+        self.last_total = total
+        return total
+
+    def observe(self, obs: np.ndarray, residual: np.ndarray, starts: np.ndarray | None = None) -> np.ndarray:
+        """After the plant's step: record the readings ``obs`` (num, 5) and run the base controller for the next
+        step; returns the smoothness penalty (num,).  ``starts``: rigs whose new episode begins with this
+        observation (a vector env's autoreset), which get no penalty."""
+        # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change
+        penalty = self.smoothness * (residual - self.last_residual) ** 2
+        self.last_residual = residual.astype(np.float64)
+        self._errors[:, 1:] = self._errors[:, :-1]
+        self._velocities[:, 1:] = self._velocities[:, :-1]
+        self._errors[:, 0] = (obs[:, 1] - obs[:, 0]) / TENSION_SCALE
+        self._velocities[:, 0] = obs[:, 3] / VELOCITY_SCALE
+        if starts is None or not starts.any():
+            self._base(obs, np.zeros(self.num, dtype=bool))
+            return penalty
+        self._begin(obs, starts)
+        self._base(obs, starts)
+        return np.where(starts, 0.0, penalty)
+
+    def features(self, obs: np.ndarray) -> np.ndarray:
+        """The agent's observations (num, 19), float32 (see ``RESIDUAL_OBS_NAMES``)."""
+        p = self.params
+        c = self.controller.internal_state()  # columns: baselines.pi.INTERNAL_STATE_NAMES
+        scale = self.residual_torque
+        out = np.empty((self.num, len(RESIDUAL_OBS_NAMES)))
+        out[:, 0] = self._errors[:, 0]
+        out[:, 1] = obs[:, 1] - self._weight  # / 1 N
+        out[:, 2] = self._velocities[:, 0]
+        out[:, 3] = obs[:, 2] / p.half_stroke
+        out[:, 4] = self.last_total
+        out[:, 5] = self.last_residual
+        out[:, 6] = self.applied
+        out[:, 7 : 7 + HISTORY] = self._errors[:, 1:]
+        out[:, 7 + HISTORY : 7 + 2 * HISTORY] = self._velocities[:, 1:]
+        out[:, -4] = (c[:, 0] - obs[:, 1]) / TENSION_SCALE  # filtered tension against the reference
+        out[:, -3] = c[:, 2] / scale  # PI torque
+        out[:, -2] = (c[:, 3] - p.imbalance_torque) / scale  # offset buffer drift
+        out[:, -1] = c[:, 4] / scale  # fuzzy torque (0 with base="pi")
+        return np.clip(out, -10.0, 10.0).astype(np.float32)
 
 
 class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -109,18 +250,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
-        if base not in ("pi", "pi_fuzzy"):
-            raise ValueError(f"base={base!r} must be 'pi' or 'pi_fuzzy'")
-        if not (isinstance(residual_torque, (int, float)) and 0 < residual_torque <= 1.0):
-            raise ValueError(f"residual_torque={residual_torque!r} must be a number in (0, 1] N m")
-        if not (isinstance(smoothness, (int, float)) and 0 <= smoothness < 1e6):
-            raise ValueError(f"smoothness={smoothness!r} must be a non-negative number")
-        self.smoothness = float(smoothness)
-        if not (isinstance(residual_time_constant, (int, float)) and 0 <= residual_time_constant <= 1.0):
-            raise ValueError(f"residual_time_constant={residual_time_constant!r} must be a number in [0, 1] s")
-        dt = (params or PlantParams()).sample_period
-        #: weight of the new action in the residual's first-order low-pass (1 = no filter)
-        self._blend = 1.0 - float(np.exp(-dt / residual_time_constant)) if residual_time_constant > 0 else 1.0
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness)
         self.inner = GravityCompensationEnv(
             params=params,
             scenario=scenario,
@@ -132,23 +262,15 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             true_params=true_params,
             render_mode=render_mode,
         )
-        from baselines import PaperController, PIController  # baselines builds on gc_env: import late
-
-        self.base = base
-        self.controller = PIController(self.inner) if base == "pi" else PaperController(self.inner)
         self.params = self.inner.params
-        self.residual_torque = float(residual_torque)
+        self.core = ResidualCore(1, self.inner, base, residual_torque, residual_time_constant, smoothness)
+        self.base = base
+        self.controller = self.core.controller
+        self.residual_torque = self.core.residual_torque
+        self.smoothness = self.core.smoothness
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        size = len(RESIDUAL_OBS_NAMES)
-        self.observation_space = spaces.Box(-10.0, 10.0, shape=(size,), dtype=np.float32)
-        self._weight = self.params.payload_mass * self.params.gravity
-        self._errors = np.zeros(HISTORY + 1)
-        self._velocities = np.zeros(HISTORY + 1)
-        self._last_total = 0.0
-        self._last_residual = 0.0
-        self._applied = 0.0
-        self._base_command = 0.0
+        self.observation_space = spaces.Box(-10.0, 10.0, shape=(len(RESIDUAL_OBS_NAMES),), dtype=np.float32)
 
     @property
     def episode_params(self) -> PlantParams:
@@ -158,74 +280,113 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     def plant(self):
         return self.inner.plant
 
-    def _push(self, obs: np.ndarray) -> None:
-        """Shift the history by one sample and record the newest."""
-        self._errors[1:] = self._errors[:-1]
-        self._velocities[1:] = self._velocities[:-1]
-        self._errors[0] = (obs[1] - obs[0]) / TENSION_SCALE
-        self._velocities[0] = obs[3] / VELOCITY_SCALE
-
-    def _features(self, obs: np.ndarray) -> np.ndarray:
-        head = np.array(
-            [
-                self._errors[0],
-                (obs[1] - self._weight) / 1.0,
-                self._velocities[0],
-                obs[2] / self.params.half_stroke,
-                self._last_total,
-                self._last_residual,
-                self._applied,
-            ]
-        )
-        c = self.controller.internal_state()[0]  # columns: baselines.pi.INTERNAL_STATE_NAMES
-        scale = self.residual_torque
-        ctrl = np.array(
-            [
-                (c[0] - obs[1]) / TENSION_SCALE,  # filtered tension against the reference
-                c[2] / scale,  # PI torque
-                (c[3] - self.params.imbalance_torque) / scale,  # offset buffer drift
-                c[4] / scale,  # fuzzy torque (0 with base="pi")
-            ]
-        )
-        out = np.concatenate([head, self._errors[1:], self._velocities[1:], ctrl])
-        return np.clip(out, -10.0, 10.0).astype(np.float32)
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         obs, info = self.inner.reset(seed=seed, options=options)
-        self.controller.reset()
-        self._errors[:] = (obs[1] - obs[0]) / TENSION_SCALE
-        self._velocities[:] = 0.0
-        self._last_total = float(obs[4])
-        self._last_residual = 0.0
-        self._applied = 0.0
-        base, _ = self.controller.predict(obs, deterministic=True)
-        self._base_command = float(np.asarray(base).reshape(-1)[0])
-        info = dict(info, base_torque=self._base_command * self.params.max_torque, residual_torque=0.0)
-        return self._features(obs), info
+        self.core.start(obs[None], _ONE)
+        base = float(self.core.base_torque[0])
+        return self.core.features(obs[None])[0], dict(info, base_torque=base, residual_torque=0.0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        residual = float(check_action(action, 1)[0])
-        tmax = self.params.max_torque
-        base_torque = self._base_command * tmax
-        # a first-order low-pass keeps the residual's energy below the cable modes (18-28 Hz)
-        self._applied += self._blend * (residual - self._applied)
-        residual_torque = self._applied * self.residual_torque
-        total = float(np.clip(self._base_command + residual_torque / tmax, -1.0, 1.0))  # exact when residual = 0
-        obs, reward, terminated, truncated, info = self.inner.step(np.array([total]))
-        # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change
-        reward = float(reward) - self.smoothness * (residual - self._last_residual) ** 2
-        self._last_total = total
-        self._last_residual = residual
-        self._push(obs)
+        residual = check_action(action, 1)
+        core = self.core
+        base_torque = float(core.base_torque[0])
+        total = core.command(residual)
+        obs, reward, terminated, truncated, info = self.inner.step(total.astype(np.float64))
+        penalty = core.observe(obs[None], residual)
         info["base_torque"] = base_torque
-        info["residual_torque"] = residual_torque
-        base, _ = self.controller.predict(obs, deterministic=True)
-        self._base_command = float(np.asarray(base).reshape(-1)[0])
-        return self._features(obs), reward, terminated, truncated, info
+        info["residual_torque"] = float(core.applied_torque[0])
+        return core.features(obs[None])[0], float(reward) - float(penalty[0]), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         return self.inner.render()
 
     def close(self) -> None:
+        self.inner.close()
+
+
+class ResidualGravityCompensationVectorEnv(VectorEnv):
+    """``gym.make_vec("gc_env/ResidualGravityCompensation-v0", num_envs=N)``: N residual rigs, batched.
+
+    The native :class:`gc_env.GravityCompensationVectorEnv` under one batched base controller: the same
+    :class:`ResidualCore` as the single env, so rig ``i`` of ``reset(seed=s)`` reproduces a single residual env
+    seeded ``s + i`` step for step.  Same arguments as :class:`ResidualGravityCompensationEnv`, plus ``num_envs`` and
+    ``max_episode_steps``.  Autoreset ``NEXT_STEP``; ``reset(options={"reset_mask": m})`` starts new episodes of
+    the rigs in ``m`` only.  ``info`` holds the base env's arrays plus ``base_torque`` and ``residual_torque``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        base: str = "pi",
+        residual_torque: float = 0.01,
+        residual_time_constant: float = 0.02,
+        smoothness: float = 1.0,
+        params: PlantParams | None = None,
+        scenario: Scenario | str = "random",
+        randomize: bool = False,
+        randomization: Randomization | None = None,
+        target_gravity: float | str = 0.0,
+        reward_weights: RewardWeights | None = None,
+        initial_position: float | None = None,
+        true_params: PlantParams | None = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness)
+        self.inner = GravityCompensationVectorEnv(
+            num_envs,
+            params=params,
+            scenario=scenario,
+            randomize=randomize,
+            randomization=randomization,
+            target_gravity=target_gravity,
+            reward_weights=reward_weights,
+            initial_position=initial_position,
+            true_params=true_params,
+            max_episode_steps=max_episode_steps,
+            render_mode=render_mode,
+        )
+        self.params = self.inner.params
+        self.num_envs = num_envs
+        self.core = ResidualCore(num_envs, self.inner, base, residual_torque, residual_time_constant, smoothness)
+        self.base = base
+        self.controller = self.core.controller
+        self.render_mode = None
+        self.single_observation_space = spaces.Box(-10.0, 10.0, shape=(len(RESIDUAL_OBS_NAMES),), dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+
+    @property
+    def plant(self) -> PlantBatch:
+        return self.inner.plant
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.inner.reset(seed=seed, options=options)
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+        self.core.start(obs, mask)
+        info["base_torque"] = self.core.base_torque
+        info["residual_torque"] = np.where(mask, 0.0, self.core.applied_torque)
+        return self.core.features(obs), info
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        residual = check_action(actions, self.num_envs)
+        core = self.core
+        starts = self.inner._autoreset.copy()  # these rigs begin new episodes in this step (their actions ignored)
+        base_torque = core.base_torque
+        total = core.command(residual)
+        obs, reward, terminated, truncated, info = self.inner.step(total)
+        penalty = core.observe(obs, residual, starts)
+        info["base_torque"] = np.where(starts, core.base_torque, base_torque)
+        info["residual_torque"] = np.where(starts, 0.0, core.applied_torque)
+        return core.features(obs), reward - penalty, terminated, truncated, info
+
+    def close(self, **kwargs: Any) -> None:
         self.inner.close()

@@ -131,3 +131,36 @@ def test_train_cli_writes_a_run_that_ships_and_loads(tmp_path: Path) -> None:
     assert "--save-as tiny" in agent.meta["command"]
     obs, _ = agent.make_env().reset(seed=0)
     assert agent.predict(obs)[0].shape == (1,)
+
+
+@pytest.mark.parametrize("env_id", ["gc_env/ResidualGravityCompensation-v0", "gc_env/GravityCompensation-v0"])
+def test_native_vec_env_runs_the_episodes_of_a_dummy_vec_env(env_id: str) -> None:
+    """SB3 semantics (same-step reset, ``terminal_observation``, ``TimeLimit.truncated``) on the batched env:
+    the same observations, rewards and episode ends as ``make_vec_env``'s DummyVecEnv of single envs."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.vec_env import make_native_vec_env
+
+    n, seed = 3, 7
+    kwargs = dict(randomize=True, max_episode_steps=29)
+    native = make_native_vec_env(env_id, n, seed=seed, env_kwargs=kwargs)
+    dummy = make_vec_env(env_id, n_envs=n, seed=seed, env_kwargs=kwargs)
+    np.testing.assert_array_equal(native.reset(), dummy.reset())
+    rng = np.random.default_rng(2)
+    ends = truncations = 0
+    for _ in range(80):
+        a = rng.uniform(-1, 1, size=(n, 1)).astype(np.float32)
+        a *= 0.2 if "Residual" not in env_id else 1.0  # full-scale torque noise slackens the plain rig's cable
+        native.step_async(a)
+        dummy.step_async(a)
+        (o1, r1, d1, i1), (o2, r2, d2, i2) = native.step_wait(), dummy.step_wait()
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for k in np.flatnonzero(d1):
+            np.testing.assert_array_equal(i1[k]["terminal_observation"], i2[k]["terminal_observation"])
+            assert i1[k]["TimeLimit.truncated"] == i2[k].get("TimeLimit.truncated", False)
+            assert i1[k]["episode"]["r"] == pytest.approx(i2[k]["episode"]["r"], rel=1e-5)
+            truncations += i1[k]["TimeLimit.truncated"]
+        ends += int(d1.sum())
+    assert ends >= n and truncations >= 1

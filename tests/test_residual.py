@@ -119,3 +119,66 @@ def test_residual_is_low_passed_with_its_time_constant() -> None:
         assert info["residual_torque"] == pytest.approx(0.01 * (1 - np.exp(-n * dt / tau)), rel=1e-9)
     with pytest.raises(ValueError, match="residual_time_constant"):
         gym.make(RESIDUAL_ID, residual_time_constant=-1.0)
+
+
+def _single_residual_envs(n: int, seed: int, **kwargs: object) -> list[gym.Env]:
+    envs = [gym.make(RESIDUAL_ID, **kwargs) for _ in range(n)]
+    for i, env in enumerate(envs):
+        env.reset(seed=seed + i)
+    return envs
+
+
+@pytest.mark.parametrize("base", ["pi", "pi_fuzzy"])
+def test_vector_residual_env_rig_i_is_the_single_env_seeded_s_plus_i(base: str) -> None:
+    """Through autoresets (NEXT_STEP: the step after an episode's end starts the next one with reward 0): the
+    batched base controller and residual state reproduce single residual envs exactly."""
+    n, seed, horizon = 3, 21, 37
+    kwargs = dict(base=base, randomize=True, max_episode_steps=horizon)
+    venv = gym.make_vec(RESIDUAL_ID, num_envs=n, **kwargs)
+    assert isinstance(venv, gc_env.ResidualGravityCompensationVectorEnv)
+    singles = _single_residual_envs(n, seed, **kwargs)
+    vobs, _ = venv.reset(seed=seed)
+    rng = np.random.default_rng(0)
+    done = np.zeros(n, dtype=bool)
+    ends = 0
+    for _ in range(100):
+        a = rng.uniform(-1, 1, size=(n, 1)).astype(np.float32)
+        vobs, vr, vterm, vtrunc, vinfo = venv.step(a)
+        for i, env in enumerate(singles):
+            if done[i]:
+                obs, _ = env.reset()
+                r, term, trunc, info = 0.0, False, False, None
+            else:
+                obs, r, term, trunc, info = env.step(a[i])
+            np.testing.assert_array_equal(vobs[i], obs)
+            assert vr[i] == r and vterm[i] == term and vtrunc[i] == trunc
+            if info is not None:
+                assert vinfo["base_torque"][i] == info["base_torque"]
+                assert vinfo["residual_torque"][i] == info["residual_torque"]
+                assert vinfo["tension"][i] == info["tension"]
+        done = vterm | vtrunc
+        ends += int(done.sum())
+    assert ends >= n  # every rig went through an autoreset
+
+
+def test_vector_residual_partial_reset_leaves_the_other_rigs_alone() -> None:
+    """``reset(options={"reset_mask": m})`` between steps starts new episodes of the masked rigs only: the base
+    controller of every other rig keeps its state (filter, integral, offset buffer)."""
+    n, seed = 3, 5
+    kwargs = dict(base="pi_fuzzy", randomize=True)
+    venv = gc_env.ResidualGravityCompensationVectorEnv(n, **kwargs)
+    singles = _single_residual_envs(n, seed, **kwargs)
+    venv.reset(seed=seed)
+    rng = np.random.default_rng(1)
+    mask = np.array([False, True, False])
+    for k in range(250):
+        if k == 120:
+            vobs, _ = venv.reset(options={"reset_mask": mask})
+            obs, _ = singles[1].reset()
+            np.testing.assert_array_equal(vobs[1], obs)
+        a = rng.uniform(-0.3, 0.3, size=(n, 1)).astype(np.float32)
+        vobs, vr, *_ = venv.step(a)
+        for i, env in enumerate(singles):
+            obs, r, *_ = env.step(a[i])
+            np.testing.assert_array_equal(vobs[i], obs)
+            assert vr[i] == r

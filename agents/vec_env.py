@@ -1,0 +1,88 @@
+"""Stable-Baselines3 on the native vector envs: one batched env instead of ``n_envs`` Python envs.
+
+SB3's ``VecEnv`` resets a finished env within the same step (the step returns the new episode's first observation
+and the final one as ``info["terminal_observation"]``); Gymnasium's native vector envs here reset on the next step
+(``NEXT_STEP``).  :class:`NativeVecEnv` bridges the two with the envs' ``reset(options={"reset_mask": done})``,
+which starts new episodes of the finished rigs only, so rig ``i`` runs exactly the episodes of a
+``DummyVecEnv``'s env ``i`` (``make_vec_env(..., seed=s)`` seeds env ``i`` with ``s + i``, as
+``reset(seed=s)`` does here).  ``agents.train`` uses it for every algorithm with ``n_envs > 1`` (PPO).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+__all__ = ["NativeVecEnv", "make_native_vec_env"]
+
+
+class NativeVecEnv(VecEnv):
+    """An SB3 ``VecEnv`` over a native Gymnasium vector env of gc_env (``gym.make_vec(..., num_envs=n)``)."""
+
+    def __init__(self, venv: gym.vector.VectorEnv) -> None:
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        self._seed: int | None = None
+
+    # --- VecEnv ---
+    def reset(self) -> np.ndarray:
+        obs, _ = self.venv.reset(seed=self._seed)
+        self._seed = None  # as SB3: a seed applies to the next reset only
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return obs
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        self._seed = seed
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        assert self._actions is not None, "step_async() first"
+        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        done = terminated | truncated
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if done.any():
+            reasons = info.get("termination_reason")
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                if reasons is not None and reasons[i] is not None:
+                    infos[i]["termination_reason"] = reasons[i]
+            first, _ = self.venv.reset(options={"reset_mask": done})
+            obs = np.where(done[:, None], first, obs)
+        return obs, reward.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self.venv, attr_name)] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        out = getattr(self.venv, method_name)(*args, **kwargs)
+        return [out] * len(self._get_indices(indices))
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False] * len(self._get_indices(indices))
+
+    def _get_indices(self, indices: Any) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
+
+
+def make_native_vec_env(env_id: str, n_envs: int, seed: int | None = None, env_kwargs: dict | None = None) -> VecEnv:
+    """``make_vec_env`` with the native vector env: episode returns and lengths logged by ``VecMonitor``."""
+    venv = NativeVecEnv(gym.make_vec(env_id, num_envs=n_envs, **(env_kwargs or {})))
+    venv.seed(seed)
+    return VecMonitor(venv)
