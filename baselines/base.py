@@ -84,8 +84,10 @@ class BatchController:
         self._last_obs = obs.copy()
         if starts.any():
             self._start(obs, starts)
-        torque = np.nan_to_num(self._torque(obs), nan=0.0, posinf=self.max_torque, neginf=-self.max_torque)
-        torque = np.clip(torque, -self.max_torque, self.max_torque)
+        torque = self._torque(obs)
+        if not np.isfinite(torque).all():
+            torque = np.nan_to_num(torque, nan=0.0, posinf=self.max_torque, neginf=-self.max_torque)
+        torque = np.minimum(np.maximum(torque, -self.max_torque), self.max_torque)  # = np.clip, less dispatch
         self._torque_out = torque
         action = (torque / self.max_torque).astype(np.float32).reshape(n, 1)
         return (action[0] if single else action), state

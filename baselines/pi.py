@@ -95,7 +95,10 @@ class PIController(BatchController):
         """(n, 7) float array per env after the last ``predict``, columns :data:`INTERNAL_STATE_NAMES`: what a
         residual-RL agent may observe of the controller (filter state, last error, PI output, offset buffer,
         fuzzy output)."""
-        return np.column_stack([self._t_f, self._e, self._u, self._offset, self._fz, self._filter.state])
+        out = np.empty((len(self._u), len(INTERNAL_STATE_NAMES)))  # = np.column_stack of the columns, cheaper
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4] = self._t_f, self._e, self._u, self._offset, self._fz
+        out[:, 5:] = self._filter.state
+        return out
 
     # --- hooks for the complete system (baselines.PaperController) ---
     def _friction_torque(self, obs: np.ndarray, pi_command: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -115,10 +118,10 @@ class PIController(BatchController):
         if self.anti_windup:
             hi = self.max_torque - off - fz
             lo = -self.max_torque - off - fz
-            u = np.clip(u, np.minimum(u_prev, lo), np.maximum(u_prev, hi))
+            u = np.minimum(np.maximum(u, np.minimum(u_prev, lo)), np.maximum(u_prev, hi))  # = np.clip
         u = self._adapt(u, fz)
-        ok = np.isfinite(u) & np.isfinite(e) & np.isfinite(t_f)
-        if not ok.all():  # never let a NaN into the integral
+        if not np.isfinite(u + e + t_f).all():  # never let a NaN into the integral
+            ok = np.isfinite(u) & np.isfinite(e) & np.isfinite(t_f)
             u = np.where(ok, u, u_prev)
             e = np.where(ok, e, self._e)
             t_f = np.where(ok, t_f, self._t_f)

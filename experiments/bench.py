@@ -479,14 +479,25 @@ def _train_fraction(env_id: str, algo: str, quick: bool, seed: int, native: bool
     }
 
 
+SB3_CASES = (("sac", False), ("ppo", False), ("ppo", True))  # (algo, native vector env)
+#: short training runs per SB3 case: the first, which loads torch's kernels and the numba cache, is not counted
+SB3_RUNS = 4
+
+
 def bench_sb3(args: Args, bar: tqdm) -> list[dict[str, Any]]:
-    """Table 4: SB3 SAC and PPO training, the fraction of wall time inside the env."""
+    """Table 4: SB3 SAC and PPO training, the fraction of wall time inside the env (the median of the runs
+    after a first, warm-up one)."""
     ids = [BASE_ID] + ([RESIDUAL_ID] if RESIDUAL_ID in gym.registry else [])
+    runs = 1 if args.quick else SB3_RUNS
     rows = []
     for env_id in ids:
-        for algo, native in (("sac", False), ("ppo", False), ("ppo", True)):
+        for algo, native in SB3_CASES:
             bar.set_postfix_str(f"{algo} {env_id}")
-            rows.append(_train_fraction(env_id, algo, args.quick, args.seed, native=native))
+            trials = [_train_fraction(env_id, algo, args.quick, args.seed, native=native) for _ in range(runs)]
+            kept = trials[1:] if len(trials) > 1 else trials
+            row = sorted(kept, key=lambda r: r["fraction_after_warmup"])[len(kept) // 2]
+            row["fractions_after_warmup"] = [r["fraction_after_warmup"] for r in trials]
+            rows.append(row)
             bar.update()
     return rows
 
@@ -630,7 +641,8 @@ def report(res: dict[str, Any]) -> str:
                 f"{r['fraction']:.1%} | {r['fraction_after_warmup']:.1%} | {r['steps_per_episode']:.0f} |"
             )
         lines.append(
-            "\n(after warm-up: past SAC's `learning_starts` random steps; PPO has no warm-up.  vec env: `DummyVecEnv` "
+            f"\n(median of {SB3_RUNS - 1} runs after a first, uncounted one.  "
+            "After warm-up: past SAC's `learning_starts` random steps; PPO has no warm-up.  vec env: `DummyVecEnv` "
             "of single envs, or `native`, the batched env through `agents.vec_env.NativeVecEnv`, which "
             "`agents.train` uses when `n_envs > 1`.)"
         )
@@ -712,7 +724,7 @@ def run(args: Args) -> dict[str, Any]:
     n_single = SINGLE_ROUNDS * args.repeats * (5 if RESIDUAL_ID in gym.registry else 3)
     n_vector = args.repeats * 3 * len(args.sizes)
     n_scaling = len(SUBSTEPS) * len(args.sizes) + 1
-    n_sb3 = 0 if args.skip_sb3 else 3 * (2 if RESIDUAL_ID in gym.registry else 1)
+    n_sb3 = 0 if args.skip_sb3 else len(SB3_CASES) * (2 if RESIDUAL_ID in gym.registry else 1)
     with tqdm(total=n_single + n_vector + n_scaling + n_sb3 + 2, desc="bench", unit="run") as bar:
         res["single"] = bench_single(args, bar, rng)
         res["vector"] = bench_vector(args, bar, rng)

@@ -122,8 +122,11 @@ def _base_env(case: Case) -> gym.Env:
     )
 
 
-def controllers(include_agents: bool = True) -> list[Entry]:
-    """Everything the comparison evaluates, in table order."""
+def controllers(
+    include_agents: bool = True, names: list[str] | None = None, directory: Path | None = None
+) -> list[Entry]:
+    """Everything the comparison evaluates, in table order: the classical controllers, the shipped agents (only
+    ``names`` if given; from ``directory``, default ``agents/pretrained``) and the oracle."""
     import baselines
 
     def classical(cls: type) -> Callable[[Case], tuple[gym.Env, Any]]:
@@ -140,9 +143,15 @@ def controllers(include_agents: bool = True) -> list[Entry]:
     ]
     if include_agents:
         import agents
+        from agents.pretrained import PRETRAINED_DIR, available
 
-        for name in agents.PRETRAINED:
-            agent = agents.load_pretrained(name)
+        directory = PRETRAINED_DIR if directory is None else directory
+        known = available(directory)
+        unknown = sorted(set(names or ()) - set(known))
+        if unknown:
+            raise ValueError(f"no shipped agent(s) {unknown} in {directory}; available: {list(known)}")
+        for name in known if names is None else names:
+            agent = agents.load_pretrained(name, directory)
 
             def make(case: Case, agent: Any = agent) -> tuple[gym.Env, Any]:
                 env = agent.make_env(
@@ -268,6 +277,44 @@ def markdown_table(summary: dict[str, dict[str, tuple]]) -> str:
             else:
                 cells.append(f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+PAIRED_REFERENCE = "PI + fuzzy (paper)"
+
+
+def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> dict[str, dict[str, tuple]]:
+    """controller -> {"acc": relative change of the RMS acceleration error against ``reference`` on the same case,
+    "friction": change of the apparent static friction (N)} as (mean, lo, hi) over the cases: paired, so the
+    case-to-case spread (which dominates the intervals of the absolute figures) cancels."""
+    ref = {(r["case"], r["plant"]): r for r in rows if r["controller"] == reference}
+    acc: dict[str, list[float]] = {}
+    fric: dict[str, list[float]] = {}
+    for r in rows:
+        base = ref.get((r["case"], r["plant"]))
+        if base is None or r["controller"] == reference:
+            continue
+        acc.setdefault(r["controller"], [])
+        fric.setdefault(r["controller"], [])
+        if not math.isnan(r["rms_acc_error"]) and base["rms_acc_error"] > 0:
+            acc[r["controller"]].append(r["rms_acc_error"] / base["rms_acc_error"] - 1.0)
+        if not math.isnan(r["static_friction"]) and not math.isnan(base["static_friction"]):
+            fric[r["controller"]].append(r["static_friction"] - base["static_friction"])
+    return {c: {"acc": mean_ci(acc[c]), "friction": mean_ci(fric[c])} for c in acc}
+
+
+def paired_table(paired: dict[str, dict[str, tuple]], reference: str = PAIRED_REFERENCE) -> str:
+    """Markdown: each controller against ``reference``, case by case; "better" when the whole interval is < 0."""
+    lines = [
+        f"| controller | RMS acc. error vs {reference} | apparent static friction vs {reference} (N) | better on both |",
+        "|---|---|---|---|",
+    ]
+    for name, d in paired.items():
+        (am, alo, ahi), (fm, flo, fhi) = d["acc"], d["friction"]
+        acc = "-" if math.isnan(am) else f"{100 * am:+.1f}% [{100 * alo:+.1f}, {100 * ahi:+.1f}]"
+        fric = "-" if math.isnan(fm) else f"{fm:+.4f} [{flo:+.4f}, {fhi:+.4f}]"
+        better = "yes" if ahi < 0 and fhi < 0 else "no"
+        lines.append(f"| {name} | {acc} | {fric} | {better} |")
     return "\n".join(lines)
 
 
@@ -404,13 +451,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="a few cases only (smoke run)")
     parser.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
     parser.add_argument("--no-agents", action="store_true", help="classical controllers and the oracle only")
+    parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these shipped agents (default: all)")
+    parser.add_argument(
+        "--agents-dir", type=Path, default=None, help="folder of agents in the shipped format (default agents/pretrained)"
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     cases = build_suite(args.quick)
-    entries = controllers(include_agents=not args.no_agents)
+    entries = controllers(include_agents=not args.no_agents, names=args.agents, directory=args.agents_dir)
     rows, traces = evaluate(cases, entries, progress=not args.no_progress)
     overall = summarise(rows)
     held_out = summarise(rows, lambda r: r["plant"].startswith("held-out"))
@@ -425,6 +476,13 @@ def main(argv: list[str] | None = None) -> int:
         "## All cases",
         "",
         markdown_table(overall),
+        "",
+        f"## Case by case against {PAIRED_REFERENCE}",
+        "",
+        "Mean [95% bootstrap interval] over the cases of each controller's change against the paper's controller on the "
+        "same case (RMS acceleration error relative, static friction in N; negative is better).",
+        "",
+        paired_table(paired_differences(rows)),
         "",
         "## Held-out randomised plants",
         "",

@@ -116,7 +116,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
       (default ``"random"``: random robot motion with rests); per episode also ``reset(options={"scenario": ...})``.
     * ``randomize``: draw a plant around ``params`` at every reset (``randomization`` sets the ranges).
     * ``target_gravity``: m/s^2 or ``"lunar"`` / ``"mars"``; the static support carries the target weight.
-    * ``reward_weights``: :class:`gc_env.RewardWeights`.
+    * ``reward_weights``: :class:`gc_env.RewardWeights`, or a mapping of its fields (``{"velocity": 0.2}``, as
+      JSON env kwargs give it; the others keep their defaults).
     * ``initial_position``: payload height at reset, m (overrides the scenario's).
     * ``true_params``: the plant actually simulated, when it should differ from the nominal ``params`` the
       controller reads (held-out plants; an alternative to ``randomize``).
@@ -151,8 +152,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"randomize={randomize!r} must be True or False")
         if randomization is not None and not isinstance(randomization, Randomization):
             raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
-        if reward_weights is not None and not isinstance(reward_weights, RewardWeights):
-            raise ValueError(f"reward_weights={reward_weights!r} must be a gc_env.RewardWeights or None")
+        reward_weights = RewardWeights.coerce(reward_weights)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} must be None or one of {self.metadata['render_modes']}")
         # initial_position and target_gravity against the plant are checked by PlantBatch (shared with the vector env)
@@ -160,7 +160,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.scenario = as_scenario(scenario)
         self.randomize = randomize
         self.target_gravity = resolve_gravity(target_gravity)
-        self.reward_weights = reward_weights or RewardWeights()
+        self.reward_weights = reward_weights
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         low, high = observation_bounds(params)

@@ -167,28 +167,23 @@ class PlantParams:
     )
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name == "cable_model":
+        for name, lo, hi, lo_open, hi_open, integer in _field_checks():
+            value = getattr(self, name)
+            if name == "cable_model":
                 if value not in ("elastic", "rigid"):
                     raise ValueError(f"cable_model={value!r} must be 'elastic' or 'rigid'")
                 continue
-            meta = f.metadata
-            lb = "(" if meta["lo_open"] else "["
-            rb = ")" if meta["hi_open"] else "]"
-            allowed = f"{lb}{meta['lo']}, {meta['hi']}{rb} {meta['unit']}".rstrip()
-            if f.type == "int" or isinstance(f.default, int):
+            if integer:
                 if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                    raise ValueError(f"{f.name}={value!r} must be an integer in {allowed}")
+                    raise ValueError(f"{name}={value!r} must be an integer in {_allowed(name)}")
             elif isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"{f.name}={value!r} must be a real number in {allowed}")
+                raise ValueError(f"{name}={value!r} must be a real number in {_allowed(name)}")
             v = float(value)
-            lo, hi = meta["lo"], meta["hi"]
             ok = math.isfinite(v)
-            ok = ok and (v > lo if meta["lo_open"] else v >= lo)
-            ok = ok and (v < hi if meta["hi_open"] else v <= hi)
+            ok = ok and (v > lo if lo_open else v >= lo)
+            ok = ok and (v < hi if hi_open else v <= hi)
             if not ok:
-                raise ValueError(f"{f.name}={value!r} is outside the allowed range {allowed}")
+                raise ValueError(f"{name}={value!r} is outside the allowed range {_allowed(name)}")
         if self.coulomb_friction > self.static_friction:
             raise ValueError(
                 f"coulomb_friction={self.coulomb_friction!r} must not exceed static_friction={self.static_friction!r} N m"
@@ -280,13 +275,15 @@ class PlantParams:
         """
         if self.cable_model == "rigid":
             return 0.0
-        r = self.pulley_radius
         k1 = self.cable_axial_stiffness / (self.payload_cable_length - self.half_stroke)
         k2 = self.cable_axial_stiffness / max(self.counterweight_cable_length - self.half_stroke, 1e-9)
-        stiffness = np.array([[k1, -k1, 0.0], [-k1, k1 + k2, -k2], [0.0, -k2, k2]])
-        mass = np.array([self.payload_mass, self.pulley_inertia / r**2, self.counterweight_mass])
-        omega2 = float(np.linalg.eigvalsh(stiffness / np.sqrt(np.outer(mass, mass)))[-1])
-        return math.sqrt(max(omega2, 0.0)) / (2.0 * math.pi)
+        m1, mp, m2 = self.payload_mass, self.pulley_inertia / self.pulley_radius**2, self.counterweight_mass
+        # The chain payload - k1 - pulley - k2 - counterweight: M^-1/2 K M^-1/2 has the rigid mode (eigenvalue 0),
+        # so its other two eigenvalues solve w^4 - trace w^2 + (sum of the principal 2x2 minors) = 0.
+        trace = k1 / m1 + (k1 + k2) / mp + k2 / m2
+        minors = k1 * k2 * (1.0 / (m1 * mp) + 1.0 / (m1 * m2) + 1.0 / (mp * m2))
+        omega2 = 0.5 * (trace + math.sqrt(max(trace * trace - 4.0 * minors, 0.0)))
+        return math.sqrt(omega2) / (2.0 * math.pi)
 
     @property
     def min_substeps(self) -> int:
@@ -321,6 +318,30 @@ class PlantParams:
     def describe(cls) -> list[tuple[str, object, str, str]]:
         """(field, default, unit, source) for every field: the table in the README is made from this."""
         return [(f.name, f.default, f.metadata.get("unit", ""), f.metadata.get("src", "")) for f in dataclasses.fields(cls)]
+
+
+_CHECKS: list[tuple[str, float, float, bool, bool, bool]] = []
+
+
+def _field_checks() -> list[tuple[str, float, float, bool, bool, bool]]:
+    """(name, lo, hi, lo_open, hi_open, integer) of every PlantParams field, read once from the field metadata."""
+    if not _CHECKS:
+        for f in dataclasses.fields(PlantParams):
+            m = f.metadata
+            if f.name == "cable_model":
+                _CHECKS.append((f.name, 0.0, 0.0, False, False, False))
+            else:
+                integer = f.type == "int" or isinstance(f.default, int)
+                _CHECKS.append((f.name, m["lo"], m["hi"], m["lo_open"], m["hi_open"], integer))
+    return _CHECKS
+
+
+def _allowed(name: str) -> str:
+    """A field's allowed range as the error messages spell it: ``(0, 50] m``."""
+    m = PlantParams.__dataclass_fields__[name].metadata
+    lb = "(" if m["lo_open"] else "["
+    rb = ")" if m["hi_open"] else "]"
+    return f"{lb}{m['lo']}, {m['hi']}{rb} {m['unit']}".rstrip()
 
 
 @dataclass(frozen=True)

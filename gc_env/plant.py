@@ -84,8 +84,7 @@ class PlantBatch:
         # checked here too, so the single and the vector env reject the same inputs with the same messages
         if randomization is not None and not isinstance(randomization, Randomization):
             raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
-        if not isinstance(reward_weights, RewardWeights):
-            raise ValueError(f"reward_weights={reward_weights!r} must be a gc_env.RewardWeights or None")
+        reward_weights = RewardWeights.coerce(reward_weights)
         if initial_position is not None and (
             isinstance(initial_position, bool)
             or not isinstance(initial_position, (int, float, np.integer, np.floating))
@@ -200,10 +199,12 @@ class PlantBatch:
             if self._loaded[0]:
                 self.params[0, dyn.P_M1] = self._own_mass[0] + self._extra_mass[0, self.cursor[0]]
         else:
-            if self._faulty.any():
+            faulty = self._faulty.any()
+            if faulty:
                 self._prev_counts[self._faulty] = self.state[self._faulty, dyn.S_COUNTS]
-            for b in np.flatnonzero(self._loaded):
-                self.params[b, dyn.P_M1] = self._own_mass[b] + self._extra_mass[b, self.cursor[b]]
+            if self._loaded.any():
+                for b in np.flatnonzero(self._loaded):
+                    self.params[b, dyn.P_M1] = self._own_mass[b] + self._extra_mass[b, self.cursor[b]]
         self._kernel(
             self.state, self.params, self.weights, action, self.force, self.support, self.gain, self.noise,
             self.cursor, self.obs, self.reward, self.code,
@@ -214,10 +215,13 @@ class PlantBatch:
             if self._faulty[0]:
                 self._apply_faults(0)
         else:
-            for b in np.flatnonzero(self.cursor >= BLOCK):
-                self._refill(int(b))
-            for b in np.flatnonzero(self._faulty):
-                self._apply_faults(int(b))
+            full = self.cursor >= BLOCK
+            if full.any():
+                for b in np.flatnonzero(full):
+                    self._refill(int(b))
+            if faulty:
+                for b in np.flatnonzero(self._faulty):
+                    self._apply_faults(int(b))
 
     def _refill(self, b: int) -> None:
         self.block_start[b] += BLOCK * self.force.shape[2] * self.dt_sub

@@ -10,6 +10,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ._jit import njit
 from .env import GravityCompensationEnv, check_action
 from .params import PlantParams, Randomization
 from .plant import PlantBatch
@@ -159,23 +160,51 @@ class ResidualCore:
     def features(self, obs: np.ndarray) -> np.ndarray:
         """The agent's observations (num, 19), float32 (see ``RESIDUAL_OBS_NAMES``)."""
         p = self.params
-        c = self.controller.internal_state()  # columns: baselines.pi.INTERNAL_STATE_NAMES
-        scale = self.residual_torque
-        out = np.empty((self.num, len(RESIDUAL_OBS_NAMES)))
-        out[:, 0] = self._errors[:, 0]
-        out[:, 1] = obs[:, 1] - self._weight  # / 1 N
-        out[:, 2] = self._velocities[:, 0]
-        out[:, 3] = obs[:, 2] / p.half_stroke
-        out[:, 4] = self.last_total
-        out[:, 5] = self.last_residual
-        out[:, 6] = self.applied
-        out[:, 7 : 7 + HISTORY] = self._errors[:, 1:]
-        out[:, 7 + HISTORY : 7 + 2 * HISTORY] = self._velocities[:, 1:]
-        out[:, -4] = (c[:, 0] - obs[:, 1]) / TENSION_SCALE  # filtered tension against the reference
-        out[:, -3] = c[:, 2] / scale  # PI torque
-        out[:, -2] = (c[:, 3] - p.imbalance_torque) / scale  # offset buffer drift
-        out[:, -1] = c[:, 4] / scale  # fuzzy torque (0 with base="pi")
-        return np.clip(out, -10.0, 10.0).astype(np.float32)
+        out = np.empty((self.num, len(RESIDUAL_OBS_NAMES)), dtype=np.float32)
+        _features(
+            self._errors, self._velocities, obs, self.last_total, self.last_residual, self.applied,
+            self.controller.internal_state(), self._weight, p.half_stroke, p.imbalance_torque, self.residual_torque, out,
+        )  # fmt: skip
+        return out
+
+
+@njit()
+def _features(
+    errors: np.ndarray,
+    velocities: np.ndarray,
+    obs: np.ndarray,
+    last_total: np.ndarray,
+    last_residual: np.ndarray,
+    applied: np.ndarray,
+    ctrl: np.ndarray,
+    weight: float,
+    half_stroke: float,
+    imbalance: float,
+    scale: float,
+    out: np.ndarray,
+) -> None:
+    """``ResidualCore.features`` into ``out`` (num, 19) float32, each entry clipped to [-10, 10]."""
+    for b in range(out.shape[0]):
+        row = np.empty(out.shape[1])
+        row[0] = errors[b, 0]
+        # in the precision of the readings (float32 observations with Python-float constants, as numpy computes)
+        row[1] = obs[b, 1] - obs.dtype.type(weight)  # / 1 N
+        row[2] = velocities[b, 0]
+        row[3] = obs[b, 2] / obs.dtype.type(half_stroke)
+        row[4] = last_total[b]
+        row[5] = last_residual[b]
+        row[6] = applied[b]
+        for k in range(1, HISTORY + 1):
+            row[6 + k] = errors[b, k]
+            row[6 + HISTORY + k] = velocities[b, k]
+        n = out.shape[1]
+        # controller state (columns of baselines.pi.INTERNAL_STATE_NAMES)
+        row[n - 4] = (ctrl[b, 0] - obs[b, 1]) / TENSION_SCALE  # filtered tension against the reference
+        row[n - 3] = ctrl[b, 2] / scale  # PI torque
+        row[n - 2] = (ctrl[b, 3] - imbalance) / scale  # offset buffer drift
+        row[n - 1] = ctrl[b, 4] / scale  # fuzzy torque (0 with base="pi")
+        for k in range(n):
+            out[b, k] = min(max(row[k], -10.0), 10.0)
 
 
 class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -381,8 +410,10 @@ class ResidualGravityCompensationVectorEnv(VectorEnv):
         core = self.core
         starts = self.inner._autoreset.copy()  # these rigs begin new episodes in this step (their actions ignored)
         base_torque = core.base_torque
-        total = core.command(residual)
-        obs, reward, terminated, truncated, info = self.inner.step(total)
+        total = core.command(residual)  # in [-1, 1]
+        if not self.inner._started:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, terminated, truncated, info = self.inner._step(total)
         penalty = core.observe(obs, residual, starts)
         info["base_torque"] = np.where(starts, core.base_torque, base_torque)
         info["residual_torque"] = np.where(starts, 0.0, core.applied_torque)

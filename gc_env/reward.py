@@ -14,6 +14,7 @@ this module holds the weights.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import astuple, dataclass, fields
 
 import numpy as np
@@ -44,6 +45,21 @@ class RewardWeights:
             scale = f.name.endswith("_scale")
             if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 if scale else v >= 0)):
                 raise ValueError(f"RewardWeights.{f.name}={v!r} must be a finite number {'> 0' if scale else '>= 0'}")
+
+    @classmethod
+    def coerce(cls, value: RewardWeights | Mapping[str, float] | None) -> RewardWeights:
+        """``value`` itself, the defaults for None, or the weights with the fields of a mapping changed (the
+        form JSON env kwargs give: ``{"velocity": 0.2}``)."""
+        if value is None:
+            return cls()
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
+            if unknown:
+                raise ValueError(f"reward_weights has unknown field(s) {unknown}; known: {list(cls.__dataclass_fields__)}")
+            return cls(**value)
+        if not isinstance(value, cls):
+            raise ValueError(f"reward_weights={value!r} must be a gc_env.RewardWeights, a mapping of its fields or None")
+        return value
 
     def as_array(self) -> np.ndarray:
         """The kernel's weight row (order of the fields)."""

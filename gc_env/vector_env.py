@@ -20,6 +20,7 @@ from .scenarios import Scenario, as_scenario
 __all__ = ["GravityCompensationVectorEnv"]
 
 _INFO_INDEX = np.array(dyn._INFO_SLOTS)
+_NONE = np.zeros(0, dtype=np.int64)
 
 
 class GravityCompensationVectorEnv(VectorEnv):
@@ -77,7 +78,7 @@ class GravityCompensationVectorEnv(VectorEnv):
             num_envs,
             params,
             target_gravity=self.target_gravity,
-            reward_weights=reward_weights or RewardWeights(),
+            reward_weights=RewardWeights.coerce(reward_weights),
             randomization=(randomization or Randomization()) if randomize else None,
             initial_position=initial_position,
             true_params=true_params,
@@ -130,9 +131,12 @@ class GravityCompensationVectorEnv(VectorEnv):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = check_action(actions, self.num_envs)
+        return self._step(check_action(actions, self.num_envs))
+
+    def _step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """``step`` with commands ``a`` (num_envs,) float64 already checked and clipped to [-1, 1]."""
         plant = self._plant
-        resets = np.flatnonzero(self._autoreset)
+        resets = np.flatnonzero(self._autoreset) if self._autoreset.any() else _NONE
         for i in resets:
             self._reset_one(int(i))
         if len(resets):

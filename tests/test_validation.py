@@ -149,7 +149,9 @@ MAKERS = [pytest.param(make_single, id="single"), pytest.param(make_vector, id="
 BAD_KWARGS = [
     ({"params": {"payload_mass": 0.3}}, r"params=\{'payload_mass': 0.3\} must be a gc_env.PlantParams"),
     ({"randomization": (0.5, 1.5), "randomize": True}, r"randomization=\(0.5, 1.5\) must be a gc_env.Randomization"),
-    ({"reward_weights": {"acceleration": 1.0}}, r"reward_weights=.* must be a gc_env.RewardWeights or None"),
+    ({"reward_weights": [1.0]}, r"reward_weights=.* must be a gc_env.RewardWeights, a mapping of its fields or None"),
+    ({"reward_weights": {"vel": 1.0}}, r"reward_weights has unknown field\(s\) \['vel'\]; known: \['acceleration'"),
+    ({"reward_weights": {"velocity": -1.0}}, r"RewardWeights.velocity=-1.0 must be a finite number >= 0"),
     ({"initial_position": 1.5}, r"initial_position=1.5 must be a number in \(-1.5, 1.5\) m"),
     ({"initial_position": math.nan}, r"initial_position=nan must be a number in \(-1.5, 1.5\) m"),
     ({"initial_position": True}, r"initial_position=True must be a number"),
