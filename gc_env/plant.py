@@ -7,8 +7,10 @@ vector env seeded ``s`` reproduces a single env seeded ``s + b`` exactly.
 
 from __future__ import annotations
 
+import math
 import operator
 import time
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -16,7 +18,7 @@ import numpy as np
 from . import dynamics as dyn
 from .params import PlantParams, Randomization
 from .reward import RewardWeights
-from .scenarios import Profile, Scenario, SensorFault, _ones, _zeros
+from .scenarios import Profile, Scenario, SensorFault, _MotionForce, _ones, _zeros, segment_force_blocks
 
 __all__ = ["BLOCK", "PlantBatch"]
 
@@ -31,40 +33,64 @@ _info_values = operator.itemgetter(*dyn._INFO_SLOTS)
 
 
 class _FasterKernel:
-    """Steps a large batch with whichever of the serial and the threaded kernel has lately been faster.
+    """Steps a large batch with whichever of the serial and the threaded kernel is currently the faster.
 
     Threads pay off on idle cores (x2 at 1024 rigs on 2 cores), but when other processes load the cores (a sweep of
     runs, a training job next door) OpenMP's spin-waiting barrier waits for descheduled threads and the threaded
     kernel turns many times slower than the serial loop (x20 measured on 2 cores).  Both compute exactly the same
-    numbers, so only the time changes: each call is timed, and every ``PROBE_EVERY`` calls the other kernel gets
-    one call, whose time replaces its estimate."""
+    numbers, so only the time changes.  Timings are noisy upwards (an interrupt, a page fault), so the kernel in use
+    is judged by the median of its last ``WINDOW`` calls, and the other one by the fastest of up to
+    ``PROBE_CALLS`` probe calls, made every ``PROBE_EVERY`` calls, or at once when the kernel in use has turned
+    clearly slower than the other was.  A probe stops at a call clearly slower than the kernel in use.  The first
+    call of each kernel (cache load, thread start-up) is not timed."""
 
     PROBE_EVERY = 500
+    PROBE_CALLS = 3
+    WINDOW = 5
+    #: switch only to a kernel at least this much faster (hysteresis against noise)
+    SWITCH = 0.9
+    #: a probe call (or the kernel in use) this much slower than the other's estimate is "clearly slower"
+    SLOWER = 1.5
 
     def __init__(self) -> None:
         self._kernels = (dyn.step_batch, dyn.step_batch_parallel)
-        self._cost = [0.0, 0.0]  # recent seconds per call, serial and threaded
-        self._calls = [0, 0]
-        self._best = 1
+        self._recent: tuple[deque[float], deque[float]] = (deque(maxlen=self.WINDOW), deque(maxlen=self.WINDOW))
+        self._estimate = [math.inf, math.inf]  # seconds per call when last judged
+        self._warm = [False, False]
+        self._best = 0
         self._since_probe = 0
+        self._probe_left = 0
+
+    def _median(self, k: int) -> float:
+        return float(np.median(self._recent[k])) if self._recent[k] else math.inf
 
     def __call__(self, *args: Any) -> None:
-        k = self._best
-        self._since_probe += 1
-        probe = self._calls[1 - k] < 2 or self._since_probe >= self.PROBE_EVERY
-        if probe:
-            k = 1 - k
-            self._since_probe = 0
+        best, other = self._best, 1 - self._best
+        if self._probe_left == 0 and len(self._recent[best]) >= self.PROBE_CALLS:
+            due = self._since_probe >= self.PROBE_EVERY or not self._warm[other]
+            if due or self._median(best) > self.SLOWER * self._estimate[other]:
+                self._probe_left = self.PROBE_CALLS
+                self._recent[other].clear()
+        k = other if self._probe_left else best
         start = time.perf_counter()
         self._kernels[k](*args)
         elapsed = time.perf_counter() - start
-        self._calls[k] += 1
-        if self._calls[k] == 1:  # the first call loads (or compiles) the kernel and starts the threads
+        if not self._warm[k]:
+            self._warm[k] = True
             return
-        cost = self._cost[k]
-        self._cost[k] = elapsed if probe or self._calls[k] == 2 else cost + 0.25 * (elapsed - cost)
-        if min(self._calls) >= 2:
-            self._best = 0 if self._cost[0] <= self._cost[1] else 1
+        self._recent[k].append(elapsed)
+        if k == best:
+            self._since_probe += 1
+            return
+        self._probe_left -= 1
+        if elapsed > self.SLOWER * self._median(best):  # clearly slower: no need for more calls
+            self._probe_left = 0
+        if self._probe_left == 0:
+            self._since_probe = 0
+            self._estimate[other] = min(self._recent[other])
+            if self._estimate[other] < self.SWITCH * self._median(best):
+                self._estimate[best] = self._median(best)
+                self._best = other
 
 
 class PlantBatch:
@@ -111,10 +137,14 @@ class PlantBatch:
         self._offsets = np.arange(BLOCK * n) * self.dt_sub  # substep times within a block, s
         self.state = np.zeros((num, dyn.STATE_SIZE))
         self.params = np.tile(dyn.pack_params(params), (num, 1))
-        self.force = np.zeros((num, BLOCK, n))
-        self.support = np.zeros((num, BLOCK, n))
-        self.gain = np.ones((num, BLOCK, n))
-        self.noise = np.zeros((num, BLOCK))
+        # The signal blocks, indexed [plant, step, substep], are stored step-major: at each step the kernel reads
+        # every plant's next samples from one contiguous stretch of memory instead of one page per plant (28% off
+        # the threaded kernel's time at 1024 plants).
+        self._force_rows = np.zeros((BLOCK, num, n))
+        self.force = self._force_rows.transpose(1, 0, 2)
+        self.support = np.zeros((BLOCK, num, n)).transpose(1, 0, 2)
+        self.gain = np.ones((BLOCK, num, n)).transpose(1, 0, 2)
+        self.noise = np.zeros((BLOCK, num)).T
         self.cursor = np.zeros(num, dtype=np.int64)
         self.block_start = np.zeros(num)
         self.obs = np.zeros((num, dyn.OBS_SIZE))
@@ -171,23 +201,51 @@ class PlantBatch:
 
     def _fill(self, b: int) -> None:
         """Precompute the next BLOCK control steps of plant ``b``'s signals."""
-        p = self.episode_params[b]
+        self._fill_many(np.array([b]))
+
+    def _fill_many(self, plants: np.ndarray) -> None:
+        """Precompute the next BLOCK control steps of the signals of ``plants`` (from their ``block_start``)."""
         n = self.force.shape[2]
-        t = self.block_start[b] + self._offsets
-        profile = self.profiles[b]
-        self.force[b] = np.asarray(profile.force(t), dtype=np.float64).reshape(BLOCK, n)
-        constant_share = profile.share is _zeros
-        if not constant_share or self.block_start[b] == 0.0:  # a constant support is written once per episode
-            share = 0.0 if constant_share else np.asarray(profile.share(t), dtype=np.float64).reshape(BLOCK, n)
-            self.support[b] = share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity
-        if profile.motor_gain is not _ones or self.block_start[b] == 0.0:
-            self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
-        if profile.extra_mass is not None:  # held over each control period, from its start
-            self._extra_mass[b] = np.asarray(profile.extra_mass(t[::n]), dtype=np.float64)
-        rng = self.rngs[b]
-        assert rng is not None
-        self.noise[b] = rng.standard_normal(BLOCK)
-        self.cursor[b] = 0
+        span = (BLOCK * n - 1) * self.dt_sub
+        motion = []
+        for b in plants.tolist():
+            profile = self.profiles[b]
+            start = self.block_start[b]
+            force = profile.force
+            t = None
+            if isinstance(force, _MotionForce):  # evaluated below, for all such plants at once
+                force.ensure(start + span)
+                motion.append(b)
+            else:
+                t = start + self._offsets
+                self.force[b] = np.asarray(force(t), dtype=np.float64).reshape(BLOCK, n)
+            constant_share = profile.share is _zeros
+            constant_gain = profile.motor_gain is _ones
+            if t is None and not (constant_share and constant_gain and profile.extra_mass is None):
+                t = start + self._offsets
+            p = self.episode_params[b]
+            if not constant_share or start == 0.0:  # a constant support is written once per episode
+                share = 0.0 if constant_share else np.asarray(profile.share(t), dtype=np.float64).reshape(BLOCK, n)
+                self.support[b] = share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity
+            if not constant_gain:
+                self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
+            elif start == 0.0:
+                self.gain[b] = 1.0
+            if profile.extra_mass is not None:  # held over each control period, from its start
+                self._extra_mass[b] = np.asarray(profile.extra_mass(t[::n]), dtype=np.float64)
+        if motion:
+            tables = [self.profiles[b].force.segments for b in motion]
+            offsets = np.zeros(len(tables) + 1, dtype=np.int64)
+            np.cumsum([len(s) for s in tables], out=offsets[1:])
+            idx = np.array(motion, dtype=np.int64)
+            segment_force_blocks(self.block_start[idx], self.dt_sub, np.concatenate(tables), offsets, idx, self._force_rows)
+        noise = np.empty((len(plants), BLOCK))
+        for i, b in enumerate(plants.tolist()):
+            rng = self.rngs[b]
+            assert rng is not None
+            noise[i] = rng.standard_normal(BLOCK)
+        self.noise[plants] = noise
+        self.cursor[plants] = 0
 
     # --- stepping ---
 
@@ -217,15 +275,17 @@ class PlantBatch:
         else:
             full = self.cursor >= BLOCK
             if full.any():
-                for b in np.flatnonzero(full):
-                    self._refill(int(b))
+                self._refill_many(np.flatnonzero(full))
             if faulty:
                 for b in np.flatnonzero(self._faulty):
                     self._apply_faults(int(b))
 
     def _refill(self, b: int) -> None:
-        self.block_start[b] += BLOCK * self.force.shape[2] * self.dt_sub
-        self._fill(b)
+        self._refill_many(np.array([b]))
+
+    def _refill_many(self, plants: np.ndarray) -> None:
+        self.block_start[plants] += BLOCK * self.force.shape[2] * self.dt_sub
+        self._fill_many(plants)
 
     def _apply_faults(self, b: int) -> None:
         """Sensor faults corrupt what the controller reads (never the plant)."""

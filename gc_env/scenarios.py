@@ -402,19 +402,38 @@ class _MotionForce:
         self.known = known
         self.segments = np.array(self._rows + [(known, 1.0, -1.0, 0.0)], dtype=np.float64).reshape(-1, 4)
 
+    def ensure(self, until: float) -> None:
+        """Draw the motion at least up to ``until`` s (the plant, before it evaluates a block)."""
+        if until >= self.known:
+            self._extend(until)
+
     def __call__(self, time: np.ndarray) -> np.ndarray:
         time = np.asarray(time, dtype=np.float64)
-        if time.size and float(time.max()) >= self.known:
-            self._extend(float(time.max()))
+        if time.size:
+            self.ensure(float(time.max()))
         out = np.empty(time.size)
         _segment_force(time.reshape(-1), self.segments, out)
         return out.reshape(time.shape)
 
 
 @njit()
+def _segment_value(seg: np.ndarray, i: int, t: float) -> float:
+    """The force at time ``t`` within row ``i`` of a segment table (rows start, duration, kind, amplitude): kind 0
+    a minimum-jerk move, 1 a balanced push pair, 2 a triangle-wave ramp; zero past the segment's end."""
+    s = (t - seg[i, 0]) / seg[i, 1]
+    if s >= 1.0:
+        return 0.0
+    kind, a = seg[i, 2], seg[i, 3]
+    if kind == 0.0:  # the second derivative of the minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5
+        return a * (60.0 * s - 180.0 * s * s + 120.0 * s * s * s)
+    if kind == 1.0:
+        return a if s < 0.5 else -a
+    return a * (4.0 * s if s < 0.25 else (2.0 - 4.0 * s if s < 0.75 else 4.0 * s - 4.0))
+
+
+@njit()
 def _segment_force(time: np.ndarray, seg: np.ndarray, out: np.ndarray) -> None:
-    """The force at ``time`` (any order; fastest ascending) of a segment table (rows start, duration, kind,
-    amplitude; the last row a sentinel): 0 a minimum-jerk move, 1 a balanced push pair, 2 a triangle-wave ramp."""
+    """The force at ``time`` (any order; fastest ascending) of a segment table whose last row is a sentinel."""
     last = seg.shape[0] - 1
     i = -1  # the segment starting last at or before the time (-1: before the first)
     for j in range(time.size):
@@ -423,18 +442,28 @@ def _segment_force(time: np.ndarray, seg: np.ndarray, out: np.ndarray) -> None:
             i = -1
         while i < last and seg[i + 1, 0] <= t:
             i += 1
-        f = 0.0
-        if 0 <= i < last:
-            s = (t - seg[i, 0]) / seg[i, 1]
-            if s < 1.0:
-                kind, a = seg[i, 2], seg[i, 3]
-                if kind == 0.0:  # the second derivative of the minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5
-                    f = a * (60.0 * s - 180.0 * s * s + 120.0 * s * s * s)
-                elif kind == 1.0:
-                    f = a if s < 0.5 else -a
-                else:
-                    f = a * (4.0 * s if s < 0.25 else (2.0 - 4.0 * s if s < 0.75 else 4.0 * s - 4.0))
-        out[j] = f
+        out[j] = _segment_value(seg, i, t) if 0 <= i < last else 0.0
+
+
+@njit()
+def segment_force_blocks(
+    starts: np.ndarray, step: float, seg: np.ndarray, offsets: np.ndarray, plants: np.ndarray, out: np.ndarray
+) -> None:
+    """Blocks of several plants' motion forces at once: plant ``plants[i]``, whose segment table is
+    ``seg[offsets[i]:offsets[i + 1]]`` (sentinel last), gets ``out[r, plants[i], c]`` = its force at
+    ``starts[i] + (r * cols + c) * step`` (as numpy's ``start + arange(n) * step``).  ``out`` is step-major
+    (rows, plants, substeps), written row by row: contiguous when many plants refill together."""
+    rows, _, cols = out.shape
+    m = plants.size
+    cur = offsets[:m] - 1  # per plant: the row starting last at or before the time (below its table: none yet)
+    for r in range(rows):
+        for i in range(m):
+            b, first, last, t0 = plants[i], offsets[i], offsets[i + 1] - 1, starts[i]
+            for c in range(cols):
+                t = t0 + float(r * cols + c) * step
+                while cur[i] < last and seg[cur[i] + 1, 0] <= t:
+                    cur[i] += 1
+                out[r, b, c] = _segment_value(seg, cur[i], t) if first <= cur[i] < last else 0.0
 
 
 # --- the short names of the issue's API ---

@@ -250,19 +250,30 @@ def test_faster_kernel_runs_the_cheaper_kernel_and_follows_a_change(monkeypatch:
     every = chooser.PROBE_EVERY
     for _ in range(3 * every):
         chooser()
-    # start-up: each kernel twice (the first call of each is not timed), then the cheaper one, probing the other
-    assert ran[:4] == ["serial", "serial", "threaded", "threaded"]
-    assert ran[4:].count("threaded") == len(ran[4:]) // every
+    # start-up: the serial kernel (a first, untimed call and three timed ones), then a probe of the threaded kernel
+    # (untimed first call; its first timed call is clearly slower, which ends the probe), then one probe call per
+    # PROBE_EVERY calls
+    assert ran[:6] == ["serial"] * 4 + ["threaded"] * 2
+    assert ran[6:].count("threaded") == len(ran[6:]) // (every + 1)
+    # a one-off slow call of the kernel in use changes nothing (the median of its recent calls judges it)
+    ran.clear()
+    chooser._since_probe = 0  # (right after a probe: no scheduled one in the next calls)
+    cost["serial"] = 50.0
+    chooser()
+    cost["serial"] = 1.0
+    for _ in range(10):
+        chooser()
+    assert ran == ["serial"] * 11
     # the threaded kernel becomes the cheap one (the load went away): taken at the next probe
     cost.update(serial=4.0, threaded=1.0)
     ran.clear()
-    for _ in range(every):
+    for _ in range(every + 10):
         chooser()
     switch = ran.index("threaded")
-    assert set(ran[switch:]) == {"threaded"} and len(ran) - switch > every // 2
-    # and back once the threaded kernel slows down: its running estimate catches up within a few calls
+    assert set(ran[switch:]) == {"threaded"} and ran[switch:].count("threaded") >= 10
+    # and back once the threaded kernel slows down: clearly slower than the serial kernel was, it probes at once
     cost.update(threaded=20.0)
     ran.clear()
     for _ in range(10):
         chooser()
-    assert ran[-1] == "serial" and ran.count("threaded") <= 2
+    assert ran[-1] == "serial" and ran.count("threaded") <= 3
