@@ -339,24 +339,34 @@ def bench_scaling(args: Args, bar: tqdm) -> dict[str, Any]:
     return {"us_per_env_step": table, "kernel_us_per_env_step": kernels, "kernel_batch": big, **_signal_costs(args.seed)}
 
 
-def _signal_costs(seed: int, rigs: int = 8, rounds: int = 3) -> dict[str, float]:
-    """What each rig costs besides the kernel, with the default scenario: one refill of its precomputed signals
-    (every ``BLOCK`` steps) and one episode set-up (``reset_plant``: the scenario realised, the plant settled)."""
+def _signal_costs(seed: int, rigs: int = 8, rounds: int = 3, batch: int = 1024) -> dict[str, float]:
+    """What each rig costs besides the kernel, with the default scenario: its share of refilling the precomputed
+    signals of ``batch`` rigs at once (every ``BLOCK`` steps; rigs that started together refill together), and one
+    episode set-up (``reset_plant``: the plant drawn and validated, the scenario realised, the plant settled)."""
     from gc_env.plant import BLOCK
 
-    env = gc_env.GravityCompensationVectorEnv(rigs)
+    env = gc_env.GravityCompensationVectorEnv(rigs, randomize=True)
     env.reset(seed=seed)
     p = env.plant
-    fills, resets = [], []
+    resets = []
     for r in range(rounds):
         for b in range(rigs):
             start = time.perf_counter()
-            p._fill(b)
-            fills.append(time.perf_counter() - start)
-            start = time.perf_counter()
             p.reset_plant(b, np.random.default_rng([seed, r, b]), env.scenario)
             resets.append(time.perf_counter() - start)
-    return {"refill_ms": float(np.median(fills)) * 1e3, "reset_ms": float(np.median(resets)) * 1e3, "block": BLOCK}
+    big = gc_env.GravityCompensationVectorEnv(batch)
+    big.reset(seed=seed)
+    fills = []
+    for _ in range(rounds):
+        start = time.perf_counter()
+        big.plant._refill_many(np.arange(batch))
+        fills.append((time.perf_counter() - start) / batch)
+    return {
+        "refill_ms": float(np.median(fills)) * 1e3,
+        "reset_ms": float(np.median(resets)) * 1e3,
+        "block": BLOCK,
+        "batch": batch,
+    }
 
 
 class _EnvClock:
@@ -621,9 +631,9 @@ def report(res: dict[str, Any]) -> str:
         f"Where an env-step's time goes (8 substeps): the kernel alone at {sc['kernel_batch']} envs takes "
         f"{k['serial']:.3f} us serial, {k['parallel']:.3f} us threaded (the env steps with the faster of the two); "
         f"refilling a rig's "
-        f"scenario signals takes {sc['refill_ms']:.3f} ms every {sc['block']} steps "
-        f"({sc['refill_ms'] * 1e3 / sc['block']:.2f} us per env-step); setting up an episode (scenario realised, "
-        f"plant settled) {sc['reset_ms']:.2f} ms "
+        f"scenario signals takes {sc['refill_ms']:.3f} ms every {sc['block']} steps (1024 refilled together) "
+        f"({sc['refill_ms'] * 1e3 / sc['block']:.2f} us per env-step); setting up an episode (a randomised plant "
+        f"drawn and validated, the scenario realised, the plant settled) {sc['reset_ms']:.2f} ms "
         f"({sc['reset_ms'] * 1e3 / EPISODE:.2f} us per env-step over a {EPISODE}-step episode).",
     ]
     if res.get("sb3"):

@@ -372,23 +372,29 @@ class Randomization:
 
     def sample(self, nominal: PlantParams, rng: np.random.Generator) -> PlantParams:
         """Draw one plant around ``nominal``."""
-
-        def u(name: str) -> float:
-            lo, hi = getattr(self, name)
-            return float(rng.uniform(lo, hi))
-
-        friction = u("friction")
+        names = _SAMPLED
+        bounds = np.array([getattr(self, name) for name in names])
+        # one vector draw: the same numbers as one rng.uniform(lo, hi) per field, in this order
+        u = dict(zip(names, rng.uniform(bounds[:, 0], bounds[:, 1]).tolist(), strict=True))
+        friction = u["friction"]
         static = nominal.static_friction * friction
-        coulomb = min(nominal.coulomb_friction * friction * u("coulomb_ratio"), static)
+        coulomb = min(nominal.coulomb_friction * friction * u["coulomb_ratio"], static)
         return nominal.replace(
             static_friction=static,
             coulomb_friction=coulomb,
-            stribeck_velocity=nominal.stribeck_velocity * u("stribeck_velocity"),
-            payload_mass=nominal.payload_mass * u("payload_mass"),
-            counterweight_mass=nominal.counterweight_mass * u("counterweight_mass"),
-            pulley_damping=nominal.pulley_damping * u("pulley_damping"),
-            cable_axial_stiffness=nominal.cable_axial_stiffness * u("cable_axial_stiffness"),
-            cable_loss_time=nominal.cable_loss_time * u("cable_loss_time"),
-            gauge_noise=nominal.gauge_noise * u("gauge_noise"),
-            servo_offset=float(np.clip(nominal.servo_offset + u("servo_offset"), -0.05, 0.05)),
+            stribeck_velocity=nominal.stribeck_velocity * u["stribeck_velocity"],
+            payload_mass=nominal.payload_mass * u["payload_mass"],
+            counterweight_mass=nominal.counterweight_mass * u["counterweight_mass"],
+            pulley_damping=nominal.pulley_damping * u["pulley_damping"],
+            cable_axial_stiffness=nominal.cable_axial_stiffness * u["cable_axial_stiffness"],
+            cable_loss_time=nominal.cable_loss_time * u["cable_loss_time"],
+            gauge_noise=nominal.gauge_noise * u["gauge_noise"],
+            servo_offset=min(max(nominal.servo_offset + u["servo_offset"], -0.05), 0.05),
         )
+
+
+#: the Randomization fields in the order sample() draws them
+_SAMPLED = (
+    "friction", "coulomb_ratio", "stribeck_velocity", "payload_mass", "counterweight_mass", "pulley_damping",
+    "cable_axial_stiffness", "cable_loss_time", "gauge_noise", "servo_offset",
+)  # fmt: skip

@@ -42,7 +42,8 @@ class _FasterKernel:
     is judged by the median of its last ``WINDOW`` calls, and the other one by the fastest of up to
     ``PROBE_CALLS`` probe calls, made every ``PROBE_EVERY`` calls, or at once when the kernel in use has turned
     clearly slower than the other was.  A probe stops at a call clearly slower than the kernel in use.  The first
-    call of each kernel (cache load, thread start-up) is not timed."""
+    call of each kernel (cache load, thread start-up) and the first call of each probe (idle OpenMP threads wake
+    up from sleep) are not timed."""
 
     PROBE_EVERY = 500
     PROBE_CALLS = 3
@@ -60,6 +61,7 @@ class _FasterKernel:
         self._best = 0
         self._since_probe = 0
         self._probe_left = 0
+        self._waking = False  # the next call is a probe's first: idle threads wake up (not timed)
 
     def _median(self, k: int) -> float:
         return float(np.median(self._recent[k])) if self._recent[k] else math.inf
@@ -71,12 +73,14 @@ class _FasterKernel:
             if due or self._median(best) > self.SLOWER * self._estimate[other]:
                 self._probe_left = self.PROBE_CALLS
                 self._recent[other].clear()
+                self._waking = True
         k = other if self._probe_left else best
         start = time.perf_counter()
         self._kernels[k](*args)
         elapsed = time.perf_counter() - start
-        if not self._warm[k]:
+        if not self._warm[k] or (k == other and self._waking):  # loading, or threads waking up from sleep
             self._warm[k] = True
+            self._waking = False
             return
         self._recent[k].append(elapsed)
         if k == best:
@@ -238,7 +242,13 @@ class PlantBatch:
             offsets = np.zeros(len(tables) + 1, dtype=np.int64)
             np.cumsum([len(s) for s in tables], out=offsets[1:])
             idx = np.array(motion, dtype=np.int64)
-            segment_force_blocks(self.block_start[idx], self.dt_sub, np.concatenate(tables), offsets, idx, self._force_rows)
+            table = tables[0] if len(tables) == 1 else np.concatenate(tables)
+            segment_force_blocks(self.block_start[idx], self.dt_sub, table, offsets, idx, self._force_rows)
+        if len(plants) == 1:
+            b = int(plants[0])
+            self.noise[b] = self.rngs[b].standard_normal(BLOCK)  # type: ignore[union-attr]
+            self.cursor[b] = 0
+            return
         noise = np.empty((len(plants), BLOCK))
         for i, b in enumerate(plants.tolist()):
             rng = self.rngs[b]

@@ -251,10 +251,10 @@ def test_faster_kernel_runs_the_cheaper_kernel_and_follows_a_change(monkeypatch:
     for _ in range(3 * every):
         chooser()
     # start-up: the serial kernel (a first, untimed call and three timed ones), then a probe of the threaded kernel
-    # (untimed first call; its first timed call is clearly slower, which ends the probe), then one probe call per
-    # PROBE_EVERY calls
+    # (untimed first call; its first timed call is clearly slower, which ends the probe), then probes of two calls
+    # (the first untimed: the threads wake up) every PROBE_EVERY calls
     assert ran[:6] == ["serial"] * 4 + ["threaded"] * 2
-    assert ran[6:].count("threaded") == len(ran[6:]) // (every + 1)
+    assert ran[6:].count("threaded") == 2 * (len(ran[6:]) // (every + 2))
     # a one-off slow call of the kernel in use changes nothing (the median of its recent calls judges it)
     ran.clear()
     chooser._since_probe = 0  # (right after a probe: no scheduled one in the next calls)
@@ -276,4 +276,4 @@ def test_faster_kernel_runs_the_cheaper_kernel_and_follows_a_change(monkeypatch:
     ran.clear()
     for _ in range(10):
         chooser()
-    assert ran[-1] == "serial" and ran.count("threaded") <= 3
+    assert ran[-1] == "serial" and ran.count("threaded") <= 3 and ran.count("serial") >= 5
