@@ -18,18 +18,31 @@ __all__ = ["collect", "main"]
 
 
 def collect(root: Path) -> dict[str, list[dict]]:
-    """``{"<algo> on <env>": [{"seed", "timesteps", "mean_reward", "command"}, ...]}`` from the runs below ``root``."""
+    """``{"<algo> on <env>, ...": [{"seed", "timesteps", "mean_reward", "command", "reward_weights"}, ...]}`` from
+    the runs below ``root`` (runs with other reward weights or smoothness form their own groups)."""
     groups: dict[str, list[dict]] = {}
     for meta_path in sorted(root.glob("*/meta.json")):
         meta = json.loads(meta_path.read_text())
         curve = meta.get("learning_curve")
         if not curve:
             continue
-        base = meta.get("env_kwargs", {}).get("base")
+        kwargs = meta.get("env_kwargs", {})
+        base = kwargs.get("base")
         env = meta["env_id"].split("/")[-1] + (f", base={base}" if base else "")
         label = f"{meta['algo'].upper()} on {env}, {meta['timesteps']:,} steps"
+        weights = kwargs.get("reward_weights")
+        if weights:  # returns under other reward weights are on another scale: their own group (and panel)
+            label += ", reward " + " ".join(f"{k}={v:g}" for k, v in sorted(weights.items()))
+        if "smoothness" in kwargs:
+            label += f", smoothness={kwargs['smoothness']:g}"
         groups.setdefault(label, []).append(
-            {"seed": meta["seed"], "command": meta["command"], "wall_time_s": meta["wall_time_s"], **curve}
+            {
+                "seed": meta["seed"],
+                "command": meta["command"],
+                "wall_time_s": meta["wall_time_s"],
+                "reward_weights": weights or None,
+                **curve,
+            }
         )
     for runs in groups.values():
         runs.sort(key=lambda r: r["seed"])

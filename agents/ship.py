@@ -18,18 +18,32 @@ from agents.pretrained import PRETRAINED_DIR, save_pretrained
 __all__ = ["main", "ship"]
 
 
-def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR) -> Path:
-    """Write the run's final model as the shipped agent ``name``; returns the weights file."""
+def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR, best: bool = False) -> Path:
+    """Write the run's final model (``best``: the EvalCallback's best one, chosen on the evaluation seeds, which
+    the comparison never uses) as the shipped agent ``name``; returns the weights file."""
+    import numpy as np
     import stable_baselines3 as sb3
 
     meta_path = run_dir / "meta.json"
-    model_path = run_dir / "model.zip"
+    model_path = run_dir / ("best/best_model.zip" if best else "model.zip")
     if not meta_path.is_file() or not model_path.is_file():
-        raise FileNotFoundError(f"{run_dir} is not a finished run (needs meta.json and model.zip)")
+        raise FileNotFoundError(f"{run_dir} is not a finished run (needs meta.json and {model_path.relative_to(run_dir)})")
     meta = json.loads(meta_path.read_text())
     cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[meta["algo"]]
     model = cls.load(model_path, device="cpu")
-    meta["command"] = f"{meta['command']} --save-as {name}" if "--save-as" not in meta["command"] else meta["command"]
+    if best:  # train, then ship the run's best model
+        meta["command"] = f"{meta['command']} && python -m agents.ship runs/<the run> {name} --best"
+    elif "--save-as" not in meta["command"]:
+        meta["command"] = f"{meta['command']} --save-as {name}"
+    if best:
+        evals = np.load(run_dir / "evaluations.npz")
+        k = int(np.argmax(evals["results"].mean(axis=1)))
+        meta["checkpoint"] = {
+            "which": "best of the EvalCallback (highest mean return on the evaluation seeds)",
+            "timesteps": int(evals["timesteps"][k]),
+            "mean_reward": round(float(evals["results"][k].mean()), 3),
+            "file": "best/best_model.zip of the run",
+        }
     return save_pretrained(model, name, meta, directory)
 
 
@@ -37,8 +51,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.ship", description=__doc__.split("\n")[0])
     parser.add_argument("run_dir", type=Path, help="a run directory written by agents.train")
     parser.add_argument("name", help="the shipped agent's name")
+    parser.add_argument(
+        "--dir", type=Path, default=PRETRAINED_DIR, help="where to write it (default %(default)s; compare: --agents-dir)"
+    )
+    parser.add_argument("--best", action="store_true", help="the EvalCallback's best model instead of the final one")
     args = parser.parse_args(argv)
-    path = ship(args.run_dir, args.name)
+    args.dir.mkdir(parents=True, exist_ok=True)
+    path = ship(args.run_dir, args.name, args.dir, best=args.best)
     print(f"wrote {path} and {path.with_suffix('.json')}")
     return 0
 

@@ -129,6 +129,20 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
     return cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
 
 
+def new_run_dir(root: Path, name: str) -> Path:
+    """A fresh directory ``root/name`` (``name-2``, ``name-3``, ... if taken: two runs started in the same second
+    must not write into one directory)."""
+    root.mkdir(parents=True, exist_ok=True)
+    for k in range(1, 1000):
+        path = root / (name if k == 1 else f"{name}-{k}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise RuntimeError(f"no free run directory {name}-k below {root}")
+
+
 def train(args: Args) -> Path:
     """Run one training; returns the run directory."""
     import gymnasium as gym
@@ -151,8 +165,7 @@ def train(args: Args) -> Path:
     timesteps = int(args.timesteps if args.timesteps is not None else hyper["n_timesteps"])
     n_envs = int(hyper.get("n_envs", 1))
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    run_dir = ROOT / args.run_root / f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}"
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = new_run_dir(ROOT / args.run_root, f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}")
     if n_envs > 1:  # one batched env (agents.vec_env): the same episodes as a DummyVecEnv, a fraction of the cost
         env = make_native_vec_env(args.env, n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
     else:

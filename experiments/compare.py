@@ -391,9 +391,10 @@ def plot_bars(summary: dict[str, dict[str, tuple]], out: Path) -> Path:
     return path
 
 
-def _reference_returns(episodes: int = 5) -> list[tuple[str, float, str]]:
+def _reference_returns(reward_weights: dict | None = None, episodes: int = 5) -> list[tuple[str, float, str]]:
     """Returns of the classical controllers on the EvalCallback's episodes (``agents.train``: seeds EVAL_SEED + k,
-    randomised plants), the lines a learning curve must cross."""
+    randomised plants) under ``reward_weights``: the lines a learning curve must cross (a zero residual earns the
+    base controller's return)."""
     import baselines
     from agents.config import EVAL_SEED
 
@@ -402,14 +403,15 @@ def _reference_returns(episodes: int = 5) -> list[tuple[str, float, str]]:
                               ("PI + fuzzy (paper)", baselines.PaperController, ":")):  # fmt: skip
         total = 0.0
         for k in range(episodes):
-            env = gym.make("gc_env/GravityCompensation-v0", randomize=True)
+            env = gym.make("gc_env/GravityCompensation-v0", randomize=True, reward_weights=reward_weights)
             total += float(ev.rollout(env, cls(env), seed=EVAL_SEED + k).reward.sum())
         out.append((label, total / episodes, style))
     return out
 
 
 def plot_learning_curves(out: Path) -> Path | None:
-    """Learning curves (EvalCallback on held-out seeds) of the shipped agents and their sibling seeds."""
+    """Learning curves (EvalCallback on held-out seeds) of the shipped agents and their sibling seeds: one panel
+    per reward (returns under other weights are on another scale), each with the classical controllers' returns."""
     import json
 
     from agents.pretrained import PRETRAINED_DIR
@@ -423,20 +425,28 @@ def plot_learning_curves(out: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     curves = json.loads(curves_file.read_text())
-    fig, ax = plt.subplots(figsize=(7, 4))
+    panels: dict[str, list[str]] = {}
     for group, runs in curves.items():
-        xs = [np.asarray(r["timesteps"]) for r in runs]
-        n = min(len(x) for x in xs)
-        ys = np.array([np.asarray(r["mean_reward"])[:n] for r in runs])
-        x = xs[0][:n]
-        (line,) = ax.plot(x, ys.mean(axis=0), label=f"{group} ({len(runs)} seeds)")
-        ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
-    for label, value, style in _reference_returns():
-        ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("mean episode return (held-out eval seeds)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+        panels.setdefault(json.dumps(runs[0].get("reward_weights"), sort_keys=True), []).append(group)
+    fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.5), squeeze=False)
+    for ax, (key, groups) in zip(axes[0], panels.items(), strict=True):
+        weights = json.loads(key)
+        for group in groups:
+            runs = curves[group]
+            xs = [np.asarray(r["timesteps"]) for r in runs]
+            n = min(len(x) for x in xs)
+            ys = np.array([np.asarray(r["mean_reward"])[:n] for r in runs])
+            x = xs[0][:n]
+            (line,) = ax.plot(x, ys.mean(axis=0), label=f"{group} ({len(runs)} seeds)")
+            ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
+        for label, value, style in _reference_returns(weights):
+            ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
+        title = "default reward" if weights is None else "reward weights " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("mean episode return (held-out eval seeds)")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     path = out / "learning_curves.png"
     fig.savefig(path, dpi=110)

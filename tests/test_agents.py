@@ -164,3 +164,32 @@ def test_native_vec_env_runs_the_episodes_of_a_dummy_vec_env(env_id: str) -> Non
             truncations += i1[k]["TimeLimit.truncated"]
         ends += int(d1.sum())
     assert ends >= n and truncations >= 1
+
+
+def test_learning_curves_group_runs_by_reward(tmp_path: Path) -> None:
+    """Runs under other reward weights have returns on another scale: collected into their own group."""
+    from agents.curves import collect
+
+    def run(name: str, seed: int, **kwargs: object) -> None:
+        meta = {
+            "env_id": "gc_env/ResidualGravityCompensation-v0", "env_kwargs": {"randomize": True, **kwargs},
+            "algo": "sac", "seed": seed, "timesteps": 100, "wall_time_s": 1.0, "command": "python -m agents.train",
+            "learning_curve": {"timesteps": [50, 100], "mean_reward": [-3.0, -2.0]},
+        }  # fmt: skip
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "meta.json").write_text(json.dumps(meta))
+
+    run("a", 0)
+    run("b", 1)
+    run("c", 0, reward_weights={"velocity": 0.2})
+    groups = collect(tmp_path)
+    assert sorted(len(v) for v in groups.values()) == [1, 2]
+    (label,) = [k for k, v in groups.items() if len(v) == 1]
+    assert "velocity=0.2" in label and groups[label][0]["reward_weights"] == {"velocity": 0.2}
+
+
+def test_runs_started_in_the_same_second_get_their_own_directories(tmp_path: Path) -> None:
+    from agents.train import new_run_dir
+
+    first, second = new_run_dir(tmp_path, "run_s0_t"), new_run_dir(tmp_path, "run_s0_t")
+    assert first != second and first.is_dir() and second.is_dir() and second.name == "run_s0_t-2"
