@@ -163,6 +163,7 @@ class PlantBatch:
         self._loaded = np.zeros(num, dtype=bool)  # plants whose payload picks up a load (scenarios.Overload)
         self._extra_mass = np.zeros((num, BLOCK))  # the load at each step of the block, kg
         self._own_mass = np.zeros(num)  # the payload's own mass, kg
+        self._simple = np.zeros(num, dtype=bool)  # the signals of a refill are the motion force alone
         self._kernel = _FasterKernel() if num >= PARALLEL_THRESHOLD else dyn.step_batch
 
     # --- episodes ---
@@ -186,6 +187,10 @@ class PlantBatch:
             raise ValueError(f"initial_position={z0!r} m must lie inside the workspace +/-{p.half_stroke} m")
         self.block_start[b] = 0.0
         self._loaded[b] = profile.extra_mass is not None
+        self._simple[b] = (
+            isinstance(profile.force, _MotionForce) and profile.share is _zeros and profile.motor_gain is _ones
+            and profile.extra_mass is None
+        )  # fmt: skip
         self._own_mass[b] = p.payload_mass
         self._fill(b)
         command = self.nominal.imbalance_torque / self.nominal.max_torque
@@ -212,10 +217,16 @@ class PlantBatch:
         n = self.force.shape[2]
         span = (BLOCK * n - 1) * self.dt_sub
         motion = []
+        simple = self._simple
+        starts = self.block_start
         for b in plants.tolist():
             profile = self.profiles[b]
-            start = self.block_start[b]
+            start = starts[b]
             force = profile.force
+            if simple[b] and start != 0.0:  # lazily drawn motion, constant support and gain: only the force changes
+                force.ensure(start + span)
+                motion.append(b)
+                continue
             t = None
             if isinstance(force, _MotionForce):  # evaluated below, for all such plants at once
                 force.ensure(start + span)
@@ -250,10 +261,9 @@ class PlantBatch:
             self.cursor[b] = 0
             return
         noise = np.empty((len(plants), BLOCK))
+        rngs = self.rngs
         for i, b in enumerate(plants.tolist()):
-            rng = self.rngs[b]
-            assert rng is not None
-            noise[i] = rng.standard_normal(BLOCK)
+            rngs[b].standard_normal(out=noise[i])  # type: ignore[union-attr]
         self.noise[plants] = noise
         self.cursor[plants] = 0
 
