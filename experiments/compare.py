@@ -428,7 +428,7 @@ def plot_learning_curves(out: Path) -> Path | None:
     panels: dict[str, list[str]] = {}
     for group, runs in curves.items():
         panels.setdefault(json.dumps(runs[0].get("reward_weights"), sort_keys=True), []).append(group)
-    fig, axes = plt.subplots(1, len(panels), figsize=(7 * len(panels), 4.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 6.5), squeeze=False)
     for ax, (key, groups) in zip(axes[0], panels.items(), strict=True):
         weights = json.loads(key)
         for group in groups:
@@ -437,15 +437,17 @@ def plot_learning_curves(out: Path) -> Path | None:
             n = min(len(x) for x in xs)
             ys = np.array([np.asarray(r["mean_reward"])[:n] for r in runs])
             x = xs[0][:n]
-            (line,) = ax.plot(x, ys.mean(axis=0), label=f"{group} ({len(runs)} seeds)")
+            short = group.split(", reward ")[0]  # the panel's title names the reward
+            (line,) = ax.plot(x, ys.mean(axis=0), label=f"{short} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
         for label, value, style in _reference_returns(weights):
             ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
         title = "default reward" if weights is None else "reward weights " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
+        title += " (shaded: min-max over seeds)"
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("mean episode return (held-out eval seeds)")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16))
         ax.grid(alpha=0.3)
     fig.tight_layout()
     path = out / "learning_curves.png"
