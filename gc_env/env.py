@@ -152,7 +152,6 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"randomize={randomize!r} must be True or False")
         if randomization is not None and not isinstance(randomization, Randomization):
             raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
-        reward_weights = RewardWeights.coerce(reward_weights)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} must be None or one of {self.metadata['render_modes']}")
         # initial_position and target_gravity against the plant are checked by PlantBatch (shared with the vector env)
@@ -160,7 +159,6 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.scenario = as_scenario(scenario)
         self.randomize = randomize
         self.target_gravity = resolve_gravity(target_gravity)
-        self.reward_weights = reward_weights
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         low, high = observation_bounds(params)
@@ -170,11 +168,12 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             1,
             params,
             target_gravity=self.target_gravity,
-            reward_weights=self.reward_weights,
+            reward_weights=reward_weights,
             randomization=(randomization or Randomization()) if randomize else None,
             initial_position=initial_position,
             true_params=true_params,
         )
+        self.reward_weights = self._plant.reward_weights  # validated (and built from a mapping) by the plant
         self._renderer: Any = None
         self._started = False
         self._command = np.zeros(1)  # the validated command handed to the kernel (reused: no per-step allocation)

@@ -167,7 +167,7 @@ class PlantParams:
     )
 
     def __post_init__(self) -> None:
-        for name, lo, hi, lo_open, hi_open, integer in _field_checks():
+        for name, lo, hi, lo_open, hi_open, integer in _CHECKS:
             value = getattr(self, name)
             if name == "cable_model":
                 if value not in ("elastic", "rigid"):
@@ -320,20 +320,21 @@ class PlantParams:
         return [(f.name, f.default, f.metadata.get("unit", ""), f.metadata.get("src", "")) for f in dataclasses.fields(cls)]
 
 
-_CHECKS: list[tuple[str, float, float, bool, bool, bool]] = []
+def _field_checks() -> tuple[tuple[str, float, float, bool, bool, bool], ...]:
+    """(name, lo, hi, lo_open, hi_open, integer) of every PlantParams field, from the field metadata."""
+    out = []
+    for f in dataclasses.fields(PlantParams):
+        m = f.metadata
+        if f.name == "cable_model":
+            out.append((f.name, 0.0, 0.0, False, False, False))
+        else:
+            integer = f.type == "int" or isinstance(f.default, int)
+            out.append((f.name, m["lo"], m["hi"], m["lo_open"], m["hi_open"], integer))
+    return tuple(out)
 
 
-def _field_checks() -> list[tuple[str, float, float, bool, bool, bool]]:
-    """(name, lo, hi, lo_open, hi_open, integer) of every PlantParams field, read once from the field metadata."""
-    if not _CHECKS:
-        for f in dataclasses.fields(PlantParams):
-            m = f.metadata
-            if f.name == "cable_model":
-                _CHECKS.append((f.name, 0.0, 0.0, False, False, False))
-            else:
-                integer = f.type == "int" or isinstance(f.default, int)
-                _CHECKS.append((f.name, m["lo"], m["hi"], m["lo_open"], m["hi_open"], integer))
-    return _CHECKS
+#: read once: validation runs at every randomised reset
+_CHECKS = _field_checks()
 
 
 def _allowed(name: str) -> str:

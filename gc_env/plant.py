@@ -11,6 +11,7 @@ import math
 import operator
 import time
 from collections import deque
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -106,7 +107,7 @@ class PlantBatch:
         params: PlantParams,
         *,
         target_gravity: float,
-        reward_weights: RewardWeights,
+        reward_weights: RewardWeights | Mapping[str, float] | None,
         randomization: Randomization | None,
         initial_position: float | None,
         true_params: PlantParams | None = None,
@@ -135,6 +136,7 @@ class PlantBatch:
         self.randomization = randomization
         self.true_params = true_params
         self.initial_position = initial_position
+        self.reward_weights = reward_weights
         self.weights = reward_weights.as_array()
         n = params.substeps
         self.dt_sub = params.sample_period / n
@@ -163,7 +165,6 @@ class PlantBatch:
         self._loaded = np.zeros(num, dtype=bool)  # plants whose payload picks up a load (scenarios.Overload)
         self._extra_mass = np.zeros((num, BLOCK))  # the load at each step of the block, kg
         self._own_mass = np.zeros(num)  # the payload's own mass, kg
-        self._simple = np.zeros(num, dtype=bool)  # the signals of a refill are the motion force alone
         self._kernel = _FasterKernel() if num >= PARALLEL_THRESHOLD else dyn.step_batch
 
     # --- episodes ---
@@ -187,10 +188,6 @@ class PlantBatch:
             raise ValueError(f"initial_position={z0!r} m must lie inside the workspace +/-{p.half_stroke} m")
         self.block_start[b] = 0.0
         self._loaded[b] = profile.extra_mass is not None
-        self._simple[b] = (
-            isinstance(profile.force, _MotionForce) and profile.share is _zeros and profile.motor_gain is _ones
-            and profile.extra_mass is None
-        )  # fmt: skip
         self._own_mass[b] = p.payload_mass
         self._fill(b)
         command = self.nominal.imbalance_torque / self.nominal.max_torque
@@ -217,16 +214,10 @@ class PlantBatch:
         n = self.force.shape[2]
         span = (BLOCK * n - 1) * self.dt_sub
         motion = []
-        simple = self._simple
-        starts = self.block_start
         for b in plants.tolist():
             profile = self.profiles[b]
-            start = starts[b]
+            start = self.block_start[b]
             force = profile.force
-            if simple[b] and start != 0.0:  # lazily drawn motion, constant support and gain: only the force changes
-                force.ensure(start + span)
-                motion.append(b)
-                continue
             t = None
             if isinstance(force, _MotionForce):  # evaluated below, for all such plants at once
                 force.ensure(start + span)

@@ -78,7 +78,7 @@ class GravityCompensationVectorEnv(VectorEnv):
             num_envs,
             params,
             target_gravity=self.target_gravity,
-            reward_weights=RewardWeights.coerce(reward_weights),
+            reward_weights=reward_weights,
             randomization=(randomization or Randomization()) if randomize else None,
             initial_position=initial_position,
             true_params=true_params,
