@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import operator
+import statistics
 import time
 from collections import deque
 from collections.abc import Mapping
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import dynamics as dyn
+from ._jit import njit
 from .params import PlantParams, Randomization
 from .reward import RewardWeights
 from .scenarios import Profile, Scenario, SensorFault, _MotionForce, _ones, _zeros, segment_force_blocks
@@ -31,6 +33,15 @@ PARALLEL_THRESHOLD = 256
 
 #: the INFO_KEYS entries of a state row given as a list
 _info_values = operator.itemgetter(*dyn._INFO_SLOTS)
+
+
+@njit()
+def _write_constant(rows: np.ndarray, plants: np.ndarray, values: np.ndarray) -> None:
+    """``rows[:, plants[i], :] = values[i]`` on a step-major block (BLOCK, B, n), without the fancy-indexing
+    copy numpy makes (x5 faster for a whole batch)."""
+    for k in range(rows.shape[0]):
+        for i in range(plants.size):
+            rows[k, plants[i], :] = values[i]
 
 
 class _FasterKernel:
@@ -65,7 +76,9 @@ class _FasterKernel:
         self._waking = False  # the next call is a probe's first: idle threads wake up (not timed)
 
     def _median(self, k: int) -> float:
-        return float(np.median(self._recent[k])) if self._recent[k] else math.inf
+        # statistics.median (as np.median, the mean of the middle two of an even count) at 1/20 of np.median's
+        # cost on 5 numbers: it runs at every step
+        return statistics.median(self._recent[k]) if self._recent[k] else math.inf
 
     def __call__(self, *args: Any) -> None:
         best, other = self._best, 1 - self._best
@@ -148,8 +161,10 @@ class PlantBatch:
         # the threaded kernel's time at 1024 plants).
         self._force_rows = np.zeros((BLOCK, num, n))
         self.force = self._force_rows.transpose(1, 0, 2)
-        self.support = np.zeros((BLOCK, num, n)).transpose(1, 0, 2)
-        self.gain = np.ones((BLOCK, num, n)).transpose(1, 0, 2)
+        self._support_rows = np.zeros((BLOCK, num, n))
+        self.support = self._support_rows.transpose(1, 0, 2)
+        self._gain_rows = np.ones((BLOCK, num, n))
+        self.gain = self._gain_rows.transpose(1, 0, 2)
         self.noise = np.zeros((BLOCK, num)).T
         self.cursor = np.zeros(num, dtype=np.int64)
         self.block_start = np.zeros(num)
@@ -171,49 +186,58 @@ class PlantBatch:
 
     def reset_plant(self, b: int, rng: np.random.Generator, scenario: Scenario) -> None:
         """Start plant ``b``'s episode: draw its parameters (if randomised), realise the scenario, settle at rest."""
-        if self.true_params is not None:
-            p = self.true_params
-        elif self.randomization is not None:
-            p = self.randomization.sample(self.nominal, rng)
-        else:
-            p = self.nominal
-        profile = scenario.realize(rng, p)
-        self.episode_params[b] = p
-        self.profiles[b] = profile
-        self.rngs[b] = rng
-        self.params[b] = dyn.pack_params(p)
-        z0 = self.initial_position if self.initial_position is not None else profile.initial_position
-        z0 = 0.0 if z0 is None else float(z0)
-        if not abs(z0) < p.half_stroke:
-            raise ValueError(f"initial_position={z0!r} m must lie inside the workspace +/-{p.half_stroke} m")
-        self.block_start[b] = 0.0
-        self._loaded[b] = profile.extra_mass is not None
-        self._own_mass[b] = p.payload_mass
-        self._fill(b)
-        command = self.nominal.imbalance_torque / self.nominal.max_torque
-        start = p
-        if self._loaded[b] and self._extra_mass[b, 0] > 0.0:  # loaded from t = 0: settle with the load on
-            start = p.replace(payload_mass=p.payload_mass + float(self._extra_mass[b, 0]))
-            self.params[b, dyn.P_M1] = start.payload_mass
-        self.state[b] = dyn.initial_state(start, z0, self.support[b, 0, 0], self.force[b, 0, 0], command)
-        self._faulty[b] = bool(profile.sensor_faults)
-        # the first sample: the sensors at rest, before any step
-        dyn.sense(self.state[b], self.params[b], float(rng.standard_normal()), self.obs[b])
-        # a stuck gauge holds the last good reading: never a stale one from the previous episode
-        self._fault_hold[b] = self.obs[b, 0]
-        if self._faulty[b]:
-            self._prev_counts[b] = self.state[b, dyn.S_COUNTS]
-            self._apply_faults(b)  # faults from t = 0 show in the first observation too
+        self.reset_plants([b], [rng], [scenario])
 
-    def _fill(self, b: int) -> None:
-        """Precompute the next BLOCK control steps of plant ``b``'s signals."""
-        self._fill_many(np.array([b]))
+    def reset_plants(self, plants: list[int], rngs: list[np.random.Generator], scenarios: list[Scenario]) -> None:
+        """:meth:`reset_plant` for several plants, with one batched precomputation of their signals.  Each plant
+        draws from its own generator in the same order as alone, so the result is the same."""
+        for b, rng, scenario in zip(plants, rngs, scenarios, strict=True):
+            if self.true_params is not None:
+                p = self.true_params
+            elif self.randomization is not None:
+                p = self.randomization.sample(self.nominal, rng)
+            else:
+                p = self.nominal
+            profile = scenario.realize(rng, p)
+            self.episode_params[b] = p
+            self.profiles[b] = profile
+            self.rngs[b] = rng
+            self.params[b] = dyn.pack_params(p)
+            self.block_start[b] = 0.0
+            self._loaded[b] = profile.extra_mass is not None
+            self._own_mass[b] = p.payload_mass
+        self._fill_many(np.asarray(plants, dtype=np.int64))
+        command = self.nominal.imbalance_torque / self.nominal.max_torque
+        for b in plants:
+            p = self.episode_params[b]
+            profile = self.profiles[b]
+            rng = self.rngs[b]
+            z0 = self.initial_position if self.initial_position is not None else profile.initial_position
+            z0 = 0.0 if z0 is None else float(z0)
+            if not abs(z0) < p.half_stroke:
+                raise ValueError(f"initial_position={z0!r} m must lie inside the workspace +/-{p.half_stroke} m")
+            start = p
+            if self._loaded[b] and self._extra_mass[b, 0] > 0.0:  # loaded from t = 0: settle with the load on
+                start = p.replace(payload_mass=p.payload_mass + float(self._extra_mass[b, 0]))
+                self.params[b, dyn.P_M1] = start.payload_mass
+            self.state[b] = dyn.initial_state(start, z0, self.support[b, 0, 0], self.force[b, 0, 0], command)
+            self._faulty[b] = bool(profile.sensor_faults)
+            # the first sample: the sensors at rest, before any step
+            dyn.sense(self.state[b], self.params[b], float(rng.standard_normal()), self.obs[b])
+            # a stuck gauge holds the last good reading: never a stale one from the previous episode
+            self._fault_hold[b] = self.obs[b, 0]
+            if self._faulty[b]:
+                self._prev_counts[b] = self.state[b, dyn.S_COUNTS]
+                self._apply_faults(b)  # faults from t = 0 show in the first observation too
 
     def _fill_many(self, plants: np.ndarray) -> None:
         """Precompute the next BLOCK control steps of the signals of ``plants`` (from their ``block_start``)."""
         n = self.force.shape[2]
         span = (BLOCK * n - 1) * self.dt_sub
         motion = []
+        fresh: list[int] = []
+        fresh_support: list[float] = []
+        fresh_gain: list[int] = []
         for b in plants.tolist():
             profile = self.profiles[b]
             start = self.block_start[b]
@@ -230,15 +254,23 @@ class PlantBatch:
             if t is None and not (constant_share and constant_gain and profile.extra_mass is None):
                 t = start + self._offsets
             p = self.episode_params[b]
-            if not constant_share or start == 0.0:  # a constant support is written once per episode
-                share = 0.0 if constant_share else np.asarray(profile.share(t), dtype=np.float64).reshape(BLOCK, n)
+            if not constant_share:
+                share = np.asarray(profile.share(t), dtype=np.float64).reshape(BLOCK, n)
                 self.support[b] = share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity
+            elif start == 0.0:  # a constant support is written once per episode (below, for all at once)
+                fresh.append(b)
+                fresh_support.append(p.payload_mass * self.target_gravity)
             if not constant_gain:
                 self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
             elif start == 0.0:
-                self.gain[b] = 1.0
+                fresh_gain.append(b)
             if profile.extra_mass is not None:  # held over each control period, from its start
                 self._extra_mass[b] = np.asarray(profile.extra_mass(t[::n]), dtype=np.float64)
+        # whole-block constants, written step-major in one go (a plant's own block is a strided view)
+        if fresh:
+            _write_constant(self._support_rows, np.asarray(fresh, dtype=np.int64), np.asarray(fresh_support))
+        if fresh_gain:
+            _write_constant(self._gain_rows, np.asarray(fresh_gain, dtype=np.int64), np.ones(len(fresh_gain)))
         if motion:
             tables = [self.profiles[b].force.segments for b in motion]
             offsets = np.zeros(len(tables) + 1, dtype=np.int64)

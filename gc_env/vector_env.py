@@ -115,18 +115,23 @@ class GravityCompensationVectorEnv(VectorEnv):
         mask = np.ones(self.num_envs, dtype=bool)
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=bool)
-        for i in np.flatnonzero(mask):
+        chosen = np.flatnonzero(mask)
+        for i in chosen:
             if seeds[i] is not None or not self._started:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             self._scenarios[i] = scenario
-            self._reset_one(int(i))
+        self._reset_many(chosen)
         self._started = True
         return self._observations(), self._infos(None)
 
-    def _reset_one(self, i: int) -> None:
-        self._plant.reset_plant(i, self._rngs[i], self._scenarios[i])
-        self._steps[i] = 0
-        self._autoreset[i] = False
+    def _reset_many(self, rigs: np.ndarray) -> None:
+        """Start new episodes of ``rigs`` (their signals precomputed in one batch)."""
+        if not len(rigs):
+            return
+        index = rigs.tolist()
+        self._plant.reset_plants(index, [self._rngs[i] for i in index], [self._scenarios[i] for i in index])
+        self._steps[rigs] = 0
+        self._autoreset[rigs] = False
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
@@ -137,8 +142,7 @@ class GravityCompensationVectorEnv(VectorEnv):
         """``step`` with commands ``a`` (num_envs,) float64 already checked and clipped to [-1, 1]."""
         plant = self._plant
         resets = np.flatnonzero(self._autoreset) if self._autoreset.any() else _NONE
-        for i in resets:
-            self._reset_one(int(i))
+        self._reset_many(resets)
         if len(resets):
             saved = (plant.state[resets].copy(), plant.obs[resets].copy(), plant.cursor[resets].copy())
         plant.step(a)
