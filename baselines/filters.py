@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
+from gc_env._jit import njit
+
 __all__ = ["BatchBiquad", "butterworth_coefficients"]
 
 
@@ -62,8 +64,17 @@ class BatchBiquad:
 
     def step(self, x: np.ndarray) -> np.ndarray:
         """Filter one sample per channel: ``x`` (n,) -> ``y`` (n,)."""
-        b, a, s = self.b, self.a, self.state
-        y = b[0] * x + s[:, 0]
-        s[:, 0] = b[1] * x - a[1] * y + s[:, 1]
-        s[:, 1] = b[2] * x - a[2] * y
+        y = np.empty(len(self.state))
+        biquad_step(self.b, self.a, self.state, np.asarray(x, dtype=np.float64), y)
         return y
+
+
+@njit()
+def biquad_step(b: np.ndarray, a: np.ndarray, s: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+    """One sample of the biquad (transposed direct form II) per channel: ``x`` (n,) -> ``y`` (n,), the memory
+    ``s`` (n, 2) updated in place (``a[0] == 1``)."""
+    for i in range(x.shape[0]):
+        yi = b[0] * x[i] + s[i, 0]
+        s[i, 0] = b[1] * x[i] - a[1] * yi + s[i, 1]
+        s[i, 1] = b[2] * x[i] - a[2] * yi
+        y[i] = yi

@@ -21,9 +21,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from gc_env._jit import njit
+
 from .base import BatchController
 from .design import PIGains, default_gains
-from .filters import BatchBiquad, butterworth_coefficients
+from .filters import BatchBiquad, biquad_step, butterworth_coefficients
 
 __all__ = ["INTERNAL_STATE_NAMES", "PIController"]
 
@@ -109,21 +111,85 @@ class PIController(BatchController):
 
     # --- one step ---
     def _torque(self, obs: np.ndarray) -> np.ndarray:
-        t_f = self._filter.step(obs[:, 0]) if self.filtered else obs[:, 0].copy()
-        e = obs[:, 1] - t_f
+        t_f, e, u = _pi_update(
+            obs[:, 0], obs[:, 1], self.filtered, self._filter.b, self._filter.a, self._filter.state, self._e, self._u,
+            self.k2, self.a,
+        )  # fmt: skip
         u_prev = self._u
-        u = u_prev + self.k2 * (e - self.a * self._e)
         fz = self._friction_torque(obs, u, e)
-        off = self._offset
         if self.anti_windup:
-            hi = self.max_torque - off - fz
-            lo = -self.max_torque - off - fz
-            u = np.minimum(np.maximum(u, np.minimum(u_prev, lo)), np.maximum(u_prev, hi))  # = np.clip
+            _clamp_integral(u, u_prev, self._offset, fz, self.max_torque)
         u = self._adapt(u, fz)
-        if not np.isfinite(u + e + t_f).all():  # never let a NaN into the integral
-            ok = np.isfinite(u) & np.isfinite(e) & np.isfinite(t_f)
-            u = np.where(ok, u, u_prev)
-            e = np.where(ok, e, self._e)
-            t_f = np.where(ok, t_f, self._t_f)
+        torque = np.empty(len(u))
+        _guard_and_sum(u, e, t_f, u_prev, self._e, self._t_f, self._offset, fz, torque)
         self._t_f, self._e, self._u, self._fz = t_f, e, u, fz
-        return self._offset + u + fz
+        return torque
+
+
+@njit()
+def _pi_update(
+    tension: np.ndarray,
+    reference: np.ndarray,
+    filtered: bool,
+    fb: np.ndarray,
+    fa: np.ndarray,
+    fstate: np.ndarray,
+    e_prev: np.ndarray,
+    u_prev: np.ndarray,
+    k2: float,
+    a: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The filter (its memory ``fstate`` updated) and the PI recursion ``u = u_prev + K2 (e - a e_prev)`` on the
+    error ``e = T_ref - T_filtered``: returns new arrays (filtered tension, error, PI command)."""
+    n = tension.shape[0]
+    t_f = np.empty(n)
+    if filtered:
+        biquad_step(fb, fa, fstate, tension, t_f)
+    else:
+        t_f[:] = tension
+    e = np.empty(n)
+    u = np.empty(n)
+    for i in range(n):
+        e[i] = reference[i] - t_f[i]
+        u[i] = u_prev[i] + k2 * (e[i] - a * e_prev[i])
+    return t_f, e, u
+
+
+@njit()
+def _max(x: float, y: float) -> float:
+    return x if (x > y or x != x) else y  # np.maximum: NaN propagates; of two zeros, the second
+
+
+@njit()
+def _min(x: float, y: float) -> float:
+    return x if (x < y or x != x) else y  # np.minimum
+
+
+@njit()
+def _clamp_integral(u: np.ndarray, u_prev: np.ndarray, offset: np.ndarray, fz: np.ndarray, max_torque: float) -> None:
+    """Clamping anti-windup, in place: where the total ``offset + u + fz`` would exceed ``+/- max_torque``, the
+    integral may not move further in that direction than it was (``u_prev``)."""
+    for i in range(u.shape[0]):
+        hi = max_torque - offset[i] - fz[i]
+        lo = -max_torque - offset[i] - fz[i]
+        u[i] = _min(_max(u[i], _min(u_prev[i], lo)), _max(u_prev[i], hi))
+
+
+@njit()
+def _guard_and_sum(
+    u: np.ndarray,
+    e: np.ndarray,
+    t_f: np.ndarray,
+    u_prev: np.ndarray,
+    e_prev: np.ndarray,
+    tf_prev: np.ndarray,
+    offset: np.ndarray,
+    fz: np.ndarray,
+    torque: np.ndarray,
+) -> None:
+    """Never let a NaN into the integral (an env with a non-finite PI value keeps its previous state), then the
+    total torque ``offset + u + fz`` into ``torque``."""
+    for i in range(u.shape[0]):
+        if not (np.isfinite(u[i]) and np.isfinite(e[i]) and np.isfinite(t_f[i])):
+            u[i], e[i], t_f[i] = u_prev[i], e_prev[i], tf_prev[i]
+        torque[i] = offset[i] + u[i] + fz[i]
