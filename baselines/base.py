@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from gc_env import PlantParams
+from gc_env._jit import njit
 from gc_env.dynamics import OBS_SIZE
 
 __all__ = ["BatchController", "nominal_params"]
@@ -84,12 +85,9 @@ class BatchController:
         self._last_obs = obs.copy()
         if starts.any():
             self._start(obs, starts)
-        torque = self._torque(obs)
-        if not np.isfinite(torque).all():
-            torque = np.nan_to_num(torque, nan=0.0, posinf=self.max_torque, neginf=-self.max_torque)
-        torque = np.minimum(np.maximum(torque, -self.max_torque), self.max_torque)  # = np.clip, less dispatch
-        self._torque_out = torque
-        action = (torque / self.max_torque).astype(np.float32).reshape(n, 1)
+        self._torque_out = torque = np.empty(n)
+        action = np.empty((n, 1), dtype=np.float32)
+        saturate(self._torque(obs), self.max_torque, torque, action[:, 0])
         return (action[0] if single else action), state
 
     def predict_rows(
@@ -111,3 +109,28 @@ class BatchController:
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """``predict`` without episode bookkeeping (a plain obs -> action function)."""
         return self.predict(observation)[0]
+
+
+@njit()
+def nan_max(x: float, y: float) -> float:
+    """``np.maximum`` on two numbers, compiled: NaN propagates from either side; of two zeros, the second."""
+    return x if (x > y or x != x) else y
+
+
+@njit()
+def nan_min(x: float, y: float) -> float:
+    """``np.minimum`` on two numbers, compiled."""
+    return x if (x < y or x != x) else y
+
+
+@njit()
+def saturate(torque: np.ndarray, max_torque: float, out: np.ndarray, action: np.ndarray) -> None:
+    """The controllers' output stage: a NaN torque becomes 0 and the torque saturates at ``+/- max_torque`` (an
+    infinite one at the limit) into ``out``; the commands ``out / max_torque`` into ``action`` (float32)."""
+    for i in range(torque.shape[0]):
+        t = torque[i]
+        if t != t:
+            t = 0.0
+        t = nan_min(nan_max(t, -max_torque), max_torque)
+        out[i] = t
+        action[i] = t / max_torque

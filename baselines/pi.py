@@ -23,7 +23,7 @@ import numpy as np
 
 from gc_env._jit import njit
 
-from .base import BatchController
+from .base import BatchController, nan_max, nan_min
 from .design import PIGains, default_gains
 from .filters import BatchBiquad, biquad_step, butterworth_coefficients
 
@@ -156,23 +156,13 @@ def _pi_update(
 
 
 @njit()
-def _max(x: float, y: float) -> float:
-    return x if (x > y or x != x) else y  # np.maximum: NaN propagates; of two zeros, the second
-
-
-@njit()
-def _min(x: float, y: float) -> float:
-    return x if (x < y or x != x) else y  # np.minimum
-
-
-@njit()
 def _clamp_integral(u: np.ndarray, u_prev: np.ndarray, offset: np.ndarray, fz: np.ndarray, max_torque: float) -> None:
     """Clamping anti-windup, in place: where the total ``offset + u + fz`` would exceed ``+/- max_torque``, the
     integral may not move further in that direction than it was (``u_prev``)."""
     for i in range(u.shape[0]):
         hi = max_torque - offset[i] - fz[i]
         lo = -max_torque - offset[i] - fz[i]
-        u[i] = _min(_max(u[i], _min(u_prev[i], lo)), _max(u_prev[i], hi))
+        u[i] = nan_min(nan_max(u[i], nan_min(u_prev[i], lo)), nan_max(u_prev[i], hi))
 
 
 @njit()

@@ -128,12 +128,12 @@ def test_anti_windup_and_saturation() -> None:
 def test_compiled_clamp_keeps_numpys_min_and_max() -> None:
     """The compiled anti-windup's min/max are np.minimum/np.maximum: NaN propagates from either side and of two
     zeros of opposite sign the second is returned (so the compiled PI computes what the numpy equations did)."""
-    from baselines.pi import _max, _min
+    from baselines.base import nan_max, nan_min
 
     vals = [0.0, -0.0, 1.0, -2.5, math.nan, math.inf, -math.inf]
     for x in vals:
         for y in vals:
-            for mine, ref in ((_max, np.maximum), (_min, np.minimum)):
+            for mine, ref in ((nan_max, np.maximum), (nan_min, np.minimum)):
                 got, want = mine(x, y), float(ref(x, y))
                 same = got == want and math.copysign(1, got) == math.copysign(1, want)
                 assert same or (math.isnan(got) and math.isnan(want)), (mine, x, y)
