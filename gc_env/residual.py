@@ -144,12 +144,8 @@ class ResidualCore:
         step; returns the smoothness penalty (num,).  ``starts``: rigs whose new episode begins with this
         observation (a vector env's autoreset), which get no penalty."""
         # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change
-        penalty = self.smoothness * (residual - self.last_residual) ** 2
-        self.last_residual = residual.astype(np.float64)
-        self._errors[:, 1:] = self._errors[:, :-1]
-        self._velocities[:, 1:] = self._velocities[:, :-1]
-        self._errors[:, 0] = (obs[:, 1] - obs[:, 0]) / TENSION_SCALE
-        self._velocities[:, 0] = obs[:, 3] / VELOCITY_SCALE
+        penalty = np.empty(self.num)
+        _record(obs, residual, self.last_residual, self.smoothness, self._errors, self._velocities, penalty)
         if starts is None or not starts.any():
             self._base(obs, np.zeros(self.num, dtype=bool))
             return penalty
@@ -166,6 +162,31 @@ class ResidualCore:
             self.controller.internal_state(), self._weight, p.half_stroke, p.imbalance_torque, self.residual_torque, out,
         )  # fmt: skip
         return out
+
+
+@njit()
+def _record(
+    obs: np.ndarray,
+    residual: np.ndarray,
+    last_residual: np.ndarray,
+    smoothness: float,
+    errors: np.ndarray,
+    velocities: np.ndarray,
+    penalty: np.ndarray,
+) -> None:
+    """``ResidualCore.observe``'s bookkeeping, in place: the smoothness penalty, the last residual, and the newest
+    normalised tension error and velocity pushed onto their histories (in the readings' precision, as numpy)."""
+    scale_t = obs.dtype.type(TENSION_SCALE)
+    scale_v = obs.dtype.type(VELOCITY_SCALE)
+    for b in range(obs.shape[0]):
+        d = residual[b] - last_residual[b]
+        penalty[b] = smoothness * (d * d)
+        last_residual[b] = residual[b]
+        for k in range(errors.shape[1] - 1, 0, -1):
+            errors[b, k] = errors[b, k - 1]
+            velocities[b, k] = velocities[b, k - 1]
+        errors[b, 0] = (obs[b, 1] - obs[b, 0]) / scale_t
+        velocities[b, 0] = obs[b, 3] / scale_v
 
 
 @njit()
