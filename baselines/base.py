@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from gc_env import PlantParams
-from gc_env._jit import njit
+from gc_env._jit import nan_max, nan_min, njit
 from gc_env.dynamics import OBS_SIZE
 
 __all__ = ["BatchController", "nominal_params"]
@@ -109,18 +109,6 @@ class BatchController:
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """``predict`` without episode bookkeeping (a plain obs -> action function)."""
         return self.predict(observation)[0]
-
-
-@njit()
-def nan_max(x: float, y: float) -> float:
-    """``np.maximum`` on two numbers, compiled: NaN propagates from either side; of two zeros, the second."""
-    return x if (x > y or x != x) else y
-
-
-@njit()
-def nan_min(x: float, y: float) -> float:
-    """``np.minimum`` on two numbers, compiled."""
-    return x if (x < y or x != x) else y
 
 
 @njit()

@@ -21,9 +21,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from gc_env._jit import njit
+from gc_env._jit import nan_max, nan_min, njit
 
-from .base import BatchController, nan_max, nan_min
+from .base import BatchController
 from .design import PIGains, default_gains
 from .filters import BatchBiquad, biquad_step, butterworth_coefficients
 

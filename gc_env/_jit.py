@@ -38,3 +38,15 @@ def njit(*, parallel: bool = False) -> Callable[[F], F]:
 
 #: ``numba.prange`` inside compiled kernels, ``range`` in the fallback.
 prange = numba.prange if HAVE_NUMBA else range
+
+
+@njit()
+def nan_max(x: float, y: float) -> float:
+    """``np.maximum`` on two numbers, compiled: NaN propagates from either side; of two zeros, the second."""
+    return x if (x > y or x != x) else y
+
+
+@njit()
+def nan_min(x: float, y: float) -> float:
+    """``np.minimum`` on two numbers, compiled (``nan_min(nan_max(x, lo), hi)`` is ``np.clip``'s value)."""
+    return x if (x < y or x != x) else y

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._jit import njit
+from ._jit import nan_max, nan_min, njit
 from .env import GravityCompensationEnv, check_action
 from .params import PlantParams, Randomization
 from .plant import PlantBatch
@@ -132,10 +132,8 @@ class ResidualCore:
 
     def command(self, residual: np.ndarray) -> np.ndarray:
         """The agent's actions (num,) in [-1, 1] -> the total commands (num,) in [-1, 1] for this step."""
-        # a first-order low-pass keeps the residual's energy below the cable modes (18-28 Hz)
-        self.applied += self.blend * (residual - self.applied)
-        torque = self.applied * self.residual_torque
-        total = np.clip(self.base_command + torque / self.params.max_torque, -1.0, 1.0)  # exact when residual = 0
+        total = np.empty(self.num)
+        _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
         self.last_total = total
         return total
 
@@ -162,6 +160,25 @@ class ResidualCore:
             self.controller.internal_state(), self._weight, p.half_stroke, p.imbalance_torque, self.residual_torque, out,
         )  # fmt: skip
         return out
+
+
+@njit()
+def _command(
+    residual: np.ndarray,
+    applied: np.ndarray,
+    blend: float,
+    residual_torque: float,
+    base_command: np.ndarray,
+    max_torque: float,
+    total: np.ndarray,
+) -> None:
+    """``ResidualCore.command``: the residual low-passed into ``applied`` (in place), scaled and added to the base
+    command; the sum saturated into ``total`` (exactly the base command when the residual is 0)."""
+    for b in range(residual.shape[0]):
+        # a first-order low-pass keeps the residual's energy below the cable modes (18-28 Hz)
+        applied[b] += blend * (residual[b] - applied[b])
+        torque = applied[b] * residual_torque
+        total[b] = nan_min(nan_max(base_command[b] + torque / max_torque, -1.0), 1.0)
 
 
 @njit()

@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import dynamics as dyn
+from ._jit import nan_max, nan_min, njit
 from .env import check_action, check_true_params, observation_bounds
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
@@ -154,16 +155,15 @@ class GravityCompensationVectorEnv(VectorEnv):
             self._steps[resets] = 0
             reward[resets] = 0.0
             code[resets] = 0
-        reward[~np.isfinite(reward)] = -1e3
-        terminated = code != 0
-        # as gym.make's TimeLimit (and CartPoleVectorEnv): the time limit truncates whether or not the step also terminated
-        truncated = self._steps >= self.max_episode_steps if self.max_episode_steps else np.zeros_like(terminated)
-        self._autoreset = terminated | truncated
+        terminated = np.empty(self.num_envs, dtype=bool)
+        truncated = np.empty(self.num_envs, dtype=bool)
+        _end_of_step(reward, code, self._steps, self.max_episode_steps or 0, terminated, truncated, self._autoreset)
         return self._observations(), reward, terminated, truncated, self._infos(code)
 
     def _observations(self) -> np.ndarray:
-        # as np.clip (but for the sign of a zero at a zero bound), without its Python-level dispatch
-        return np.minimum(np.maximum(self._plant.obs, self._low), self._high).astype(np.float32)
+        out = np.empty(self._plant.obs.shape, dtype=np.float32)
+        clip_observations(self._plant.obs, self._low, self._high, out)
+        return out
 
     def _infos(self, code: np.ndarray | None) -> dict[str, Any]:
         # one gather into a fresh (key, env) array, then a row per key: = info_row(state)[:, k].copy(), cheaper
@@ -176,3 +176,32 @@ class GravityCompensationVectorEnv(VectorEnv):
             info["termination_reason"] = reasons
             info["_termination_reason"] = code != 0
         return info
+
+
+@njit()
+def _end_of_step(
+    reward: np.ndarray,
+    code: np.ndarray,
+    steps: np.ndarray,
+    max_steps: int,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    autoreset: np.ndarray,
+) -> None:
+    """A non-finite reward becomes -1e3 (in place); the termination, truncation and autoreset flags."""
+    for b in range(reward.shape[0]):
+        if not np.isfinite(reward[b]):
+            reward[b] = -1e3
+        terminated[b] = code[b] != 0
+        # as gym.make's TimeLimit (and CartPoleVectorEnv): the time limit truncates whether or not the step also
+        # terminated
+        truncated[b] = max_steps > 0 and steps[b] >= max_steps
+        autoreset[b] = terminated[b] or truncated[b]
+
+
+@njit()
+def clip_observations(obs: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
+    """``np.clip(obs, low, high).astype(np.float32)`` into ``out`` (rows of observations, bounds per column)."""
+    for b in range(obs.shape[0]):
+        for k in range(obs.shape[1]):
+            out[b, k] = nan_min(nan_max(obs[b, k], low[k]), high[k])

@@ -126,9 +126,10 @@ def test_anti_windup_and_saturation() -> None:
 
 
 def test_compiled_clamp_keeps_numpys_min_and_max() -> None:
-    """The compiled anti-windup's min/max are np.minimum/np.maximum: NaN propagates from either side and of two
-    zeros of opposite sign the second is returned (so the compiled PI computes what the numpy equations did)."""
-    from baselines.base import nan_max, nan_min
+    """The compiled clamps' min/max (anti-windup, saturation, clipping) are np.minimum/np.maximum: NaN propagates
+    from either side and of two zeros of opposite sign the second is returned (so the compiled code computes what
+    the numpy equations did)."""
+    from gc_env._jit import nan_max, nan_min
 
     vals = [0.0, -0.0, 1.0, -2.5, math.nan, math.inf, -math.inf]
     for x in vals:
