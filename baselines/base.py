@@ -70,20 +70,19 @@ class BatchController:
         single = obs.ndim == 1
         obs = obs.reshape(-1, OBS_SIZE)
         n = obs.shape[0]
+        starts = None
         if n != self.num:
             self.num = n
             self._allocate(n)
             self._last_obs = np.zeros((n, OBS_SIZE))
             starts = np.ones(n, dtype=bool)
-        elif episode_start is None:
-            starts = np.zeros(n, dtype=bool)
-        else:
+        elif episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(n)
         finite = np.isfinite(obs)
         if not finite.all():  # a broken reading: hold the last finite one (zero if there was none)
             obs = np.where(finite, obs, self._last_obs)
         self._last_obs = obs.copy()
-        if starts.any():
+        if starts is not None and starts.any():
             self._start(obs, starts)
         self._torque_out = torque = np.empty(n)
         action = np.empty((n, 1), dtype=np.float32)

@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import dynamics as dyn
+from ._jit import nan_max, nan_min, njit
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
 from .reward import RewardWeights
@@ -50,11 +51,20 @@ def check_action(action: Any, num: int) -> np.ndarray:
     a = np.asarray(action, dtype=np.float64)
     if a.size != num:
         raise ValueError(f"action has shape {np.shape(action)}; expected {num} value(s) (action space shape (1,))")
-    a = a.reshape(num)
-    # ndarray methods and bare ufuncs: np.all / np.clip add microseconds of dispatch per step (same results)
-    if not np.isfinite(a).all():
+    out = np.empty(num)
+    if not _clip_unit(a.reshape(num), out):
         raise ValueError(f"action must be finite, got {action!r}")
-    return np.minimum(np.maximum(a, -1.0), 1.0)
+    return out
+
+
+@njit()
+def _clip_unit(a: np.ndarray, out: np.ndarray) -> bool:
+    """``np.clip(a, -1, 1)`` into ``out``; False if ``a`` holds a NaN or an infinity."""
+    finite = True
+    for i in range(a.shape[0]):
+        finite = finite and np.isfinite(a[i])
+        out[i] = nan_min(nan_max(a[i], -1.0), 1.0)
+    return finite
 
 
 class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):

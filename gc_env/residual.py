@@ -105,7 +105,7 @@ class ResidualCore:
         """The residual torque the motor got in the last step, N m."""
         return self.applied * self.residual_torque
 
-    def _base(self, obs: np.ndarray, starts: np.ndarray) -> None:
+    def _base(self, obs: np.ndarray, starts: np.ndarray | None) -> None:
         action, _ = self.controller.predict(obs, episode_start=starts, deterministic=True)
         self.base_command = np.asarray(action, dtype=np.float64).reshape(self.num)
 
@@ -145,7 +145,7 @@ class ResidualCore:
         penalty = np.empty(self.num)
         _record(obs, residual, self.last_residual, self.smoothness, self._errors, self._velocities, penalty)
         if starts is None or not starts.any():
-            self._base(obs, np.zeros(self.num, dtype=bool))
+            self._base(obs, None)
             return penalty
         self._begin(obs, starts)
         self._base(obs, starts)
