@@ -178,6 +178,7 @@ class PlantBatch:
         self._fault_hold = np.zeros(num)
         self._prev_counts = np.zeros(num)  # encoder counts before the step (faulty plants only)
         self._loaded = np.zeros(num, dtype=bool)  # plants whose payload picks up a load (scenarios.Overload)
+        self._any_faulty = self._any_loaded = False  # any of the above (kept at every reset: read at every step)
         self._extra_mass = np.zeros((num, BLOCK))  # the load at each step of the block, kg
         self._own_mass = np.zeros(num)  # the payload's own mass, kg
         self._kernel = _FasterKernel() if num >= PARALLEL_THRESHOLD else dyn.step_batch
@@ -191,6 +192,13 @@ class PlantBatch:
     def reset_plants(self, plants: list[int], rngs: list[np.random.Generator], scenarios: list[Scenario]) -> None:
         """:meth:`reset_plant` for several plants, with one batched precomputation of their signals.  Each plant
         draws from its own generator in the same order as alone, so the result is the same."""
+        try:
+            self._reset_plants(plants, rngs, scenarios)
+        finally:  # even after a bad argument: the flags must describe the plants as they are
+            self._any_faulty = bool(self._faulty.any())
+            self._any_loaded = bool(self._loaded.any())
+
+    def _reset_plants(self, plants: list[int], rngs: list[np.random.Generator], scenarios: list[Scenario]) -> None:
         for b, rng, scenario in zip(plants, rngs, scenarios, strict=True):
             if self.true_params is not None:
                 p = self.true_params
@@ -300,10 +308,10 @@ class PlantBatch:
             if self._loaded[0]:
                 self.params[0, dyn.P_M1] = self._own_mass[0] + self._extra_mass[0, self.cursor[0]]
         else:
-            faulty = self._faulty.any()
+            faulty = self._any_faulty
             if faulty:
                 self._prev_counts[self._faulty] = self.state[self._faulty, dyn.S_COUNTS]
-            if self._loaded.any():
+            if self._any_loaded:
                 for b in np.flatnonzero(self._loaded):
                     self.params[b, dyn.P_M1] = self._own_mass[b] + self._extra_mass[b, self.cursor[b]]
         self._kernel(
