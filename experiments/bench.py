@@ -687,8 +687,14 @@ def checks(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
         out.append((name, r >= TARGET_VECTOR, f"{r:.3f}"))
     for row in res.get("sb3") or []:
         f = row["fraction_after_warmup"]
-        name = f"{row['algo']} on {row['env']} ({row.get('vec_env', 'DummyVecEnv')}): time in env < {TARGET_ENV_FRACTION:.0%}"
-        out.append((name, f < TARGET_ENV_FRACTION, f"{f:.1%}"))
+        vec_env = row.get("vec_env", "DummyVecEnv")
+        name = f"{row['algo']} on {row['env']} ({vec_env}): time in env < {TARGET_ENV_FRACTION:.0%}"
+        notes = []
+        if row["steps_per_episode"] < 100:
+            notes.append(f"reset-bound: {row['steps_per_episode']:.0f} steps per episode")
+        if row["algo"] == "ppo" and vec_env == "DummyVecEnv":
+            notes.append("agents.train runs PPO on the native vector env")
+        out.append((name + (f" ({'; '.join(notes)})" if notes else ""), f < TARGET_ENV_FRACTION, f"{f:.1%}"))
     return out
 
 
