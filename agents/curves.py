@@ -19,7 +19,7 @@ __all__ = ["collect", "main"]
 
 def collect(root: Path) -> dict[str, list[dict]]:
     """``{"<algo> on <env>, ...": [{"seed", "timesteps", "mean_reward", "command", "reward_weights"}, ...]}`` from
-    the runs below ``root`` (runs with other reward weights or smoothness form their own groups)."""
+    the runs below ``root`` (runs with other reward weights, smoothness or residual range form their own groups)."""
     groups: dict[str, list[dict]] = {}
     for meta_path in sorted(root.glob("*/meta.json")):
         meta = json.loads(meta_path.read_text())
@@ -35,6 +35,8 @@ def collect(root: Path) -> dict[str, list[dict]]:
             label += ", reward " + " ".join(f"{k}={v:g}" for k, v in sorted(weights.items()))
         if "smoothness" in kwargs:
             label += f", smoothness={kwargs['smoothness']:g}"
+        if "residual_torque" in kwargs:
+            label += f", residual_torque={kwargs['residual_torque']:g} N m"
         groups.setdefault(label, []).append(
             {
                 "seed": meta["seed"],
