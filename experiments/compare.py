@@ -1,6 +1,6 @@
 """Compare every controller on a held-out suite: the project's main job.
 
-    python -m experiments.compare            # full suite, about a minute with the shipped agents
+    python -m experiments.compare            # full suite, about a minute with the shipped agents on 2 cores
     python -m experiments.compare --quick    # smoke run
 
 Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), every shipped agent
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -34,7 +35,7 @@ from experiments import evaluation as ev
 from gc_env import PlantParams, Randomization
 from gc_env import scenarios as sc
 
-__all__ = ["Case", "build_suite", "controllers", "evaluate", "main", "summarise"]
+__all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "main", "summarise"]
 
 STEP_START = 0.1
 STEP_WINDOW = 1.0  # s: metrics of a step test are taken over 1 s after the step
@@ -193,31 +194,91 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, float]:
     return out
 
 
-def evaluate(cases: list[Case], entries: list[Entry], progress: bool = True) -> tuple[list[dict[str, Any]], dict]:
-    """Roll out every controller on every case; returns one row per (case, controller) and the step traces."""
-    from tqdm.auto import tqdm
-
+def _rollouts(cases: list[Case], entry: Entry) -> tuple[list[dict[str, Any]], dict]:
+    """One controller on every case: its rows and the step traces the figures overlay."""
     rows: list[dict[str, Any]] = []
     traces: dict[tuple[str, str], ev.Trajectory] = {}
-    bar = tqdm(total=len(cases) * len(entries), desc="compare", disable=not progress, unit="episode")
     for case in cases:
-        for entry in entries:
-            env, policy = entry.make(case)
-            traj = ev.rollout(env, policy, seed=case.seed)
-            env.close()
-            row = {
-                "case": case.name,
-                "group": case.group,
-                "plant": case.plant,
-                "controller": entry.name,
-                "kind": entry.kind,
-                **case_metrics(case, traj),
-            }
-            rows.append(row)
-            if case.plant == "nominal" and case.name in ("step +1.03 N", "step +0.286 N"):
-                traces[(case.name, entry.name)] = traj
-            bar.update()
+        env, policy = entry.make(case)
+        traj = ev.rollout(env, policy, seed=case.seed)
+        env.close()
+        rows.append({
+            "case": case.name,
+            "group": case.group,
+            "plant": case.plant,
+            "controller": entry.name,
+            "kind": entry.kind,
+            **case_metrics(case, traj),
+        })  # fmt: skip
+        if case.plant == "nominal" and case.name in ("step +1.03 N", "step +0.286 N"):
+            traces[(case.name, entry.name)] = traj
+    return rows, traces
+
+
+@dataclass(frozen=True)
+class SuiteSpec:
+    """What a worker process rebuilds the cases and controllers from (closures do not cross processes)."""
+
+    quick: bool = False
+    include_agents: bool = True
+    names: tuple[str, ...] | None = None
+    directory: Path | None = None
+
+    def build(self) -> tuple[list[Case], list[Entry]]:
+        names = None if self.names is None else list(self.names)
+        return build_suite(self.quick), controllers(self.include_agents, names, self.directory)
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def usable_cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _worker_start(spec: SuiteSpec) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker (and the same numbers as a serial run, which sets the same)
+    _WORKER["cases"], _WORKER["entries"] = spec.build()
+
+
+def _worker_run(index: int) -> tuple[int, list[dict[str, Any]], dict]:
+    rows, traces = _rollouts(_WORKER["cases"], _WORKER["entries"][index])
+    return index, rows, traces
+
+
+def evaluate(
+    cases: list[Case], entries: list[Entry], progress: bool = True, jobs: int = 1, spec: SuiteSpec | None = None
+) -> tuple[list[dict[str, Any]], dict]:
+    """Roll out every controller on every case; returns one row per (case, controller), case by case, and the step
+    traces.  ``jobs > 1`` spreads the controllers over that many worker processes, which rebuild ``cases`` and
+    ``entries`` from ``spec`` (the rollouts are seeded by their case, so the numbers do not depend on ``jobs``)."""
+    from tqdm.auto import tqdm
+
+    per_entry: list[tuple[list[dict[str, Any]], dict]] = [([], {})] * len(entries)
+    bar = tqdm(total=len(cases) * len(entries), desc="compare", disable=not progress, unit="episode")
+    if jobs > 1 and len(entries) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        if spec is None:
+            raise ValueError("evaluate(jobs > 1) needs the SuiteSpec the workers rebuild cases and entries from")
+        ctx = mp.get_context("spawn")  # no fork of a process holding torch and numba threads
+        with ProcessPoolExecutor(min(jobs, len(entries)), mp_context=ctx, initializer=_worker_start, initargs=(spec,)) as pool:
+            futures = [pool.submit(_worker_run, i) for i in range(len(entries))]
+            for future in as_completed(futures):
+                i, rows, traces = future.result()
+                per_entry[i] = (rows, traces)
+                bar.update(len(cases))
+    else:
+        for i, entry in enumerate(entries):
+            per_entry[i] = _rollouts(cases, entry)
+            bar.update(len(cases))
     bar.close()
+    rows = [per_entry[e][0][c] for c in range(len(cases)) for e in range(len(entries))]  # case by case
+    traces = {k: v for _, t in per_entry for k, v in t.items()}
     passive = {(r["case"], r["plant"]): r for r in rows if r["controller"] == "passive"}
     for r in rows:
         ref = passive[(r["case"], r["plant"])]
@@ -467,14 +528,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--agents-dir", type=Path, default=None, help="folder of agents in the shipped format (default agents/pretrained)"
     )
+    parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    cases = build_suite(args.quick)
-    entries = controllers(include_agents=not args.no_agents, names=args.agents, directory=args.agents_dir)
-    rows, traces = evaluate(cases, entries, progress=not args.no_progress)
+    if args.jobs < 1:
+        parser.error(f"--jobs {args.jobs} must be at least 1")
+    import torch
+
+    torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
+    spec = SuiteSpec(args.quick, not args.no_agents, None if args.agents is None else tuple(args.agents), args.agents_dir)
+    cases, entries = spec.build()
+    rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=spec)
     overall = summarise(rows)
     held_out = summarise(rows, lambda r: r["plant"].startswith("held-out"))
     nominal = summarise(rows, lambda r: r["plant"] == "nominal")

@@ -115,6 +115,27 @@ def test_compare_quick_runs(tmp_path: Path) -> None:
     shutil.rmtree(tmp_path)
 
 
+def test_compare_in_worker_processes_gives_the_serial_numbers() -> None:
+    """--jobs spreads the controllers over processes that rebuild them: the rows are the serial run's, in order."""
+    import math
+
+    from experiments import compare
+
+    spec = compare.SuiteSpec(quick=True, names=("sac_residual_fuzzy_wide",))
+    cases, entries = spec.build()
+    serial, _ = compare.evaluate(cases, entries, progress=False)
+    parallel, traces = compare.evaluate(cases, entries, progress=False, jobs=2, spec=spec)
+    assert len(serial) == len(cases) * len(entries) == len(parallel)
+    for a, b in zip(serial, parallel, strict=True):
+        assert a.keys() == b.keys()
+        for k in a:
+            same = a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k]))
+            assert same, (a["case"], a["controller"], k, a[k], b[k])
+    assert {name for _, name in traces} == {e.name for e in entries}
+    with pytest.raises(ValueError, match="SuiteSpec"):
+        compare.evaluate(cases, entries, progress=False, jobs=2)
+
+
 def test_train_cli_writes_a_run_that_ships_and_loads(tmp_path: Path) -> None:
     """The whole path: agents.train (tiny budget) -> run directory -> agents.ship -> load_pretrained."""
     from agents.ship import ship
