@@ -58,26 +58,31 @@ class Case:
     target_gravity: float = 0.0
 
 
-def held_out_plants(n: int, nominal: PlantParams | None = None) -> list[PlantParams]:
+def held_out_plants(n: int, nominal: PlantParams | None = None, seed: int = TEST_SEED) -> list[PlantParams]:
     """``n`` plants drawn from the training distribution with seeds no training run or EvalCallback uses."""
     nominal = PlantParams() if nominal is None else nominal
-    return [Randomization().sample(nominal, np.random.default_rng(TEST_SEED + 7919 * k)) for k in range(n)]
+    return [Randomization().sample(nominal, np.random.default_rng(seed + 7919 * k)) for k in range(n)]
 
 
-def build_suite(quick: bool = False) -> list[Case]:
-    """The held-out suite (``quick``: a handful of cases for a smoke run)."""
+def build_suite(quick: bool = False, seed: int = TEST_SEED) -> list[Case]:
+    """The held-out suite (``quick``: a handful of cases for a smoke run).  ``seed`` draws its randomised plants and
+    motions: another value (far from the training seeds, below 1000, and the EvalCallback's, from 10000) gives a
+    fresh suite of the same design, to check a result that was chosen on this one."""
+    if seed < 100_000:
+        raise ValueError(f"seed={seed!r} must be at least 100000 (below, the seeds are the training and evaluation ones)")
     nominal = PlantParams()
     win = (STEP_START, STEP_WINDOW)
     steps = [1.03, -1.03, 0.286, -0.286, 0.6, -0.6] if not quick else [1.03, 0.286]
     cases: list[Case] = []
-    seed = TEST_SEED
+    case_seed = seed
 
     def add(name: str, group: str, plant: str, p: PlantParams, scenario: sc.Scenario, **kw: Any) -> None:
-        nonlocal seed
-        seed += 1
-        cases.append(Case(name, group, plant, p, scenario, seed, **kw))
+        nonlocal case_seed
+        case_seed += 1
+        cases.append(Case(name, group, plant, p, scenario, case_seed, **kw))
 
-    plants = [("nominal", nominal)] + [(f"held-out #{k + 1}", p) for k, p in enumerate(held_out_plants(1 if quick else 4))]
+    drawn = held_out_plants(1 if quick else 4, seed=seed)
+    plants = [("nominal", nominal)] + [(f"held-out #{k + 1}", p) for k, p in enumerate(drawn)]
     for label, p in plants:
         amps = steps if label == "nominal" else ([1.03, -0.286] if not quick else [1.03])
         for a in amps:
@@ -223,10 +228,11 @@ class SuiteSpec:
     include_agents: bool = True
     names: tuple[str, ...] | None = None
     directory: Path | None = None
+    seed: int = TEST_SEED
 
     def build(self) -> tuple[list[Case], list[Entry]]:
         names = None if self.names is None else list(self.names)
-        return build_suite(self.quick), controllers(self.include_agents, names, self.directory)
+        return build_suite(self.quick, self.seed), controllers(self.include_agents, names, self.directory)
 
 
 _WORKER: dict[str, Any] = {}
@@ -254,7 +260,8 @@ def evaluate(
 ) -> tuple[list[dict[str, Any]], dict]:
     """Roll out every controller on every case; returns one row per (case, controller), case by case, and the step
     traces.  ``jobs > 1`` spreads the controllers over that many worker processes, which rebuild ``cases`` and
-    ``entries`` from ``spec`` (the rollouts are seeded by their case, so the numbers do not depend on ``jobs``)."""
+    ``entries`` from ``spec`` (the rollouts are seeded by their case, so the numbers do not depend on ``jobs``).
+    The workers are spawned: a script that calls this with ``jobs > 1`` needs ``if __name__ == "__main__":``."""
     from tqdm.auto import tqdm
 
     per_entry: list[tuple[list[dict[str, Any]], dict]] = [([], {})] * len(entries)
@@ -529,6 +536,10 @@ def main(argv: list[str] | None = None) -> int:
         "--agents-dir", type=Path, default=None, help="folder of agents in the shipped format (default agents/pretrained)"
     )
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
+    parser.add_argument(
+        "--suite-seed", type=int, default=TEST_SEED,
+        help="seed of the suite's plants and motions (default %(default)s; another value >= 100000: a fresh suite)",
+    )  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -539,7 +550,8 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
-    spec = SuiteSpec(args.quick, not args.no_agents, None if args.agents is None else tuple(args.agents), args.agents_dir)
+    names = None if args.agents is None else tuple(args.agents)
+    spec = SuiteSpec(args.quick, not args.no_agents, names, args.agents_dir, args.suite_seed)
     cases, entries = spec.build()
     rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=spec)
     overall = summarise(rows)

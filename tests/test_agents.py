@@ -115,6 +115,18 @@ def test_compare_quick_runs(tmp_path: Path) -> None:
     shutil.rmtree(tmp_path)
 
 
+def test_compare_suite_seed_draws_a_fresh_suite_of_the_same_design() -> None:
+    from experiments import compare
+
+    default, fresh = compare.build_suite(quick=True), compare.build_suite(quick=True, seed=300_000)
+    assert [(c.name, c.group, c.plant) for c in default] == [(c.name, c.group, c.plant) for c in fresh]
+    assert {c.seed for c in default}.isdisjoint(c.seed for c in fresh)
+    held_out = [c.true_params for c in default if c.plant != "nominal"]
+    assert held_out and held_out[0] != next(c.true_params for c in fresh if c.plant != "nominal")
+    with pytest.raises(ValueError, match="at least 100000"):
+        compare.build_suite(seed=10_500)  # an EvalCallback seed
+
+
 def test_compare_in_worker_processes_gives_the_serial_numbers() -> None:
     """--jobs spreads the controllers over processes that rebuild them: the rows are the serial run's, in order."""
     import math
