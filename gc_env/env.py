@@ -67,6 +67,15 @@ def _clip_unit(a: np.ndarray, out: np.ndarray) -> bool:
     return finite
 
 
+@njit()
+def clip_observations(obs: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
+    """``np.minimum(np.maximum(obs, low), high).astype(np.float32)`` into ``out`` (rows of observations, bounds per
+    column): ``np.clip``'s values (but for the sign of a zero at a zero bound) without numpy's per-call dispatch."""
+    for b in range(obs.shape[0]):
+        for k in range(obs.shape[1]):
+            out[b, k] = nan_min(nan_max(obs[b, k], low[k]), high[k])
+
+
 class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
@@ -247,9 +256,9 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         return check_action(action, 1)
 
     def _observation(self) -> np.ndarray:
-        # np.clip's Python-level dispatch costs more than these two ufuncs, whose results differ from it only in the
-        # sign of a zero at a zero bound (the bounds are non-zero but for a gauge offset of -adc_range)
-        return np.minimum(np.maximum(self._plant.obs[0], self._low), self._high).astype(np.float32)
+        out = np.empty((1, dyn.OBS_SIZE), dtype=np.float32)
+        clip_observations(self._plant.obs, self._low, self._high, out)
+        return out[0]
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -11,8 +11,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import dynamics as dyn
-from ._jit import nan_max, nan_min, njit
-from .env import check_action, check_true_params, observation_bounds
+from ._jit import njit
+from .env import check_action, check_true_params, clip_observations, observation_bounds
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
 from .reward import RewardWeights
@@ -197,11 +197,3 @@ def _end_of_step(
         # terminated
         truncated[b] = max_steps > 0 and steps[b] >= max_steps
         autoreset[b] = terminated[b] or truncated[b]
-
-
-@njit()
-def clip_observations(obs: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
-    """``np.clip(obs, low, high).astype(np.float32)`` into ``out`` (rows of observations, bounds per column)."""
-    for b in range(obs.shape[0]):
-        for k in range(obs.shape[1]):
-            out[b, k] = nan_min(nan_max(obs[b, k], low[k]), high[k])
