@@ -53,6 +53,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from tqdm import tqdm
 
 import gc_env
+from experiments.cli import usable_cores
 from gc_env import PlantParams
 from gc_env import dynamics as dyn
 from gc_env.scenarios import RandomMotion
@@ -551,16 +552,12 @@ def machine() -> dict[str, Any]:
     import numba
 
     try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        usable = os.cpu_count()
-    try:
         layer = numba.threading_layer()
     except ValueError:  # no parallel kernel has run yet
         layer = numba.config.THREADING_LAYER
     return {
         "cores": os.cpu_count(),
-        "usable_cores": usable,
+        "usable_cores": usable_cores(),
         "numba_threads": numba.config.NUMBA_NUM_THREADS,
         "numba_threading_layer": layer,
         "platform": platform.platform(),
@@ -631,7 +628,7 @@ def report(res: dict[str, Any]) -> str:
         f"Where an env-step's time goes (8 substeps): the kernel alone at {sc['kernel_batch']} envs takes "
         f"{k['serial']:.3f} us serial, {k['parallel']:.3f} us threaded (the env steps with the faster of the two); "
         f"refilling a rig's "
-        f"scenario signals takes {sc['refill_ms']:.3f} ms every {sc['block']} steps (1024 refilled together) "
+        f"scenario signals takes {sc['refill_ms']:.3f} ms every {sc['block']} steps ({sc['batch']} refilled together) "
         f"({sc['refill_ms'] * 1e3 / sc['block']:.2f} us per env-step); setting up an episode (a randomised plant "
         f"drawn and validated, the scenario realised, the plant settled) {sc['reset_ms']:.2f} ms "
         f"({sc['reset_ms'] * 1e3 / EPISODE:.2f} us per env-step over a {EPISODE}-step episode).",

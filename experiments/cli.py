@@ -46,6 +46,11 @@ class UsageError(Exception):
 HANDLED_ERRORS: tuple[type[BaseException], ...] = (UsageError, ValueError, OSError, zipfile.BadZipFile, EOFError)
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity; all of them where the OS does not say)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def one_line(exc: BaseException) -> str:
     """The exception's message on a single line (whitespace runs, newlines included, become one space)."""
     text = " ".join(str(exc).split())

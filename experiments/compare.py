@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -32,6 +31,7 @@ import numpy as np
 import gc_env  # noqa: F401  (registers the envs)
 from agents.config import TEST_SEED
 from experiments import evaluation as ev
+from experiments.cli import usable_cores
 from gc_env import PlantParams, Randomization
 from gc_env import scenarios as sc
 
@@ -236,11 +236,6 @@ class SuiteSpec:
 
 
 _WORKER: dict[str, Any] = {}
-
-
-def usable_cores() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _worker_start(spec: SuiteSpec) -> None:
