@@ -359,7 +359,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         core = self.core
         base_torque = float(core.base_torque[0])
         total = core.command(residual)
-        obs, reward, terminated, truncated, info = self.inner.step(total.astype(np.float64))
+        obs, reward, terminated, truncated, info = self.inner.step(total)  # float64 (1,): the env's fast path
         penalty = core.observe(obs[None], residual)
         info["base_torque"] = base_torque
         info["residual_torque"] = float(core.applied_torque[0])
@@ -444,13 +444,13 @@ class ResidualGravityCompensationVectorEnv(VectorEnv):
         return self.core.features(obs), info
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self.inner._started:  # before the core's state moves
+            raise RuntimeError("call reset() before step()")
         residual = check_action(actions, self.num_envs)
         core = self.core
         starts = self.inner._autoreset.copy()  # these rigs begin new episodes in this step (their actions ignored)
         base_torque = core.base_torque
         total = core.command(residual)  # in [-1, 1]
-        if not self.inner._started:
-            raise RuntimeError("call reset() before step()")
         obs, reward, terminated, truncated, info = self.inner._step(total)
         penalty = core.observe(obs, residual, starts)
         info["base_torque"] = np.where(starts, core.base_torque, base_torque)
