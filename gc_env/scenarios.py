@@ -14,8 +14,8 @@ stays inside the workspace; the stiction at each start from rest is what frictio
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -23,6 +23,7 @@ from ._jit import njit
 from .params import PlantParams
 
 __all__ = [
+    "CONFIGURABLE",
     "SCENARIO_NAMES",
     "SENSOR_FAULT_KINDS",
     "Combined",
@@ -531,11 +532,50 @@ def named(name: str) -> Scenario:
     return _NAMED[name]()
 
 
-def as_scenario(scenario: Scenario | str) -> Scenario:
-    """Accept a Scenario or one of :data:`SCENARIO_NAMES`."""
+#: the scenario classes a mapping may configure (the JSON form of ``scenario=``, see :func:`as_scenario`)
+CONFIGURABLE: dict[str, type[Scenario]] = {
+    "random": RandomMotion,
+    "rest": Rest,
+    "step": Step,
+    "ramp": Ramp,
+    "truss_share": TrussShare,
+    "power_loss": PowerLoss,
+    "overload": Overload,
+    "sensor_fault": SensorFault,
+}
+
+
+def _configured(name: object, kwargs: object) -> Scenario:
+    if name not in CONFIGURABLE:
+        raise ValueError(f"scenario {{{name!r}: ...}}: unknown kind; configurable kinds: {', '.join(CONFIGURABLE)}")
+    if not isinstance(kwargs, Mapping):
+        raise ValueError(f"scenario {{{name!r}: {kwargs!r}}}: the value must be a mapping of keyword arguments")
+    cls = CONFIGURABLE[name]
+    # JSON has lists where the dataclasses hold (lo, hi) tuples
+    clean = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
+    try:
+        return cls(**clean)
+    except TypeError as err:  # an unknown keyword
+        known = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+        raise ValueError(f"scenario {{{name!r}: ...}}: {err}; {cls.__name__} takes {known}") from None
+
+
+def as_scenario(scenario: Scenario | str | Mapping[str, Mapping[str, object]]) -> Scenario:
+    """Accept a Scenario, one of :data:`SCENARIO_NAMES`, or a mapping ``{kind: keyword arguments}`` of
+    :data:`CONFIGURABLE` kinds (the form JSON env kwargs give: ``{"random": {"weights": [0.3, 0.2, 0.5]}}`` is
+    ``RandomMotion(weights=(0.3, 0.2, 0.5))``; several kinds combine as with ``+``)."""
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, str):
         return named(scenario)
-    raise ValueError(f"scenario={scenario!r} must be a gc_env.scenarios.Scenario or one of {list(SCENARIO_NAMES)}")
+    if isinstance(scenario, Mapping) and scenario:
+        parts = [_configured(name, kwargs) for name, kwargs in scenario.items()]
+        out = parts[0]
+        for part in parts[1:]:
+            out = out + part
+        return out
+    raise ValueError(
+        f"scenario={scenario!r} must be a gc_env.scenarios.Scenario, one of {list(SCENARIO_NAMES)} or a mapping "
+        f"{{kind: keyword arguments}} of the kinds {list(CONFIGURABLE)}"
+    )
 
