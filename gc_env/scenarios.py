@@ -578,4 +578,3 @@ def as_scenario(scenario: Scenario | str | Mapping[str, Mapping[str, object]]) -
         f"scenario={scenario!r} must be a gc_env.scenarios.Scenario, one of {list(SCENARIO_NAMES)} or a mapping "
         f"{{kind: keyword arguments}} of the kinds {list(CONFIGURABLE)}"
     )
-
