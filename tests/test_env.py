@@ -190,6 +190,20 @@ def test_scenario_per_episode_via_reset_options() -> None:
     assert env.step(np.zeros(1, np.float32))[4]["external_force"] == 0.0
 
 
+def test_a_scenario_mapping_is_the_json_form_of_the_scenario_objects() -> None:
+    # what `--env-kwargs '{"scenario": {...}}'` gives: lists for tuples, several kinds combined as with +
+    kw = {"weights": [0.3, 0.2, 0.5], "ramp_period": [0.4, 4.0]}
+    assert sc.as_scenario({"random": kw}) == sc.RandomMotion(weights=(0.3, 0.2, 0.5), ramp_period=(0.4, 4.0))
+    both = sc.as_scenario({"step": {"amplitude": 0.5, "start": 0.0}, "truss_share": {"phase": 0.0}})
+    assert both == sc.step(0.5, start=0.0) + sc.truss_share(phase=0.0)
+    runs = []
+    for scenario in ({"random": kw}, sc.RandomMotion(weights=(0.3, 0.2, 0.5), ramp_period=(0.4, 4.0))):
+        env = gym.make(ENV_ID, scenario=scenario)
+        env.reset(seed=4)
+        runs.append([env.step(np.zeros(1, np.float32))[4]["external_force"] for _ in range(600)])
+    assert runs[0] == runs[1] and np.ptp(runs[0]) > 0.1
+
+
 def test_unknown_scenario_lists_the_known_ones() -> None:
     with pytest.raises(ValueError, match="known scenarios: random"):
         gym.make(ENV_ID, scenario="earthquake")

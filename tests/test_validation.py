@@ -161,7 +161,12 @@ BAD_KWARGS = [
     ({"target_gravity": True}, r"target_gravity=True must be a number in \[0, 9\) m/s\^2 or a preset"),
     ({"target_gravity": "mars", "params": PlantParams(gravity=3.0)}, r"target_gravity=3.71 m/s\^2 must be below .*gravity=3.0"),
     ({"scenario": "stairs"}, r"unknown scenario 'stairs'; known scenarios: random, rest, step_1.03"),
-    ({"scenario": 3}, r"scenario=3 must be a gc_env.scenarios.Scenario or one of \['random'"),
+    ({"scenario": 3}, r"scenario=3 must be a gc_env.scenarios.Scenario, one of \['random'"),
+    ({"scenario": {}}, r"scenario=\{\} must be a gc_env.scenarios.Scenario, one of"),
+    ({"scenario": {"stairs": {}}}, r"scenario \{'stairs': ...\}: unknown kind; configurable kinds: random, rest, step"),
+    ({"scenario": {"random": 0.5}}, r"scenario \{'random': 0.5\}: the value must be a mapping of keyword arguments"),
+    ({"scenario": {"random": {"rests": [1, 2]}}}, r"unexpected keyword argument 'rests'; RandomMotion takes \['max_force'"),
+    ({"scenario": {"random": {"rest": [2, 1]}}}, r"rest=\(2, 1\) must satisfy 0 < lo <= hi"),
     ({"true_params": {"payload_mass": 0.3}}, r"true_params=.* must be a gc_env.PlantParams or None"),
     ({"true_params": PlantParams(), "randomize": True}, r"true_params fixes the simulated plant"),
 ]
