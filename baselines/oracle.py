@@ -11,6 +11,17 @@ with ``v`` the pulley surface speed, ``f`` the Tustin friction at the true pulle
 torque in the direction of the required acceleration), and ``R (T_ref - m2 g)`` the static torque: the mass
 imbalance ``R g (m1 - m2)`` less the support force's share when a truss carries part of the weight.  (The paper
 writes ``(D / (R m1)) int F dt`` for the damping term: the same for a body that moves ideally.)
+
+That torque is the rigid model's: on the elastic cable it rings the 18-28 Hz modes it does not see, and it is not
+the best a controller can do (the paper's own controller, slower, rings less after some downward steps).  With
+``cable_damping = c`` (N s/m) the oracle also acts as a viscous damper of strength ``c`` between the pulley rim and
+the payload, on the true rate at which they separate (the payload cable's stretch rate):
+
+    Gamma_c = -c R (R theta' - z')
+
+which the sampled loop can apply because the modes are slow against 230 Hz.  ``c = 20`` N s/m (about half of
+where the default rig rings unstably after the 1.03 N step) takes the 1.03 N step's RMS acceleration error from 76%
+to 87% below passive: what a controller that damps the cable modes (the paper's closing suggestion) could reach.
 """
 
 from __future__ import annotations
@@ -31,16 +42,20 @@ class OracleController(BatchController):
     """The ideal torque with the true external force, parameters and friction, read from ``env.unwrapped.plant``.
 
     Works for the single env (a batch of one) and the native vector env (observation row ``b`` = rig ``b``).
-    ``friction`` turns the friction term off (an inertia-only oracle).
+    ``friction`` turns the friction term off (an inertia-only oracle); ``cable_damping`` (N s/m, default 0: the
+    paper's equation alone) adds the damper of the module docstring on the cable modes.
     """
 
-    def __init__(self, env: gym.Env | Any, *, friction: bool = True) -> None:
+    def __init__(self, env: gym.Env | Any, *, friction: bool = True, cable_damping: float = 0.0) -> None:
         super().__init__(env)
         plant = getattr(getattr(env, "unwrapped", env), "plant", None)
         if plant is None:
             raise ValueError(f"{env!r} has no .unwrapped.plant: the oracle needs the simulated rig")
+        if not (isinstance(cable_damping, (int, float)) and 0.0 <= cable_damping < 1e4):
+            raise ValueError(f"cable_damping={cable_damping!r} must be a number in [0, 1e4) N s/m")
         self.plant = plant
         self.friction = bool(friction)
+        self.cable_damping = float(cable_damping)
 
     def _torque(self, obs: np.ndarray) -> np.ndarray:
         plant = self.plant
@@ -58,4 +73,6 @@ class OracleController(BatchController):
             # at rest: the breakaway torque in the direction the ideal body accelerates (1e-3 above it to break free)
             breakaway = np.sign(force) * ts * 1.001
             torque = torque + np.where(w != 0.0, sliding, breakaway)
+        if self.cable_damping:
+            torque = torque - self.cable_damping * r * (r * w - s[:, dyn.S_VZ])
         return torque - pars[:, dyn.P_OFFSET]

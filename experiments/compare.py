@@ -4,7 +4,7 @@
     python -m experiments.compare --quick    # smoke run
 
 Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), every shipped agent
-(``agents.PRETRAINED``: residual agents on the PI controller, and the agent trained from scratch) and the oracle
+(``agents.PRETRAINED``: residual agents on the PI controller, and the agent trained from scratch) and the two oracles
 (the paper's ideal torque with the true force and friction, limited only by the sampling delay).
 
 Suite (seeds disjoint from training and from the EvalCallback): the paper's steps (1.03 N and 0.286 N, both
@@ -108,6 +108,12 @@ def build_suite(quick: bool = False, seed: int = TEST_SEED) -> list[Case]:
     return cases
 
 
+#: the second oracle: the paper's ideal torque plus a damper on the true cable stretch rate (N s/m), see
+#: :class:`baselines.OracleController`
+ORACLE_CABLE_DAMPING = 20.0
+DAMPED_ORACLE = "oracle + cable damping"
+
+
 @dataclass
 class Entry:
     """A controller under test: how to build its env and its policy for a case."""
@@ -171,7 +177,15 @@ def controllers(
 
             kind = "residual agent" if "Residual" in agent.env_id else "agent (from scratch)"
             entries.append(Entry(name, kind, make, agent.meta))
-    entries.append(Entry("oracle", "oracle", lambda case: (lambda env: (env, baselines.OracleController(env)))(_base_env(case))))
+    def oracle(**kw: Any) -> Callable[[Case], tuple[gym.Env, Any]]:
+        def make(case: Case) -> tuple[gym.Env, Any]:
+            env = _base_env(case)
+            return env, baselines.OracleController(env, **kw)
+
+        return make
+
+    entries.append(Entry("oracle", "oracle", oracle()))
+    entries.append(Entry(DAMPED_ORACLE, "oracle", oracle(cable_damping=ORACLE_CABLE_DAMPING)))
     return entries
 
 
@@ -401,9 +415,9 @@ def plot_traces(traces: dict, out: Path) -> list[Path]:
             if c != case:
                 continue
             t = traj.time - STEP_START
-            style = {"passive": "k", "oracle": "0.6"}.get(name)
+            style = {"passive": "k", "oracle": "0.6", DAMPED_ORACLE: "0.3"}.get(name)
             for ax, y in zip(axes, (traj.acc_error, traj.vel_error, traj.pos_error), strict=True):
-                ax.plot(t, y, lw=0.9, label=name, color=style, ls="--" if name == "oracle" else "-")
+                ax.plot(t, y, lw=0.9, label=name, color=style, ls="--" if name.startswith("oracle") else "-")
         for ax, label in zip(axes, ("acceleration error (m/s$^2$)", "velocity error (m/s)", "position error (m)"), strict=True):
             ax.set_ylabel(label)
             ax.axhline(0, color="0.8", lw=0.5)
@@ -441,7 +455,7 @@ def plot_bars(summary: dict[str, dict[str, tuple]], out: Path) -> Path:
             np.nan_to_num(m),
             yerr=[np.nan_to_num(m - lo), np.nan_to_num(hi - m)],
             capsize=4,
-            color=["0.3" if n == "passive" else "0.6" if n == "oracle" else "tab:blue" for n in names],
+            color=["0.3" if n == "passive" else "0.6" if n.startswith("oracle") else "tab:blue" for n in names],
         )
         ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
         ax.set_ylabel("%")

@@ -341,6 +341,24 @@ def test_closed_loop_against_passive(env: gym.Env) -> None:
     assert moved["passive"] < 1e-3 and moved["paper"] > 0.1
 
 
+def test_the_cable_damping_oracle_damps_the_modes_and_is_the_plain_oracle_on_a_rigid_cable() -> None:
+    """The damper acts on the payload cable's stretch rate: it shortens the ringing after the 1.03 N step on the
+    elastic cable (a wrong sign would pump it up), and a rigid cable has no stretch, so there it changes nothing."""
+
+    def run(cable_damping: float, **params: object) -> ev.Trajectory:
+        e = gym.make("gc_env/GravityCompensation-v0", params=PlantParams(**params), scenario=sc.step(1.03))
+        return ev.rollout(e, OracleController(e, cable_damping=cable_damping), seed=0, max_steps=260)
+
+    plain, damped = run(0.0), run(20.0)
+    assert ev.rms_acceleration_error(damped, 0.1, 1.0) < 0.7 * ev.rms_acceleration_error(plain, 0.1, 1.0)
+    # the ringing left after 0.3 s, where the feedforward has long done its work
+    assert ev.rms_acceleration_error(damped, 0.4, 0.7) < 0.3 * ev.rms_acceleration_error(plain, 0.4, 0.7)
+    rigid_plain, rigid_damped = run(0.0, cable_model="rigid"), run(20.0, cable_model="rigid")
+    np.testing.assert_allclose(rigid_damped.acc_error, rigid_plain.acc_error, rtol=0, atol=1e-9)
+    with pytest.raises(ValueError, match=r"cable_damping=-1.0 must be a number in \[0, 1e4\) N s/m"):
+        OracleController(gym.make("gc_env/GravityCompensation-v0"), cable_damping=-1.0)
+
+
 def test_vector_env_and_sb3_evaluate_policy() -> None:
     venv = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=2, scenario=sc.step(1.03))
     single = gym.make("gc_env/GravityCompensation-v0", scenario=sc.step(1.03))
