@@ -18,8 +18,9 @@ __all__ = ["collect", "main"]
 
 
 def collect(root: Path) -> dict[str, list[dict]]:
-    """``{"<algo> on <env>, ...": [{"seed", "timesteps", "mean_reward", "command", "reward_weights"}, ...]}`` from
-    the runs below ``root`` (runs with other reward weights, smoothness or residual range form their own groups)."""
+    """``{"<algo> on <env>, ...": [{"seed", "timesteps", "mean_reward", "command", "reward_weights", "scenario"}, ...]}`` from
+    the runs below ``root`` (runs with other reward weights, smoothness, residual range or training scenario form their
+    own groups)."""
     groups: dict[str, list[dict]] = {}
     for meta_path in sorted(root.glob("*/meta.json")):
         meta = json.loads(meta_path.read_text())
@@ -37,12 +38,16 @@ def collect(root: Path) -> dict[str, list[dict]]:
             label += f", smoothness={kwargs['smoothness']:g}"
         if "residual_torque" in kwargs:
             label += f", residual_torque={kwargs['residual_torque']:g} N m"
+        scenario = kwargs.get("scenario")
+        if scenario is not None:  # another training (and evaluation) motion: returns on another scale
+            label += ", scenario " + json.dumps(scenario, separators=(",", ":"))
         groups.setdefault(label, []).append(
             {
                 "seed": meta["seed"],
                 "command": meta["command"],
                 "wall_time_s": meta["wall_time_s"],
                 "reward_weights": weights or None,
+                "scenario": scenario,
                 **curve,
             }
         )

@@ -468,10 +468,12 @@ def plot_bars(summary: dict[str, dict[str, tuple]], out: Path) -> Path:
     return path
 
 
-def _reference_returns(reward_weights: dict | None = None, episodes: int = 5) -> list[tuple[str, float, str]]:
+def _reference_returns(
+    reward_weights: dict | None = None, scenario: Any = None, episodes: int = 5
+) -> list[tuple[str, float, str]]:
     """Returns of the classical controllers on the EvalCallback's episodes (``agents.train``: seeds EVAL_SEED + k,
-    randomised plants) under ``reward_weights``: the lines a learning curve must cross (a zero residual earns the
-    base controller's return)."""
+    randomised plants, the training ``scenario``) under ``reward_weights``: the lines a learning curve must cross (a
+    zero residual earns the base controller's return)."""
     import baselines
     from agents.config import EVAL_SEED
 
@@ -480,7 +482,12 @@ def _reference_returns(reward_weights: dict | None = None, episodes: int = 5) ->
                               ("PI + fuzzy (paper)", baselines.PaperController, ":")):  # fmt: skip
         total = 0.0
         for k in range(episodes):
-            env = gym.make("gc_env/GravityCompensation-v0", randomize=True, reward_weights=reward_weights)
+            env = gym.make(
+                "gc_env/GravityCompensation-v0",
+                randomize=True,
+                reward_weights=reward_weights,
+                **({} if scenario is None else {"scenario": scenario}),
+            )
             total += float(ev.rollout(env, cls(env), seed=EVAL_SEED + k).reward.sum())
         out.append((label, total / episodes, style))
     return out
@@ -503,11 +510,12 @@ def plot_learning_curves(out: Path) -> Path | None:
 
     curves = json.loads(curves_file.read_text())
     panels: dict[str, list[str]] = {}
-    for group, runs in curves.items():
-        panels.setdefault(json.dumps(runs[0].get("reward_weights"), sort_keys=True), []).append(group)
+    for group, runs in curves.items():  # a panel per reward and training scenario: the returns' scale
+        key = json.dumps([runs[0].get("reward_weights"), runs[0].get("scenario")], sort_keys=True)
+        panels.setdefault(key, []).append(group)
     fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 6.5), squeeze=False)
     for ax, (key, groups) in zip(axes[0], panels.items(), strict=True):
-        weights = json.loads(key)
+        weights, scenario = json.loads(key)
         for group in groups:
             runs = curves[group]
             xs = [np.asarray(r["timesteps"]) for r in runs]
@@ -517,9 +525,11 @@ def plot_learning_curves(out: Path) -> Path | None:
             short = group.split(", reward ")[0]  # the panel's title names the reward
             (line,) = ax.plot(x, ys.mean(axis=0), label=f"{short} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
-        for label, value, style in _reference_returns(weights):
+        for label, value, style in _reference_returns(weights, scenario):
             ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
         title = "default reward" if weights is None else "reward weights " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
+        if scenario is not None:
+            title += "\ntraining motion " + json.dumps(scenario, separators=(",", ":"))
         title += " (shaded: min-max over seeds)"
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("environment steps")

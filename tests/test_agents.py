@@ -201,7 +201,7 @@ def test_native_vec_env_runs_the_episodes_of_a_dummy_vec_env(env_id: str) -> Non
 
 def test_learning_curves_group_runs_by_reward(tmp_path: Path) -> None:
     """Runs under other reward weights have returns on another scale: collected into their own group; so are
-    runs with another residual range."""
+    runs with another residual range or training scenario."""
     from agents.curves import collect
 
     def run(name: str, seed: int, **kwargs: object) -> None:
@@ -217,8 +217,12 @@ def test_learning_curves_group_runs_by_reward(tmp_path: Path) -> None:
     run("b", 1)
     run("c", 0, reward_weights={"velocity": 0.2})
     run("d", 0, reward_weights={"velocity": 0.2}, residual_torque=0.03)
+    run("e", 0, reward_weights={"velocity": 0.2}, residual_torque=0.03, scenario={"random": {"weights": [1, 0, 1]}})
     groups = collect(tmp_path)
-    assert sorted(len(v) for v in groups.values()) == [1, 1, 2]
+    assert sorted(len(v) for v in groups.values()) == [1, 1, 1, 2]
+    (ramps,) = [k for k in groups if "scenario" in k]  # another training motion: its own curve, its scenario kept
+    assert groups[ramps][0]["scenario"] == {"random": {"weights": [1, 0, 1]}}
+    groups.pop(ramps)
     (label,) = [k for k, v in groups.items() if len(v) == 1 and "residual_torque" not in k]
     assert "velocity=0.2" in label and groups[label][0]["reward_weights"] == {"velocity": 0.2}
     (wide,) = [k for k in groups if "residual_torque=0.03 N m" in k]  # a wider residual range: its own curve
