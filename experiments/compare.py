@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import textwrap
 import sys
 import time
 from collections.abc import Callable
@@ -522,16 +523,18 @@ def plot_learning_curves(out: Path) -> Path | None:
             n = min(len(x) for x in xs)
             ys = np.array([np.asarray(r["mean_reward"])[:n] for r in runs])
             x = xs[0][:n]
-            short = group.split(", reward ")[0]  # the panel's title names the reward
+            # the panel's title names the reward and the training motion; the rest tells the panel's curves apart
+            short = ", ".join(part for part in group.split(", ") if not part.startswith(("reward ", "scenario ")))
+            short = textwrap.fill(short.replace("ResidualGravityCompensation-v0", "residual env"), 64)
             (line,) = ax.plot(x, ys.mean(axis=0), label=f"{short} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
         for label, value, style in _reference_returns(weights, scenario):
             ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
         title = "default reward" if weights is None else "reward weights " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
+        title += " (shaded: min-max over seeds)"
         if scenario is not None:
             title += "\ntraining motion " + json.dumps(scenario, separators=(",", ":"))
-        title += " (shaded: min-max over seeds)"
-        ax.set_title(title, fontsize=9)
+        ax.set_title("\n".join(textwrap.fill(line, 72) for line in title.split("\n")), fontsize=9)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("mean episode return (held-out eval seeds)")
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16))
