@@ -18,8 +18,8 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import textwrap
 import sys
+import textwrap
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
