@@ -19,8 +19,8 @@ the payload, on the true rate at which they separate (the payload cable's stretc
 
     Gamma_c = -c R (R theta' - z')
 
-which the sampled loop can apply because the modes are slow against 230 Hz.  ``c = 20`` N s/m (about half of
-where the default rig rings unstably after the 1.03 N step) takes the 1.03 N step's RMS acceleration error from 76%
+which the sampled loop can apply because the modes are slow against 230 Hz.  ``c = 20`` N s/m (half of the gain at
+which the default rig's 1.03 N step gets worse again, 3.4x at 40) takes the 1.03 N step's RMS acceleration error from 76%
 to 87% below passive: what a controller that damps the cable modes (the paper's closing suggestion) could reach.
 """
 

@@ -5,7 +5,8 @@
 
 Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), every shipped agent
 (``agents.PRETRAINED``: residual agents on the PI controller, and the agent trained from scratch) and the two oracles
-(the paper's ideal torque with the true force and friction, limited only by the sampling delay).
+(the paper's ideal torque with the true force and friction, limited only by the sampling delay; the second also
+damps the cable modes with the true stretch rate).
 
 Suite (seeds disjoint from training and from the EvalCallback): the paper's steps (1.03 N and 0.286 N, both
 signs), other amplitudes, slow ramps (apparent static friction), random robot motion; on the nominal plant and on
