@@ -566,10 +566,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    if args.jobs < 1:  # before anything is written
+        parser.error(f"--jobs {args.jobs} must be at least 1")
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    if args.jobs < 1:
-        parser.error(f"--jobs {args.jobs} must be at least 1")
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
