@@ -1,0 +1,273 @@
+"""The best any controller can do after a force step: the least-squares torque sequence.
+
+    python -m experiments.bound             # the suite's step tests: table, CSV and a figure in results/bound/
+    python -m experiments.bound --quick     # two cases, fewer iterations (a smoke run)
+
+A step is unknown until it happens and constant afterwards.  So once the loop has seen it, which is one sample
+later, with the command issued then acting one more sample later, the best possible controller is simply the best
+*sequence* of commands from that sample on.  :func:`step_bound` finds it on the simulated rig itself: Gauss-Newton
+on the commands, with the Jacobian of the sampled acceleration errors taken by finite differences in one call of
+the native vector env (one rig per command), each step a bounded linear least-squares problem (the torque limit,
+``scipy.optimize.lsq_linear``) and a line search.  The commands before the step are those that hold the payload at
+rest, which any controller that holds it must issue.
+
+The bound is computed on the rig without friction (``static_friction = coulomb_friction = 0``; everything else
+stays: the elastic cables, the servo lag, the torque limit, the one-sample delay).  Without friction the rig is
+linear in the commands as long as the cables stay taut, so the least-squares optimum is the global one: no
+controller, with any sensors, gets a lower RMS acceleration error over the window on that rig.  A sequence that
+slackens a cable ends the episode (the rig's own termination) and is refused; where the unconstrained optimum
+would (the large upward steps: the counterweight cannot be pulled down faster than it falls), the result is the
+best sequence found that keeps both cables taut (``slack_limited``): achievable, but not proven optimal.  With friction the
+Gauss-Newton steps are less reliable (the friction torque jumps where the pulley stops); ``friction=True`` gives the
+best sequence it finds, a controller's achievable result rather than a bound.
+
+It answers how far the oracles are from the limit: on the default rig the paper's ideal torque (the issue's oracle)
+takes 76% off the passive error after the 1.03 N step, the best sequence about 96%.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from scipy.optimize import lsq_linear
+
+import baselines
+import gc_env  # noqa: F401  (registers the env ids)
+
+from . import compare as cmp
+from . import evaluation as ev
+from .analysis import identification_plant
+
+__all__ = ["StepBound", "main", "step_bound"]
+
+#: relative changes of the Gauss-Newton step tried by the line search (0: keep the last sequence)
+LINE_SEARCH = (1.0, 0.5, 0.25, 0.1, 0.03, 0.0)
+#: the step tests drawn (on the nominal plant): the paper's large step, where the oracles come close to the best, and
+#: the small downward one, where they do not
+PLOTTED = ("step +1.03 N", "step -0.286 N")
+#: command perturbation of the finite-difference Jacobian (of the [-1, 1] command, i.e. 1e-5 N m at 0.104 N m)
+DELTA = 1e-4
+
+
+@dataclass
+class StepBound:
+    """The best command sequence against one step test and what it achieves."""
+
+    rms_acc_error: float  # m/s^2, over the window
+    commands: np.ndarray  # (steps,) in [-1, 1]
+    acc_error: np.ndarray  # (steps,) m/s^2, the rig's response to ``commands``
+    time: np.ndarray  # (steps,) s, end of each control period
+    first_free: int  # index of the first command that can depend on the step
+    history: list[float]  # RMS over the window after each Gauss-Newton iteration (the first: the initial guess)
+    slack_limited: bool  # the last full Gauss-Newton step slackened a cable: the optimum found is a constrained one
+
+
+def _run(env: Any, commands: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Roll the vector env's rigs (all seeded alike) through their command rows: acceleration errors (n, steps) and
+    whether each rig's episode ended early (slack cable, end stop)."""
+    n, steps = commands.shape
+    env.reset(seed=[seed] * n)
+    err = np.empty((n, steps))
+    ended = np.zeros(n, dtype=bool)
+    actions = commands.astype(np.float32)
+    for k in range(steps):
+        _, _, terminated, _, info = env.step(actions[:, k : k + 1])
+        err[:, k] = info["payload_acc"] - info["ideal_acc"]
+        ended |= terminated
+    return err, ended
+
+
+def step_bound(
+    case: cmp.Case,
+    *,
+    friction: bool = False,
+    iterations: int = 6,
+    initial: Callable[[gym.Env], Any] | None = None,
+) -> StepBound:
+    """The least-squares command sequence against the step test ``case`` (module docstring).  ``initial`` builds
+    the controller whose commands start the search (default: the oracle with cable damping)."""
+    if case.window is None:
+        raise ValueError(f"case {case.name!r} has no metric window: step_bound is for step tests")
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise ValueError(f"iterations={iterations!r} must be a positive integer")
+    rig = case if friction else dataclasses.replace(case, true_params=identification_plant(case.true_params))
+    env = cmp._base_env(rig)
+    if initial is None:
+
+        def initial(e: gym.Env) -> Any:
+            return baselines.OracleController(e, cable_damping=cmp.ORACLE_CABLE_DAMPING)
+
+    traj = ev.rollout(env, initial(env), seed=rig.seed)
+    if len(traj) != rig.steps:
+        raise RuntimeError(f"the initial controller ended {rig.name!r} early ({traj.termination_reason})")
+    commands = traj.action[:, 0].astype(np.float64)
+    acting = np.flatnonzero(traj.info["external_force"] != 0.0)
+    if acting.size == 0:
+        raise ValueError(f"case {case.name!r} applies no force")
+    first_free = int(acting[0]) + 1  # the observation after the step's first period shows it; that command is free
+    free = np.arange(first_free, rig.steps)
+    start, duration = rig.window
+    inside = traj.window(start, duration)
+
+    kwargs = dict(
+        true_params=rig.true_params,
+        scenario=rig.scenario,
+        target_gravity=rig.target_gravity,
+        max_episode_steps=rig.steps,
+        vectorization_mode="vector_entry_point",
+    )
+    jacobian_env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=free.size + 1, **kwargs)
+    search_env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=len(LINE_SEARCH), **kwargs)
+    alphas = np.asarray(LINE_SEARCH)
+
+    def rms(err: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.mean(err[..., inside] ** 2, axis=-1))
+
+    history = []
+    for _ in range(iterations):
+        rows = np.tile(commands, (free.size + 1, 1))
+        rows[np.arange(1, free.size + 1), free] += DELTA
+        err, _ = _run(jacobian_env, rows, rig.seed)
+        history.append(float(rms(err[0])))
+        jac = (err[1:, inside] - err[0, inside]).T / DELTA  # (window samples, free commands)
+        lo, hi = -1.0 - commands[free], 1.0 - commands[free]
+        step = lsq_linear(jac, -err[0, inside], bounds=(np.minimum(lo, 0.0), np.maximum(hi, 0.0))).x
+        trials = np.tile(commands, (alphas.size, 1))
+        trials[:, free] += alphas[:, None] * step
+        trials = np.clip(trials, -1.0, 1.0)
+        trial_err, ended = _run(search_env, trials, rig.seed)
+        score = np.where(ended, np.inf, rms(trial_err))
+        commands = trials[int(np.argmin(score))]
+        slack_limited = bool(ended[0])
+    final, _ = _run(search_env, np.tile(commands, (alphas.size, 1)), rig.seed)
+    history.append(float(rms(final[0])))
+    return StepBound(history[-1], commands, final[0], traj.time, first_free, history, slack_limited)
+
+
+# --- the command line ---
+
+
+def _controllers() -> dict[str, Callable[[gym.Env], Any]]:
+    return {
+        "passive": baselines.PassiveController,
+        "PI + fuzzy (paper)": baselines.PaperController,
+        "oracle": baselines.OracleController,
+        cmp.DAMPED_ORACLE: lambda e: baselines.OracleController(e, cable_damping=cmp.ORACLE_CABLE_DAMPING),
+    }
+
+
+def evaluate(quick: bool = False, progress: bool = True) -> list[dict[str, Any]]:
+    """Every step test of the comparison suite: RMS acceleration error of the classical controllers and the
+    oracles on the real rig, and the bound (on the rig without friction, see the module docstring)."""
+    from tqdm.auto import tqdm
+
+    cases = [c for c in cmp.build_suite(quick=quick) if c.window is not None]
+    if quick:
+        cases = cases[:2]
+    rows = []
+    for case in tqdm(cases, desc="step bounds", disable=not progress):
+        row: dict[str, Any] = {"case": case.name, "plant": case.plant}
+        for name, make in _controllers().items():
+            env = cmp._base_env(case)
+            row[name] = ev.rms_acceleration_error(ev.rollout(env, make(env), seed=case.seed), *case.window)
+        frictionless = dataclasses.replace(case, true_params=identification_plant(case.true_params))
+        env = cmp._base_env(frictionless)
+        row["passive, no friction"] = ev.rms_acceleration_error(
+            ev.rollout(env, baselines.PassiveController(env), seed=case.seed), *case.window
+        )
+        bound = step_bound(case, iterations=2 if quick else 6)
+        row["bound"] = bound.rms_acc_error
+        row["bound slack-limited"] = bound.slack_limited
+        rows.append(row)
+    return rows
+
+
+def reduction_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown: per case, each controller's RMS acceleration error reduction against passive on the real rig (the
+    bound's too, though it is computed on the rig without friction: the same yardstick for every column)."""
+    names = [n for n in _controllers() if n != "passive"]
+    head = "| case | plant | " + " | ".join(names) + " | bound |\n|---|---|" + "---|" * (len(names) + 1)
+    lines = [head]
+    for r in rows:
+        cells = [f"{100 * (1 - r[n] / r['passive']):.1f}%" for n in names]
+        cells.append(f"{100 * (1 - r['bound'] / r['passive']):.1f}%" + (" (taut cables)" if r["bound slack-limited"] else ""))
+        lines.append(f"| {r['case']} | {r['plant']} | " + " | ".join(cells) + " |")
+    means = [np.mean([1 - r[n] / r["passive"] for r in rows]) for n in names]
+    means.append(np.mean([1 - r["bound"] / r["passive"] for r in rows]))
+    lines.append("| **mean** | | " + " | ".join(f"**{100 * m:.1f}%**" for m in means) + " |")
+    return "\n".join(lines)
+
+
+def plot_case(case: cmp.Case, bound: StepBound, out: Path) -> Path:
+    """The acceleration error and torque command after the step: paper, oracles and the best sequence."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_e, ax_u) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    start = case.window[0]
+    for name, make in _controllers().items():
+        if name == "passive":
+            continue
+        env = cmp._base_env(case)
+        traj = ev.rollout(env, make(env), seed=case.seed)
+        ax_e.plot(traj.time, traj.acc_error, lw=1, label=name)
+        ax_u.plot(traj.time, traj.action[:, 0], lw=1, label=name)
+    ax_e.plot(bound.time, bound.acc_error, "k", lw=1.5, label="best command sequence (no friction)")
+    ax_u.plot(bound.time, bound.commands, "k", lw=1.5)
+    ax_e.set_ylabel("acceleration error (m/s$^2$)")
+    ax_u.set_ylabel("command (x max torque)")
+    ax_u.set_xlabel("time (s)")
+    ax_e.set_xlim(start - 0.02, start + 0.4)
+    ax_e.legend(fontsize=8)
+    ax_e.set_title(f"{case.name}, {case.plant} plant: the oracles against the best possible")
+    fig.tight_layout()
+    name = case.name.replace(" ", "_").replace("+", "p").replace("-", "m")
+    path = out / f"bound_{name}_{case.plant.replace(' ', '').replace('#', '')}.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.bound", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("results/bound"), help="output folder")
+    parser.add_argument("--quick", action="store_true", help="two cases, two iterations (a smoke run)")
+    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    rows = evaluate(quick=args.quick, progress=not args.no_progress)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with open(args.out / "bound.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    table = reduction_table(rows)
+    elapsed = time.perf_counter() - t0
+    text = (
+        "# The best possible after a step, against the oracles\n\n"
+        "RMS acceleration error reduction against passive over 1 s after the step (`python -m experiments.bound`, "
+        f"{elapsed:.0f} s). The bound is the least-squares command sequence on the rig without friction.\n\n" + table + "\n"
+    )
+    (args.out / "summary.md").write_text(text)
+    print(text)
+    if not args.no_plots:
+        for case in cmp.build_suite(quick=args.quick):
+            if case.plant == "nominal" and case.name in PLOTTED:
+                print("figure:", plot_case(case, step_bound(case, iterations=2 if args.quick else 6), args.out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

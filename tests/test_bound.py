@@ -1,0 +1,84 @@
+"""experiments.bound: the least-squares command sequence against a step, checked against its closed form on a rigid
+rig, against an independent controller on the elastic rig, and one --quick smoke run."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import baselines
+from experiments import bound
+from experiments import compare as cmp
+from experiments import evaluation as ev
+from gc_env import PlantParams
+from gc_env import scenarios as sc
+
+
+def _step_case(p: PlantParams, amplitude: float) -> cmp.Case:
+    return cmp.Case(
+        f"step {amplitude:+.3g} N",
+        "step",
+        "test",
+        p,
+        sc.step(amplitude, start=cmp.STEP_START),
+        seed=123_456,
+        steps=int(1.2 * 230),
+        window=(cmp.STEP_START, cmp.STEP_WINDOW),
+    )
+
+
+def test_rigid_rig_bound_is_the_blind_samples_error() -> None:
+    """Rigid cable, no servo lag, no friction: once a command can act, it can make the payload move exactly as the
+    ideal body (zero sampled error), so the least RMS error is that of the samples the loop is blind to, the step's
+    first period and the delay's, where the payload (held at rest before) accelerates as the rigid passive rig
+    does, at ``F / M`` with ``M = m1 + m2 + J / R^2``, instead of ``F / m1``."""
+    p = PlantParams(cable_model="rigid", motor_time_constant=0.0, static_friction=0.0, coulomb_friction=0.0)
+    force = 0.286
+    result = bound.step_bound(_step_case(p, force), iterations=3)
+    big_m = p.payload_mass + p.counterweight_mass + p.pulley_inertia / p.pulley_radius**2
+    blind_error = force / big_m - force / p.payload_mass
+    samples = np.count_nonzero(
+        (result.time >= cmp.STEP_START) & (result.time < cmp.STEP_START + cmp.STEP_WINDOW)
+    )  # 230
+    expected = abs(blind_error) * np.sqrt(2 / samples)
+    assert result.rms_acc_error == pytest.approx(expected, rel=0.02)
+    blind = slice(result.first_free - 1, result.first_free + 1)
+    np.testing.assert_allclose(result.acc_error[blind], blind_error, rtol=0.01)
+    after = result.acc_error[result.first_free + 1 :]
+    assert np.max(np.abs(after)) < 0.01 * abs(blind_error)
+    assert not result.slack_limited
+
+
+def test_bound_lies_below_an_independent_controller_and_the_oracle_above_it() -> None:
+    """On the elastic rig without friction, the paper's controller (not the search's starting point) cannot beat the
+    bound; the search improves on its start (the damped oracle) by a wide margin after a downward step."""
+    p = PlantParams()
+    case = _step_case(p, -0.286)
+    result = bound.step_bound(case)
+    rig = dataclasses.replace(case, true_params=p.replace(static_friction=0.0, coulomb_friction=0.0))
+    env = cmp._base_env(rig)
+    paper = ev.rms_acceleration_error(ev.rollout(env, baselines.PaperController(env), seed=case.seed), *case.window)
+    assert result.rms_acc_error < paper
+    assert result.rms_acc_error < 0.5 * result.history[0]  # the damped oracle's error, the starting point
+    assert all(b <= a + 1e-12 for a, b in zip(result.history, result.history[1:], strict=False))
+    assert np.all(np.abs(result.commands) <= 1.0)
+    # before the loop can know of the step the commands hold the payload (to 1e-5 N m)
+    assert np.ptp(result.commands[: result.first_free]) < 1e-4
+
+
+def test_bound_rejects_cases_without_a_window_or_bad_iterations() -> None:
+    case = _step_case(PlantParams(), 0.286)
+    with pytest.raises(ValueError, match="no metric window"):
+        bound.step_bound(dataclasses.replace(case, window=None))
+    with pytest.raises(ValueError, match="iterations"):
+        bound.step_bound(case, iterations=0)
+
+
+def test_bound_quick_runs(tmp_path: Path) -> None:
+    assert bound.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert (tmp_path / "bound.csv").exists() and (tmp_path / "summary.md").exists()
+    assert any(tmp_path.glob("bound_*.png"))
+    assert "bound" in (tmp_path / "summary.md").read_text()
