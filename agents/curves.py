@@ -18,9 +18,10 @@ __all__ = ["collect", "main"]
 
 
 def collect(root: Path) -> dict[str, list[dict]]:
-    """``{"<algo> on <env>, ...": [{"seed", "timesteps", "mean_reward", "command", "reward_weights", "scenario"}, ...]}`` from
-    the runs below ``root`` (runs with other reward weights, smoothness, residual range or training scenario form their
-    own groups)."""
+    """``{"<algo> on <env>, ...": [{"seed", "legend", "timesteps", "mean_reward", "command", "reward_weights",
+    "scenario"}, ...]}`` from the runs below ``root`` (runs with other reward weights, smoothness, residual range or
+    time constant, or training scenario form their own groups; ``legend`` is the label without the reward and the
+    scenario, which a figure's panel names once)."""
     groups: dict[str, list[dict]] = {}
     for meta_path in sorted(root.glob("*/meta.json")):
         meta = json.loads(meta_path.read_text())
@@ -30,20 +31,25 @@ def collect(root: Path) -> dict[str, list[dict]]:
         kwargs = meta.get("env_kwargs", {})
         base = kwargs.get("base")
         env = meta["env_id"].split("/")[-1] + (f", base={base}" if base else "")
-        label = f"{meta['algo'].upper()} on {env}, {meta['timesteps']:,} steps"
+        # the legend tells apart the curves of one panel (one reward and training motion: one scale of returns)
+        legend = f"{meta['algo'].upper()} on {env}, {meta['timesteps']:,} steps"
+        if "smoothness" in kwargs:
+            legend += f", smoothness={kwargs['smoothness']:g}"
+        if "residual_torque" in kwargs:
+            legend += f", residual_torque={kwargs['residual_torque']:g} N m"
+        if "residual_time_constant" in kwargs:
+            legend += f", residual_time_constant={kwargs['residual_time_constant']:g} s"
+        label = legend
         weights = kwargs.get("reward_weights")
         if weights:  # returns under other reward weights are on another scale: their own group (and panel)
             label += ", reward " + " ".join(f"{k}={v:g}" for k, v in sorted(weights.items()))
-        if "smoothness" in kwargs:
-            label += f", smoothness={kwargs['smoothness']:g}"
-        if "residual_torque" in kwargs:
-            label += f", residual_torque={kwargs['residual_torque']:g} N m"
         scenario = kwargs.get("scenario")
         if scenario is not None:  # another training (and evaluation) motion: returns on another scale
             label += ", scenario " + json.dumps(scenario, separators=(",", ":"))
         groups.setdefault(label, []).append(
             {
                 "seed": meta["seed"],
+                "legend": legend,
                 "command": meta["command"],
                 "wall_time_s": meta["wall_time_s"],
                 "reward_weights": weights or None,

@@ -524,9 +524,8 @@ def plot_learning_curves(out: Path) -> Path | None:
             n = min(len(x) for x in xs)
             ys = np.array([np.asarray(r["mean_reward"])[:n] for r in runs])
             x = xs[0][:n]
-            # the panel's title names the reward and the training motion; the rest tells the panel's curves apart
-            short = ", ".join(part for part in group.split(", ") if not part.startswith(("reward ", "scenario ")))
-            short = textwrap.fill(short.replace("ResidualGravityCompensation-v0", "residual env"), 64)
+            # the panel's title names the reward and the training motion; the legend tells the panel's curves apart
+            short = textwrap.fill(runs[0]["legend"].replace("ResidualGravityCompensation-v0", "residual env"), 64)
             (line,) = ax.plot(x, ys.mean(axis=0), label=f"{short} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
             ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
         for label, value, style in _reference_returns(weights, scenario):

@@ -227,6 +227,8 @@ def test_learning_curves_group_runs_by_reward(tmp_path: Path) -> None:
     assert "velocity=0.2" in label and groups[label][0]["reward_weights"] == {"velocity": 0.2}
     (wide,) = [k for k in groups if "residual_torque=0.03 N m" in k]  # a wider residual range: its own curve
     assert "velocity=0.2" in wide
+    # the legend (a figure panel's curve label) keeps what tells the curves apart and leaves the reward to the title
+    assert groups[wide][0]["legend"] == "SAC on ResidualGravityCompensation-v0, 100 steps, residual_torque=0.03 N m"
 
 
 def test_runs_started_in_the_same_second_get_their_own_directories(tmp_path: Path) -> None:
