@@ -40,9 +40,7 @@ def test_rigid_rig_bound_is_the_blind_samples_error() -> None:
     result = bound.step_bound(_step_case(p, force), iterations=3)
     big_m = p.payload_mass + p.counterweight_mass + p.pulley_inertia / p.pulley_radius**2
     blind_error = force / big_m - force / p.payload_mass
-    samples = np.count_nonzero(
-        (result.time >= cmp.STEP_START) & (result.time < cmp.STEP_START + cmp.STEP_WINDOW)
-    )  # 230
+    samples = np.count_nonzero((result.time >= cmp.STEP_START) & (result.time < cmp.STEP_START + cmp.STEP_WINDOW))  # 230
     expected = abs(blind_error) * np.sqrt(2 / samples)
     assert result.rms_acc_error == pytest.approx(expected, rel=0.02)
     blind = slice(result.first_free - 1, result.first_free + 1)
