@@ -17,12 +17,15 @@ linear in the commands as long as the cables stay taut, so the least-squares opt
 controller, with any sensors, gets a lower RMS acceleration error over the window on that rig.  A sequence that
 slackens a cable ends the episode (the rig's own termination) and is refused; where the unconstrained optimum
 would (the large upward steps: the counterweight cannot be pulled down faster than it falls), the result is the
-best sequence found that keeps both cables taut (``slack_limited``): achievable, but not proven optimal.  With friction the
-Gauss-Newton steps are less reliable (the friction torque jumps where the pulley stops); ``friction=True`` gives the
-best sequence it finds, a controller's achievable result rather than a bound.
+best sequence found that keeps both cables taut (``slack_limited``): achievable, but not proven optimal.  With
+friction the Gauss-Newton steps are less reliable (the friction torque jumps where the pulley stops);
+``friction=True`` gives the best sequence it finds, a controller's achievable result rather than a bound.
+
+The error is the one sampled at the loop rate, as in every metric of the comparison (the optimum's commands alternate
+for a few samples after the step, which the cables, resonant at 18-28 Hz, filter from the payload).
 
 It answers how far the oracles are from the limit: on the default rig the paper's ideal torque (the issue's oracle)
-takes 76% off the passive error after the 1.03 N step, the best sequence about 96%.
+takes 74% off the passive error after the 0.286 N downward step, the best sequence 96%.
 """
 
 from __future__ import annotations
