@@ -80,3 +80,15 @@ def test_bound_quick_runs(tmp_path: Path) -> None:
     assert (tmp_path / "bound.csv").exists() and (tmp_path / "summary.md").exists()
     assert any(tmp_path.glob("bound_*.png"))
     assert "bound" in (tmp_path / "summary.md").read_text()
+
+
+def test_bound_with_friction_improves_on_the_damped_oracle_of_the_real_rig() -> None:
+    """``friction=True`` searches on the rig as the comparison runs it: the result is a real command sequence, at
+    least as good as its starting point (the damped oracle on that rig) and far better after a downward step."""
+    case = _step_case(PlantParams(), -0.286)
+    result = bound.step_bound(case, friction=True, iterations=3)
+    env = cmp._base_env(case)
+    damped = baselines.OracleController(env, cable_damping=cmp.ORACLE_CABLE_DAMPING)
+    start = ev.rms_acceleration_error(ev.rollout(env, damped, seed=case.seed), *case.window)
+    assert result.history[0] == pytest.approx(start, rel=1e-9)
+    assert result.rms_acc_error < 0.6 * start
