@@ -31,7 +31,6 @@ takes 74% off the passive error after the 0.286 N downward step, the best sequen
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import time
 from collections.abc import Callable, Sequence
@@ -143,7 +142,7 @@ def step_bound(
         history.append(float(rms(err[0])))
         jac = (err[1:, inside] - err[0, inside]).T / DELTA  # (window samples, free commands)
         lo, hi = -1.0 - commands[free], 1.0 - commands[free]
-        step = lsq_linear(jac, -err[0, inside], bounds=(np.minimum(lo, 0.0), np.maximum(hi, 0.0))).x
+        step = lsq_linear(jac, -err[0, inside], bounds=(lo, hi)).x
         trials = np.tile(commands, (alphas.size, 1))
         trials[:, free] += alphas[:, None] * step
         trials = np.clip(trials, -1.0, 1.0)
@@ -168,15 +167,16 @@ def _controllers() -> dict[str, Callable[[gym.Env], Any]]:
     }
 
 
-def evaluate(quick: bool = False, progress: bool = True) -> list[dict[str, Any]]:
-    """Every step test of the comparison suite: RMS acceleration error of the classical controllers and the
-    oracles on the real rig, and the bound (on the rig without friction, see the module docstring)."""
+def evaluate(quick: bool = False, progress: bool = True) -> tuple[list[dict[str, Any]], list[tuple[cmp.Case, StepBound]]]:
+    """Every step test of the comparison suite: per case a row of the RMS acceleration errors of the classical
+    controllers and the oracles on the real rig and of the bound (on the rig without friction, see the module
+    docstring), and the case with its :class:`StepBound`."""
     from tqdm.auto import tqdm
 
     cases = [c for c in cmp.build_suite(quick=quick) if c.window is not None]
     if quick:
         cases = cases[:2]
-    rows = []
+    rows, bounds = [], []
     for case in tqdm(cases, desc="step bounds", disable=not progress):
         row: dict[str, Any] = {"case": case.name, "plant": case.plant}
         for name, make in _controllers().items():
@@ -191,7 +191,8 @@ def evaluate(quick: bool = False, progress: bool = True) -> list[dict[str, Any]]
         row["bound"] = bound.rms_acc_error
         row["bound slack-limited"] = bound.slack_limited
         rows.append(row)
-    return rows
+        bounds.append((case, bound))
+    return rows, bounds
 
 
 def reduction_table(rows: list[dict[str, Any]]) -> str:
@@ -250,12 +251,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    rows = evaluate(quick=args.quick, progress=not args.no_progress)
+    rows, bounds = evaluate(quick=args.quick, progress=not args.no_progress)
     args.out.mkdir(parents=True, exist_ok=True)
-    with open(args.out / "bound.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    cmp.write_csv(rows, args.out / "bound.csv")
     table = reduction_table(rows)
     elapsed = time.perf_counter() - t0
     text = (
@@ -266,9 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     (args.out / "summary.md").write_text(text)
     print(text)
     if not args.no_plots:
-        for case in cmp.build_suite(quick=args.quick):
+        for case, bound in bounds:
             if case.plant == "nominal" and case.name in PLOTTED:
-                print("figure:", plot_case(case, step_bound(case, iterations=2 if args.quick else 6), args.out))
+                print("figure:", plot_case(case, bound, args.out))
     return 0
 
 
