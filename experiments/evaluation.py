@@ -27,6 +27,7 @@ __all__ = [
     "rms_acceleration_error",
     "rms_torque",
     "rollout",
+    "saturated_error_share",
 ]
 
 #: payload speed (m/s) above which the payload counts as moving (the apparent static friction test)
@@ -177,3 +178,26 @@ def rms_torque(traj: Trajectory, start: float = 0.0, duration: float | None = No
     """RMS of the applied motor torque, N m."""
     e = _masked(traj.info["motor_torque"], traj, start, duration)
     return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+
+
+def saturated_error_share(
+    traj: Trajectory, weights: Any, level: float = 0.9, start: float = 0.0, duration: float | None = None
+) -> float:
+    """Share of the window's squared acceleration error (what the RMS metric sums) that falls on samples where the
+    bounded reward with ``weights`` (a :class:`gc_env.RewardWeights`; effort term left out, at most 1%) is at or
+    below ``-level``: error the reward barely tells apart from a worse one (NaN for a window without error).
+
+    At ``r = -c / (1 + c) <= -level`` the reward's slope is ``(1 - level)^2`` of its slope at zero error or less: at
+    0.9, a hundredth.  A share near 1 means an agent trained on that reward is nearly blind to what the RMS measures.
+    """
+    from gc_env.reward import reward
+
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level={level!r} must be in (0, 1)")
+    mask = traj.time >= start if duration is None else traj.window(start, duration)
+    acc, vel, pos = traj.acc_error[mask], traj.vel_error[mask], traj.pos_error[mask]
+    r = reward(acc, vel, pos, 0.0, weights)
+    total = float(np.sum(acc**2))
+    if total == 0.0:
+        return float("nan")
+    return float(np.sum(acc[r <= -level] ** 2)) / total
