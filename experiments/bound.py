@@ -24,6 +24,13 @@ friction the Gauss-Newton steps are less reliable (the friction torque jumps whe
 The error is the one sampled at the loop rate, as in every metric of the comparison (the optimum's commands alternate
 for a few samples after the step, which the cables, resonant at 18-28 Hz, filter from the payload).
 
+That optimum knows the rig exactly, which no controller does.  :func:`robust_step_bound` asks what knowing the step
+exactly (its size and time, and the static torque that held the payload before it) but not the rig's dynamics is
+worth: the single sequence of command changes, least squares over ``ROBUST_PLANTS`` rigs drawn from the training
+randomisation (``gc_env.Randomization``, without friction), then applied to the held-out rig.  It is not a bound
+(a feedback controller can adapt to the rig it is on, a fixed sequence cannot), but it tells how much of the
+optimum's lead over the oracles is knowledge of the particular rig.
+
 It answers how far the oracles are from the limit: on the default rig the paper's ideal torque (the issue's oracle)
 takes 74% off the passive error after the 0.286 N downward step, the best sequence 96%.
 """
@@ -44,18 +51,23 @@ from scipy.optimize import lsq_linear
 
 import baselines
 import gc_env  # noqa: F401  (registers the env ids)
+from gc_env import PlantParams, Randomization
 
 from . import compare as cmp
 from . import evaluation as ev
 from .analysis import identification_plant
 
-__all__ = ["StepBound", "main", "step_bound"]
+__all__ = ["ROBUST_PLANTS", "StepBound", "main", "robust_step_bound", "step_bound", "training_plants"]
 
 #: relative changes of the Gauss-Newton step tried by the line search (0: keep the last sequence)
 LINE_SEARCH = (1.0, 0.5, 0.25, 0.1, 0.03, 0.0)
 #: the step tests drawn (on the nominal plant): the paper's large step, where the oracles come close to the best, and
 #: the small downward one, where they do not
 PLOTTED = ("step +1.03 N", "step -0.286 N")
+#: rigs the plant-robust sequence is fitted on, and the seeds that draw them (apart from the training seeds, below
+#: 100000 for the agents, and the suite's, from 100000)
+ROBUST_PLANTS = 40
+ROBUST_SEED = 900_000
 #: command perturbation of the finite-difference Jacobian (of the [-1, 1] command, i.e. 1e-5 N m at 0.104 N m)
 DELTA = 1e-4
 
@@ -155,6 +167,143 @@ def step_bound(
     return StepBound(history[-1], commands, final[0], traj.time, first_free, history, slack_limited)
 
 
+def training_plants(num: int = ROBUST_PLANTS, nominal: PlantParams | None = None) -> list[PlantParams]:
+    """``num`` rigs drawn from the default training randomisation around ``nominal`` (seeds from ``ROBUST_SEED``)."""
+    nominal = PlantParams() if nominal is None else nominal
+    rand = Randomization()
+    return [rand.sample(nominal, np.random.default_rng(ROBUST_SEED + k)) for k in range(num)]
+
+
+@dataclass
+class _Rig:
+    """One frictionless rig of a step test, held by its own static torque: its holding commands, the free samples and
+    the metric window."""
+
+    case: cmp.Case
+    hold: np.ndarray  # (steps,) the rig's holding command, in [-1, 1]
+    free: np.ndarray  # indices of the commands that can depend on the step
+    inside: np.ndarray  # (steps,) bool, the metric window
+    kwargs: dict[str, Any]
+
+
+def _rig(case: cmp.Case, params: PlantParams) -> _Rig:
+    rig = dataclasses.replace(case, true_params=identification_plant(params))
+    env = cmp._base_env(rig)
+    traj = ev.rollout(env, baselines.OracleController(env), seed=rig.seed, max_steps=rig.steps)
+    env.close()
+    time_ = (np.arange(rig.steps) + 1) / rig.true_params.sample_rate
+    acting = np.flatnonzero(traj.info["external_force"] != 0.0)
+    if acting.size == 0:
+        raise ValueError(f"case {case.name!r} applies no force")
+    hold = traj.action[0, 0]  # the oracle's first command: the static torque that holds this rig at rest
+    start, duration = rig.window
+    kwargs = dict(
+        true_params=rig.true_params,
+        scenario=rig.scenario,
+        target_gravity=rig.target_gravity,
+        max_episode_steps=rig.steps,
+        vectorization_mode="vector_entry_point",
+    )
+    return _Rig(rig, np.full(rig.steps, float(hold)), np.arange(int(acting[0]) + 1, rig.steps),
+                (time_ >= start) & (time_ < start + duration), kwargs)  # fmt: skip
+
+
+def _apply(r: _Rig, change: np.ndarray, env: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Each row of ``change`` (n, free) on rig ``r``: window errors (n, window) and early ends (n,)."""
+    rows = np.tile(r.hold, (change.shape[0], 1))
+    rows[:, r.free] = np.clip(rows[:, r.free] + change, -1.0, 1.0)
+    err, ended = _run(env, rows, r.case.seed)
+    return err[:, r.inside], ended
+
+
+def robust_step_bound(
+    case: cmp.Case,
+    plants: Sequence[PlantParams] | None = None,
+    *,
+    iterations: int = 3,
+    relinearize: bool = False,
+) -> tuple[np.ndarray, list[float], bool]:
+    """The plant-robust sequence against step test ``case`` (module docstring): the command changes after the
+    step, relative to each rig's holding command, that minimise the RMS window error summed over ``plants``
+    (default :func:`training_plants`) without friction.  Gauss-Newton from the damped oracle's answer on ``case``'s
+    rig, with a line search refusing sequences that slacken a cable on any of the rigs.  The Jacobians are taken
+    once, at the start (the rigs are nearly linear in the commands: the payload's travel changes the cable
+    stiffness a little), unless ``relinearize``, which takes them again at every iteration at ``iterations`` times
+    the cost.  Returns the changes (free commands,), the fitted RMS at each iterate and whether the last full step
+    slackened a cable (``slack_limited``)."""
+    if case.window is None:
+        raise ValueError(f"case {case.name!r} has no metric window: robust_step_bound is for step tests")
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise ValueError(f"iterations={iterations!r} must be a positive integer")
+    rigs = [_rig(case, p) for p in (training_plants() if plants is None else plants)]
+    if len({r.free[0] for r in rigs}) != 1:
+        raise ValueError("the step reaches the rigs at different samples")
+    nfree = rigs[0].free.size
+    lo = np.max([-1.0 - r.hold[r.free] for r in rigs], axis=0)
+    hi = np.min([1.0 - r.hold[r.free] for r in rigs], axis=0)
+    # the start: the damped oracle's answer on the case's own rig, as a change from its holding command
+    own = _rig(case, case.true_params)
+    env = cmp._base_env(own.case)
+    start = ev.rollout(env, baselines.OracleController(env, cable_damping=cmp.ORACLE_CABLE_DAMPING), seed=own.case.seed)
+    env.close()
+    change = np.zeros(nfree)
+    if len(start) == own.case.steps:
+        change = np.clip(start.action[own.free, 0] - own.hold[own.free], lo, hi)
+    alphas = np.asarray(LINE_SEARCH)
+    make = gym.make_vec
+    jac_envs = [make("gc_env/GravityCompensation-v0", num_envs=nfree + 1, **r.kwargs) for r in rigs]
+    search = [make("gc_env/GravityCompensation-v0", num_envs=alphas.size, **r.kwargs) for r in rigs]
+    probe = np.tile(change, (nfree + 1, 1))
+
+    def jacobian() -> tuple[np.ndarray, np.ndarray]:
+        probe[:] = change
+        probe[np.arange(1, nfree + 1), np.arange(nfree)] += DELTA
+        blocks, errors = [], []
+        for r, e in zip(rigs, jac_envs, strict=True):
+            err, _ = _apply(r, probe, e)
+            blocks.append((err[1:] - err[0]).T / DELTA)
+            errors.append(err[0])
+        return np.vstack(blocks), np.concatenate(errors)
+
+    def window_errors() -> np.ndarray:  # the current sequence's errors on every rig, concatenated
+        rows = np.tile(change, (alphas.size, 1))
+        return np.concatenate([_apply(r, rows, e)[0][0] for r, e in zip(rigs, search, strict=True)])
+
+    history: list[float] = []
+    slack_limited = False
+    jac, err = jacobian()
+    for it in range(iterations):
+        if it and relinearize:
+            jac, err = jacobian()
+        elif it:
+            err = window_errors()
+        history.append(float(np.sqrt(np.mean(err**2))))
+        step = lsq_linear(jac, -err, bounds=(lo - change, hi - change)).x
+        trials = change + alphas[:, None] * step
+        total = np.zeros(alphas.size)
+        ended = np.zeros(alphas.size, dtype=bool)
+        for r, e in zip(rigs, search, strict=True):
+            window_err, end = _apply(r, trials, e)
+            total += np.sum(window_err**2, axis=1)
+            ended |= end
+        change = trials[int(np.argmin(np.where(ended, np.inf, total)))]
+        slack_limited = bool(ended[0])
+    history.append(float(np.sqrt(np.mean(window_errors() ** 2))))
+    for e in jac_envs + search:
+        e.close()
+    return change, history, slack_limited
+
+
+def robust_rms(case: cmp.Case, change: np.ndarray) -> tuple[float, bool]:
+    """RMS window error of the plant-robust ``change`` on ``case``'s own rig without friction, and whether a
+    cable went slack."""
+    r = _rig(case, case.true_params)
+    env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=1, **r.kwargs)
+    err, ended = _apply(r, change[None], env)
+    env.close()
+    return float(np.sqrt(np.mean(err[0] ** 2))), bool(ended[0])
+
+
 # --- the command line ---
 
 
@@ -177,6 +326,7 @@ def evaluate(quick: bool = False, progress: bool = True) -> tuple[list[dict[str,
     if quick:
         cases = cases[:2]
     rows, bounds = [], []
+    robust: dict[tuple[str, float | str], tuple[np.ndarray, list[float], bool]] = {}
     for case in tqdm(cases, desc="step bounds", disable=not progress):
         row: dict[str, Any] = {"case": case.name, "plant": case.plant}
         for name, make in _controllers().items():
@@ -190,6 +340,13 @@ def evaluate(quick: bool = False, progress: bool = True) -> tuple[list[dict[str,
         bound = step_bound(case, iterations=2 if quick else 6)
         row["bound"] = bound.rms_acc_error
         row["bound slack-limited"] = bound.slack_limited
+        key = (case.name, case.target_gravity)
+        if key not in robust:  # fitted once per step test, on the nominal case's rig family
+            plants = training_plants(4 if quick else ROBUST_PLANTS)
+            robust[key] = robust_step_bound(case, plants, iterations=1 if quick else 3)
+        change, _, limited = robust[key]
+        row["unknown plant"], ended = robust_rms(case, change)
+        row["unknown plant slack-limited"] = limited or ended
         rows.append(row)
         bounds.append((case, bound))
     return rows, bounds
@@ -199,14 +356,15 @@ def reduction_table(rows: list[dict[str, Any]]) -> str:
     """Markdown: per case, each controller's RMS acceleration error reduction against passive on the real rig (the
     bound's too, though it is computed on the rig without friction: the same yardstick for every column)."""
     names = [n for n in _controllers() if n != "passive"]
-    head = "| case | plant | " + " | ".join(names) + " | bound |\n|---|---|" + "---|" * (len(names) + 1)
+    head = "| case | plant | " + " | ".join(names) + " | unknown plant | bound |\n|---|---|" + "---|" * (len(names) + 2)
     lines = [head]
     for r in rows:
         cells = [f"{100 * (1 - r[n] / r['passive']):.1f}%" for n in names]
-        cells.append(f"{100 * (1 - r['bound'] / r['passive']):.1f}%" + (" (taut cables)" if r["bound slack-limited"] else ""))
+        for col in ("unknown plant", "bound"):
+            taut = " (taut cables)" if r[f"{col} slack-limited"] else ""
+            cells.append(f"{100 * (1 - r[col] / r['passive']):.1f}%{taut}")
         lines.append(f"| {r['case']} | {r['plant']} | " + " | ".join(cells) + " |")
-    means = [np.mean([1 - r[n] / r["passive"] for r in rows]) for n in names]
-    means.append(np.mean([1 - r["bound"] / r["passive"] for r in rows]))
+    means = [np.mean([1 - r[n] / r["passive"] for r in rows]) for n in [*names, "unknown plant", "bound"]]
     lines.append("| **mean** | | " + " | ".join(f"**{100 * m:.1f}%**" for m in means) + " |")
     return "\n".join(lines)
 
@@ -259,7 +417,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = (
         "# The best possible after a step, against the oracles\n\n"
         "RMS acceleration error reduction against passive over 1 s after the step (`python -m experiments.bound`, "
-        f"{elapsed:.0f} s). The bound is the least-squares command sequence on the rig without friction.\n\n" + table + "\n"
+        f"{elapsed:.0f} s). The bound is the least-squares command sequence on the rig without friction; *unknown plant* is "
+        f"the one sequence fitted on {ROBUST_PLANTS} rigs of the training randomisation (no friction) and applied to the "
+        "case's rig: what knowing the step but not the rig is worth.\n\n" + table + "\n"
     )
     (args.out / "summary.md").write_text(text)
     print(text)

@@ -4,6 +4,7 @@ rig, against an independent controller on the elastic rig, and one --quick smoke
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -92,3 +93,33 @@ def test_bound_with_friction_improves_on_the_damped_oracle_of_the_real_rig() -> 
     start = ev.rms_acceleration_error(ev.rollout(env, damped, seed=case.seed), *case.window)
     assert result.history[0] == pytest.approx(start, rel=1e-9)
     assert result.rms_acc_error < 0.6 * start
+
+
+def test_robust_sequence_on_one_rig_is_that_rigs_optimum() -> None:
+    """Fitted on the case's own rig alone, relinearised at every iteration, the plant-robust search is the plain
+    bound's, from its start: both end at the one least-squares optimum (no slack after the downward step)."""
+    case = _step_case(PlantParams(), -0.286)
+    change, history, limited = bound.robust_step_bound(case, [case.true_params], iterations=3, relinearize=True)
+    own = bound.step_bound(case, iterations=3)
+    rms, ended = bound.robust_rms(case, change)
+    assert not limited and not ended
+    assert rms == pytest.approx(own.rms_acc_error, rel=1e-3)
+    assert history[-1] == pytest.approx(rms, rel=1e-9)
+    assert all(b <= a + 1e-12 for a, b in itertools.pairwise(history))
+
+
+def test_robust_sequence_cannot_beat_a_rigs_own_bound() -> None:
+    """Fitted on other rigs, the sequence does worse on this one than this rig's own optimum (the bound's optimality),
+    and the fit improves on its start over the rigs it is fitted on."""
+    case = _step_case(PlantParams(), -0.286)
+    plants = bound.training_plants(3)
+    assert len({p.cable_axial_stiffness for p in plants}) == 3  # distinct draws
+    assert plants == bound.training_plants(3)  # and reproducible
+    change, history, _ = bound.robust_step_bound(case, plants, iterations=1)
+    rms, _ = bound.robust_rms(case, change)
+    assert rms > bound.step_bound(case, iterations=3).rms_acc_error
+    assert history[-1] < history[0]
+    with pytest.raises(ValueError, match="no metric window"):
+        bound.robust_step_bound(dataclasses.replace(case, window=None), plants)
+    with pytest.raises(ValueError, match="iterations"):
+        bound.robust_step_bound(case, plants, iterations=0)
