@@ -67,6 +67,7 @@ PLOTTED = ("step +1.03 N", "step -0.286 N")
 #: rigs the plant-robust sequence is fitted on, and the seeds that draw them (apart from the training seeds, below
 #: 100000 for the agents, and the suite's, from 100000)
 ROBUST_PLANTS = 40
+QUICK_PLANTS = 4  # with --quick
 ROBUST_SEED = 900_000
 #: command perturbation of the finite-difference Jacobian (of the [-1, 1] command, i.e. 1e-5 N m at 0.104 N m)
 DELTA = 1e-4
@@ -341,8 +342,8 @@ def evaluate(quick: bool = False, progress: bool = True) -> tuple[list[dict[str,
         row["bound"] = bound.rms_acc_error
         row["bound slack-limited"] = bound.slack_limited
         key = (case.name, case.target_gravity)
-        if key not in robust:  # fitted once per step test, on the nominal case's rig family
-            plants = training_plants(4 if quick else ROBUST_PLANTS)
+        if key not in robust:  # one fit per step test (started from its first case, the nominal plant's)
+            plants = training_plants(QUICK_PLANTS if quick else ROBUST_PLANTS)
             robust[key] = robust_step_bound(case, plants, iterations=1 if quick else 3)
         change, _, limited = robust[key]
         row["unknown plant"], ended = robust_rms(case, change)
@@ -410,6 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     rows, bounds = evaluate(quick=args.quick, progress=not args.no_progress)
+    plants = QUICK_PLANTS if args.quick else ROBUST_PLANTS
     args.out.mkdir(parents=True, exist_ok=True)
     cmp.write_csv(rows, args.out / "bound.csv")
     table = reduction_table(rows)
@@ -418,7 +420,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "# The best possible after a step, against the oracles\n\n"
         "RMS acceleration error reduction against passive over 1 s after the step (`python -m experiments.bound`, "
         f"{elapsed:.0f} s). The bound is the least-squares command sequence on the rig without friction; *unknown plant* is "
-        f"the one sequence fitted on {ROBUST_PLANTS} rigs of the training randomisation (no friction) and applied to the "
+        f"the one sequence fitted on {plants} rigs of the training randomisation (no friction) and applied to the "
         "case's rig: what knowing the step but not the rig is worth.\n\n" + table + "\n"
     )
     (args.out / "summary.md").write_text(text)
