@@ -8,6 +8,7 @@ on one observation (5,) or a batch (n, 5).
 * :class:`PIController`: Butterworth filter + the type-I controller ``K2 (z - a)/(z (z - 1))`` (sections III, IV).
 * :class:`FuzzyFrictionCompensator`: section V's fuzzy friction compensation (and, as a policy, alone).
 * :class:`PaperController`: the complete system of figure 16 (filter + PI + fuzzy + offset buffer).
+* :class:`BreakawayKickController`: the paper's controller plus a breakaway kick for static friction (not the paper's).
 * :class:`OracleController`: the ideal torque of section III with the true force, parameters and friction.
 * :mod:`baselines.design`: the root-locus gain design.
 """
@@ -18,6 +19,7 @@ from .base import BatchController
 from .design import PIDesign, PIGains, default_gains, design_pi
 from .filters import BatchBiquad, butterworth_coefficients
 from .fuzzy import RULES, FuzzyFrictionCompensator, FuzzySets
+from .kick import BreakawayKickController
 from .offset import OffsetAdapter
 from .oracle import OracleController
 from .paper import PaperController
@@ -29,6 +31,7 @@ __all__ = [
     "RULES",
     "BatchBiquad",
     "BatchController",
+    "BreakawayKickController",
     "FuzzyFrictionCompensator",
     "FuzzySets",
     "OffsetAdapter",

@@ -114,6 +114,8 @@ def build_suite(quick: bool = False, seed: int = TEST_SEED) -> list[Case]:
 #: :class:`baselines.OracleController`
 ORACLE_CABLE_DAMPING = 20.0
 DAMPED_ORACLE = "oracle + cable damping"
+#: the paper's controller with the breakaway kick (baselines.kick): not the paper's, a hand rule for static friction
+KICK = "PI + fuzzy + breakaway kick"
 
 
 @dataclass
@@ -154,6 +156,7 @@ def controllers(
         Entry("passive", "classical", classical(baselines.PassiveController)),
         Entry("PI", "classical", classical(baselines.PIController)),
         Entry("PI + fuzzy (paper)", "classical", classical(baselines.PaperController)),
+        Entry(KICK, "classical", classical(baselines.BreakawayKickController)),
     ]
     if include_agents:
         import agents
