@@ -24,6 +24,9 @@ __all__ = ["RESIDUAL_OBS_NAMES", "ResidualCore", "ResidualGravityCompensationEnv
 TENSION_SCALE = 0.2  # N
 VELOCITY_SCALE = 0.2  # m/s
 HISTORY = 4
+#: the base controllers: the paper's PI (with filter and offset buffer), the paper's complete controller, and that
+#: with the breakaway kick of :class:`baselines.BreakawayKickController` (not the paper's)
+BASES = ("pi", "pi_fuzzy", "pi_fuzzy_kick")
 
 RESIDUAL_OBS_NAMES = (
     "tension_error",  # (reference - measured) / 0.2 N
@@ -44,8 +47,8 @@ RESIDUAL_OBS_NAMES = (
 
 def check_residual_args(base: str, residual_torque: float, residual_time_constant: float, smoothness: float) -> None:
     """The residual envs' own arguments, with errors that name the argument, its value and the allowed range."""
-    if base not in ("pi", "pi_fuzzy"):
-        raise ValueError(f"base={base!r} must be 'pi' or 'pi_fuzzy'")
+    if base not in BASES:
+        raise ValueError(f"base={base!r} must be one of {', '.join(map(repr, BASES))}")
     if not (isinstance(residual_torque, (int, float)) and 0 < residual_torque <= 1.0):
         raise ValueError(f"residual_torque={residual_torque!r} must be a number in (0, 1] N m")
     if not (isinstance(smoothness, (int, float)) and 0 <= smoothness < 1e6):
@@ -75,12 +78,13 @@ class ResidualCore:
         smoothness: float,
     ) -> None:
         check_residual_args(base, residual_torque, residual_time_constant, smoothness)
-        from baselines import PaperController, PIController  # baselines builds on gc_env: import late
+        from baselines import BreakawayKickController, PaperController, PIController  # baselines builds on gc_env
 
         self.params = p = env.params
         self.num = num
         self.base = base
-        self.controller = PIController(env) if base == "pi" else PaperController(env)
+        kinds = {"pi": PIController, "pi_fuzzy": PaperController, "pi_fuzzy_kick": BreakawayKickController}
+        self.controller = kinds[base](env)
         self.residual_torque = float(residual_torque)
         self.smoothness = float(smoothness)
         #: weight of the new action in the residual's first-order low-pass (1 = no filter)
@@ -251,10 +255,10 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     The rig of :class:`gc_env.GravityCompensationEnv` with the paper's controller in the loop: every step the
     base controller (Butterworth filter + PI + offset buffer, ``base="pi"``; or with the fuzzy friction compensator,
-    ``base="pi_fuzzy"``) computes its torque from the sensors, the agent's action in [-1, 1] is scaled to
-    ``+/- residual_torque`` N m, low-passed (first order, ``residual_time_constant``) and added, and the sum
-    saturates at the motor limit.  The question it poses: can an
-    agent learn the friction (and inertia) compensation the fuzzy system was designed for?
+    ``base="pi_fuzzy"``; or that with a hand-written breakaway kick, ``base="pi_fuzzy_kick"``) computes its torque
+    from the sensors, the agent's action in [-1, 1] is scaled to ``+/- residual_torque`` N m, low-passed (first
+    order, ``residual_time_constant``) and added, and the sum saturates at the motor limit.  The question it poses:
+    can an agent learn the friction (and inertia) compensation the fuzzy system was designed for?
 
     ## Action Space
 

@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gc_env
-from baselines import PaperController, PIController
+from baselines import BreakawayKickController, PaperController, PIController
 from gc_env import PlantParams
 from gc_env import scenarios as sc
 
@@ -29,7 +29,10 @@ def test_check_env_passes_without_warnings() -> None:
         sb3_checker.check_env(gc_env.ResidualGravityCompensationEnv(), warn=True)
 
 
-@pytest.mark.parametrize(("base", "controller"), [("pi", PIController), ("pi_fuzzy", PaperController)])
+@pytest.mark.parametrize(
+    ("base", "controller"),
+    [("pi", PIController), ("pi_fuzzy", PaperController), ("pi_fuzzy_kick", BreakawayKickController)],
+)
 def test_zero_residual_is_the_base_controller(base: str, controller: type) -> None:
     """With a zero action the residual env reproduces the base controller on the base env, step for step."""
     env = gym.make(BASE_ID, randomize=True)
