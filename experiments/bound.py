@@ -86,6 +86,17 @@ class StepBound:
     slack_limited: bool  # the last full Gauss-Newton step slackened a cable: the optimum found is a constrained one
 
 
+def _vec_kwargs(rig: cmp.Case) -> dict[str, Any]:
+    """``gym.make_vec`` keyword arguments of native vector envs of ``rig``'s step test (each rig a copy of it)."""
+    return dict(
+        true_params=rig.true_params,
+        scenario=rig.scenario,
+        target_gravity=rig.target_gravity,
+        max_episode_steps=rig.steps,
+        vectorization_mode="vector_entry_point",
+    )
+
+
 def _run(env: Any, commands: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Roll the vector env's rigs (all seeded alike) through their command rows: acceleration errors (n, steps) and
     whether each rig's episode ended early (slack cable, end stop)."""
@@ -133,13 +144,7 @@ def step_bound(
     start, duration = rig.window
     inside = traj.window(start, duration)
 
-    kwargs = dict(
-        true_params=rig.true_params,
-        scenario=rig.scenario,
-        target_gravity=rig.target_gravity,
-        max_episode_steps=rig.steps,
-        vectorization_mode="vector_entry_point",
-    )
+    kwargs = _vec_kwargs(rig)
     jacobian_env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=free.size + 1, **kwargs)
     search_env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=len(LINE_SEARCH), **kwargs)
     alphas = np.asarray(LINE_SEARCH)
@@ -198,15 +203,8 @@ def _rig(case: cmp.Case, params: PlantParams) -> _Rig:
         raise ValueError(f"case {case.name!r} applies no force")
     hold = traj.action[0, 0]  # the oracle's first command: the static torque that holds this rig at rest
     start, duration = rig.window
-    kwargs = dict(
-        true_params=rig.true_params,
-        scenario=rig.scenario,
-        target_gravity=rig.target_gravity,
-        max_episode_steps=rig.steps,
-        vectorization_mode="vector_entry_point",
-    )
     return _Rig(rig, np.full(rig.steps, float(hold)), np.arange(int(acting[0]) + 1, rig.steps),
-                (time_ >= start) & (time_ < start + duration), kwargs)  # fmt: skip
+                (time_ >= start) & (time_ < start + duration), _vec_kwargs(rig))  # fmt: skip
 
 
 def _apply(r: _Rig, change: np.ndarray, env: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -194,8 +194,7 @@ def saturated_error_share(
 
     if not 0.0 < level < 1.0:
         raise ValueError(f"level={level!r} must be in (0, 1)")
-    mask = traj.time >= start if duration is None else traj.window(start, duration)
-    acc, vel, pos = traj.acc_error[mask], traj.vel_error[mask], traj.pos_error[mask]
+    acc, vel, pos = (_masked(x, traj, start, duration) for x in (traj.acc_error, traj.vel_error, traj.pos_error))
     r = reward(acc, vel, pos, 0.0, weights)
     total = float(np.sum(acc**2))
     if total == 0.0:
