@@ -2,21 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from . import dynamics as dyn
 from ._jit import nan_max, nan_min, njit
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
 from .reward import RewardWeights
-from .scenarios import Scenario, as_scenario
+from .scenarios import Scenario, as_scenario, scenario_config
 
-__all__ = ["OBS_NAMES", "GravityCompensationEnv", "check_action", "observation_bounds"]
+__all__ = ["OBS_NAMES", "GravityCompensationEnv", "JsonSpec", "check_action", "observation_bounds"]
 
 #: names of the observation entries, in order
 OBS_NAMES = ("tension", "tension_reference", "encoder_position", "velocity_estimate", "last_command")
@@ -34,12 +37,51 @@ def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+class JsonSpec:
+    """Mixin of the envs: ``env.spec`` keeps a scenario object in ``spec.kwargs`` in its JSON form
+    (:func:`gc_env.scenarios.scenario_config`), so ``EnvSpec.from_json(env.spec.to_json())`` makes the same env.
+
+    The dataclass arguments need nothing: ``to_json`` writes ``params``, ``true_params``, ``randomization`` and
+    ``reward_weights`` as mappings of their fields, which the envs accept.  A scenario, though, would become the
+    fields without the kind."""
+
+    _spec: EnvSpec | None = None
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        scenario = None if value is None else value.kwargs.get("scenario")
+        if isinstance(scenario, Scenario):
+            try:
+                config = scenario_config(scenario)
+            except ValueError:  # a user's own Scenario class: kept as the object (its spec does not round-trip)
+                config = scenario
+            value = dataclasses.replace(value, kwargs={**value.kwargs, "scenario": config})
+        self._spec = value
+
+
+def coerce_plant_args(
+    params: PlantParams | Mapping[str, Any] | None,
+    true_params: PlantParams | Mapping[str, Any] | None,
+    randomization: Randomization | Mapping[str, Any] | None,
+) -> tuple[PlantParams, PlantParams | None, Randomization | None]:
+    """The plant arguments of the envs as dataclasses: each may also be a mapping of its fields (the form of
+    JSON env kwargs and of ``env.spec.to_json()``), e.g. ``params={"static_friction": 0.008}`` or
+    ``randomization={"friction": [0.5, 2.0]}``; the fields not named keep their defaults."""
+    return (
+        PlantParams.coerce(params) or PlantParams(),
+        PlantParams.coerce(true_params, "true_params"),
+        Randomization.coerce(randomization),
+    )
+
+
 def check_true_params(params: PlantParams, true_params: PlantParams | None, randomize: bool) -> None:
     """Validate the ``true_params`` kwarg against the nominal ``params``."""
     if true_params is None:
         return
-    if not isinstance(true_params, PlantParams):
-        raise ValueError(f"true_params={true_params!r} must be a gc_env.PlantParams or None")
     if randomize:
         raise ValueError("true_params fixes the simulated plant: it cannot be combined with randomize=True")
     if true_params.substeps != params.substeps or true_params.sample_rate != params.sample_rate:
@@ -76,7 +118,7 @@ def clip_observations(obs: np.ndarray, low: np.ndarray, high: np.ndarray, out: n
             out[b, k] = nan_min(nan_max(obs[b, k], low[k]), high[k])
 
 
-class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
+class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -130,16 +172,21 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
 
-    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig).
-    * ``scenario``: a :class:`gc_env.scenarios.Scenario` or a name in ``gc_env.scenarios.SCENARIO_NAMES``
-      (default ``"random"``: random robot motion with rests); per episode also ``reset(options={"scenario": ...})``.
-    * ``randomize``: draw a plant around ``params`` at every reset (``randomization`` sets the ranges).
+    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig), or a mapping of its
+      fields (``{"static_friction": 0.008}``; the others keep their defaults).
+    * ``scenario``: a :class:`gc_env.scenarios.Scenario`, a name in ``gc_env.scenarios.SCENARIO_NAMES``
+      (default ``"random"``: random robot motion with rests) or a mapping ``{kind: keyword arguments}``
+      (``gc_env.scenarios.as_scenario``); per episode also ``reset(options={"scenario": ...})``.
+    * ``randomize``: draw a plant around ``params`` at every reset (``randomization``, a
+      :class:`gc_env.Randomization` or a mapping of its ranges such as ``{"friction": [0.5, 2.0]}``, sets them).
     * ``target_gravity``: m/s^2 or ``"lunar"`` / ``"mars"``; the static support carries the target weight.
     * ``reward_weights``: :class:`gc_env.RewardWeights`, or a mapping of its fields (``{"velocity": 0.2}``, as
       JSON env kwargs give it; the others keep their defaults).
     * ``initial_position``: payload height at reset, m (overrides the scenario's).
     * ``true_params``: the plant actually simulated, when it should differ from the nominal ``params`` the
-      controller reads (held-out plants; an alternative to ``randomize``).
+      controller reads (held-out plants; an alternative to ``randomize``); a PlantParams or a mapping, as ``params``.
+
+    Every argument has a JSON form, so ``EnvSpec.from_json(env.spec.to_json())`` makes the same env.
     * ``render_mode``: ``"rgb_array"`` or ``"human"``.
 
     ## Version History
@@ -151,26 +198,21 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(
         self,
-        params: PlantParams | None = None,
-        scenario: Scenario | str = "random",
+        params: PlantParams | Mapping[str, Any] | None = None,
+        scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
-        randomization: Randomization | None = None,
+        randomization: Randomization | Mapping[str, Any] | None = None,
         target_gravity: float | str = 0.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | None = None,
+        true_params: PlantParams | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
-        if params is None:
-            params = PlantParams()
-        if not isinstance(params, PlantParams):
-            raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        params, true_params, randomization = coerce_plant_args(params, true_params, randomization)
         check_true_params(params, true_params, randomize)
         if not isinstance(randomize, bool):
             raise ValueError(f"randomize={randomize!r} must be True or False")
-        if randomization is not None and not isinstance(randomization, Randomization):
-            raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} must be None or one of {self.metadata['render_modes']}")
         # initial_position and target_gravity against the plant are checked by PlantBatch (shared with the vector env)

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -315,6 +316,22 @@ class PlantParams:
         return dataclasses.replace(self, **changes)
 
     @classmethod
+    def coerce(cls, value: PlantParams | Mapping[str, Any] | None, name: str = "params") -> PlantParams | None:
+        """``value`` itself, None, or the defaults with the fields of a mapping changed (the form JSON env kwargs
+        and ``env.spec.to_json()`` give: ``{"static_friction": 0.008}``).  ``name``: the argument, for errors."""
+        if value is None or isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
+            if unknown:
+                raise ValueError(f"{name} has unknown field(s) {unknown}; known: {list(cls.__dataclass_fields__)}")
+            try:
+                return cls(**value)
+            except ValueError as err:
+                raise ValueError(f"{name}: {err}") from None
+        raise ValueError(f"{name}={value!r} must be a gc_env.PlantParams, a mapping of its fields or None")
+
+    @classmethod
     def describe(cls) -> list[tuple[str, object, str, str]]:
         """(field, default, unit, source) for every field: the table in the README is made from this."""
         return [(f.name, f.default, f.metadata.get("unit", ""), f.metadata.get("src", "")) for f in dataclasses.fields(cls)]
@@ -365,11 +382,27 @@ class Randomization:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            lo, hi = getattr(self, f.name)
+            value = getattr(self, f.name)
+            if not (isinstance(value, tuple) and len(value) == 2 and all(_is_real(v) for v in value)):
+                raise ValueError(f"Randomization.{f.name}={value!r} must be a pair of numbers (lo, hi)")
+            lo, hi = value
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"Randomization.{f.name}=({lo!r}, {hi!r}) must be a finite range with lo <= hi")
             if f.name != "servo_offset" and lo <= 0:
                 raise ValueError(f"Randomization.{f.name}=({lo!r}, {hi!r}) must be positive factors")
+
+    @classmethod
+    def coerce(cls, value: Randomization | Mapping[str, Any] | None) -> Randomization | None:
+        """``value`` itself, None, or the default ranges with those of a mapping changed (the JSON form:
+        ``{"friction": [0.5, 2.0]}``; lists become the ``(lo, hi)`` tuples)."""
+        if value is None or isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
+            if unknown:
+                raise ValueError(f"randomization has unknown field(s) {unknown}; known: {list(cls.__dataclass_fields__)}")
+            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+        raise ValueError(f"randomization={value!r} must be a gc_env.Randomization, a mapping of its fields or None")
 
     def sample(self, nominal: PlantParams, rng: np.random.Generator) -> PlantParams:
         """Draw one plant around ``nominal``."""
@@ -392,6 +425,10 @@ class Randomization:
             gauge_noise=nominal.gauge_noise * u["gauge_noise"],
             servo_offset=min(max(nominal.servo_offset + u["servo_offset"], -0.05), 0.05),
         )
+
+
+def _is_real(v: object) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating))
 
 
 #: the Randomization fields in the order sample() draws them

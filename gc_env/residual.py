@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -11,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._jit import nan_max, nan_min, njit
-from .env import GravityCompensationEnv, check_action
+from .env import GravityCompensationEnv, JsonSpec, check_action
 from .params import PlantParams, Randomization
 from .plant import PlantBatch
 from .reward import RewardWeights
@@ -249,7 +250,7 @@ def _features(
             out[b, k] = min(max(row[k], -10.0), 10.0)
 
 
-class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
+class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -310,14 +311,14 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         residual_torque: float = 0.01,
         residual_time_constant: float = 0.02,
         smoothness: float = 1.0,
-        params: PlantParams | None = None,
-        scenario: Scenario | str = "random",
+        params: PlantParams | Mapping[str, Any] | None = None,
+        scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
-        randomization: Randomization | None = None,
+        randomization: Randomization | Mapping[str, Any] | None = None,
         target_gravity: float | str = 0.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | None = None,
+        true_params: PlantParams | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
@@ -376,7 +377,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.inner.close()
 
 
-class ResidualGravityCompensationVectorEnv(VectorEnv):
+class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
     """``gym.make_vec("gc_env/ResidualGravityCompensation-v0", num_envs=N)``: N residual rigs, batched.
 
     The native :class:`gc_env.GravityCompensationVectorEnv` under one batched base controller: the same
@@ -395,14 +396,14 @@ class ResidualGravityCompensationVectorEnv(VectorEnv):
         residual_torque: float = 0.01,
         residual_time_constant: float = 0.02,
         smoothness: float = 1.0,
-        params: PlantParams | None = None,
-        scenario: Scenario | str = "random",
+        params: PlantParams | Mapping[str, Any] | None = None,
+        scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
-        randomization: Randomization | None = None,
+        randomization: Randomization | Mapping[str, Any] | None = None,
         target_gravity: float | str = 0.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | None = None,
+        true_params: PlantParams | Mapping[str, Any] | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:

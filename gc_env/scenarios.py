@@ -43,6 +43,7 @@ __all__ = [
     "ramp",
     "random_motion",
     "rest",
+    "scenario_config",
     "sensor_fault",
     "step",
     "truss_share",
@@ -560,16 +561,22 @@ def _configured(name: object, kwargs: object) -> Scenario:
         raise ValueError(f"scenario {{{name!r}: ...}}: {err}; {cls.__name__} takes {known}") from None
 
 
-def as_scenario(scenario: Scenario | str | Mapping[str, Mapping[str, object]]) -> Scenario:
+def as_scenario(scenario: Scenario | str | Mapping[str, Mapping[str, object]] | list) -> Scenario:
     """Accept a Scenario, one of :data:`SCENARIO_NAMES`, or a mapping ``{kind: keyword arguments}`` of
     :data:`CONFIGURABLE` kinds (the form JSON env kwargs give: ``{"random": {"weights": [0.3, 0.2, 0.5]}}`` is
-    ``RandomMotion(weights=(0.3, 0.2, 0.5))``; several kinds combine as with ``+``)."""
+    ``RandomMotion(weights=(0.3, 0.2, 0.5))``; several kinds combine as with ``+``), or a list of such mappings
+    (two parts of one kind: ``[{"step": {"amplitude": 1}}, {"step": {"amplitude": -1, "start": 2}}]``)."""
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, str):
         return named(scenario)
-    if isinstance(scenario, Mapping) and scenario:
-        parts = [_configured(name, kwargs) for name, kwargs in scenario.items()]
+    items: list[tuple[object, object]] = []
+    if isinstance(scenario, Mapping):
+        items = list(scenario.items())
+    elif isinstance(scenario, list) and all(isinstance(m, Mapping) for m in scenario):
+        items = [item for m in scenario for item in m.items()]
+    if items:
+        parts = [_configured(name, kwargs) for name, kwargs in items]
         out = parts[0]
         for part in parts[1:]:
             out = out + part
@@ -578,3 +585,20 @@ def as_scenario(scenario: Scenario | str | Mapping[str, Mapping[str, object]]) -
         f"scenario={scenario!r} must be a gc_env.scenarios.Scenario, one of {list(SCENARIO_NAMES)} or a mapping "
         f"{{kind: keyword arguments}} of the kinds {list(CONFIGURABLE)}"
     )
+
+
+def scenario_config(scenario: Scenario) -> dict[str, dict[str, object]] | list[dict[str, dict[str, object]]]:
+    """The JSON form of ``scenario`` that :func:`as_scenario` reads back: ``{kind: keyword arguments}`` (a list of
+    one-kind mappings where a kind occurs twice).  Raises ``ValueError`` for a kind not in :data:`CONFIGURABLE`."""
+    kinds = {cls: name for name, cls in CONFIGURABLE.items()}
+    parts = scenario.parts if isinstance(scenario, Combined) else (scenario,)
+    out: list[dict[str, dict[str, object]]] = []
+    for part in parts:
+        if type(part) not in kinds:
+            raise ValueError(f"{type(part).__name__} has no JSON form; configurable kinds: {', '.join(CONFIGURABLE)}")
+        values = {f.name: getattr(part, f.name) for f in fields(part)}  # type: ignore[arg-type]
+        out.append({kinds[type(part)]: {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}})
+    names = [next(iter(m)) for m in out]
+    if len(set(names)) == len(names):
+        return {name: m[name] for name, m in zip(names, out, strict=True)}
+    return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import dynamics as dyn
 from ._jit import njit
-from .env import check_action, check_true_params, clip_observations, observation_bounds
+from .env import JsonSpec, check_action, check_true_params, clip_observations, coerce_plant_args, observation_bounds
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
 from .reward import RewardWeights
@@ -24,7 +25,7 @@ _INFO_INDEX = np.array(dyn._INFO_SLOTS)
 _NONE = np.zeros(0, dtype=np.int64)
 
 
-class GravityCompensationVectorEnv(VectorEnv):
+class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
     """``gym.make_vec("gc_env/GravityCompensation-v0", num_envs=N)``: N independent rigs, batched.
 
     Same arguments as :class:`gc_env.GravityCompensationEnv`, plus ``num_envs`` and ``max_episode_steps``
@@ -40,14 +41,14 @@ class GravityCompensationVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        params: PlantParams | None = None,
-        scenario: Scenario | str = "random",
+        params: PlantParams | Mapping[str, Any] | None = None,
+        scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
-        randomization: Randomization | None = None,
+        randomization: Randomization | Mapping[str, Any] | None = None,
         target_gravity: float | str = 0.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | None = None,
+        true_params: PlantParams | Mapping[str, Any] | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -59,9 +60,7 @@ class GravityCompensationVectorEnv(VectorEnv):
             raise ValueError("the vector env does not render; use gym.make for a rendered single env")
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} must be a positive integer or None")
-        params = PlantParams() if params is None else params
-        if not isinstance(params, PlantParams):
-            raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        params, true_params, randomization = coerce_plant_args(params, true_params, randomization)
         check_true_params(params, true_params, randomize)
         self.params = params
         self.scenario = as_scenario(scenario)

@@ -147,8 +147,14 @@ def make_vector(**kwargs: Any) -> Any:
 MAKERS = [pytest.param(make_single, id="single"), pytest.param(make_vector, id="vector")]
 
 BAD_KWARGS = [
-    ({"params": {"payload_mass": 0.3}}, r"params=\{'payload_mass': 0.3\} must be a gc_env.PlantParams"),
+    ({"params": [0.3]}, r"params=\[0.3\] must be a gc_env.PlantParams, a mapping of its fields or None"),
+    ({"params": {"mass": 0.3}}, r"params has unknown field\(s\) \['mass'\]; known: \['payload_mass'"),
+    ({"params": {"payload_mass": "heavy"}}, r"params: payload_mass='heavy' must be a real number in \(0"),
+    ({"params": {"payload_mass": -1.0}}, r"params: payload_mass=-1.0 is outside the allowed range"),
     ({"randomization": (0.5, 1.5), "randomize": True}, r"randomization=\(0.5, 1.5\) must be a gc_env.Randomization"),
+    ({"randomization": {"friction": 0.5}, "randomize": True}, r"Randomization.friction=0.5 must be a pair of numbers"),
+    ({"randomization": {"friction": [2.0, 0.5]}, "randomize": True}, r"Randomization.friction=\(2.0, 0.5\) must be a finite"),
+    ({"randomization": {"frict": [0.5, 2]}, "randomize": True}, r"randomization has unknown field\(s\) \['frict'\]"),
     ({"reward_weights": [1.0]}, r"reward_weights=.* must be a gc_env.RewardWeights, a mapping of its fields or None"),
     ({"reward_weights": {"vel": 1.0}}, r"reward_weights has unknown field\(s\) \['vel'\]; known: \['acceleration'"),
     ({"reward_weights": {"velocity": -1.0}}, r"RewardWeights.velocity=-1.0 must be a finite number >= 0"),
@@ -167,7 +173,8 @@ BAD_KWARGS = [
     ({"scenario": {"random": 0.5}}, r"scenario \{'random': 0.5\}: the value must be a mapping of keyword arguments"),
     ({"scenario": {"random": {"rests": [1, 2]}}}, r"unexpected keyword argument 'rests'; RandomMotion takes \['max_force'"),
     ({"scenario": {"random": {"rest": [2, 1]}}}, r"rest=\(2, 1\) must satisfy 0 < lo <= hi"),
-    ({"true_params": {"payload_mass": 0.3}}, r"true_params=.* must be a gc_env.PlantParams or None"),
+    ({"true_params": [0.3]}, r"true_params=.* must be a gc_env.PlantParams, a mapping of its fields or None"),
+    ({"true_params": {"payload_mass": 0}}, r"true_params: payload_mass=0 is outside the allowed range"),
     ({"true_params": PlantParams(), "randomize": True}, r"true_params fixes the simulated plant"),
 ]
 
@@ -423,3 +430,40 @@ def test_missing_and_corrupt_agent_files_give_clear_errors(tmp_path: Path) -> No
 
     code, lines = run(main, [])
     assert code == USAGE_ERROR and len(lines) == 1 and "are corrupt or not a weights-only file" in lines[0]
+
+
+ROUND_TRIP = [
+    pytest.param({"params": PlantParams(static_friction=0.008)}, id="params"),
+    pytest.param(
+        {"params": {"static_friction": 0.008}, "randomize": True, "randomization": {"friction": [0.5, 2.0]}}, id="mappings"
+    ),
+    pytest.param({"randomize": True, "randomization": gc_env.Randomization(friction=(0.5, 2.0))}, id="randomization"),
+    pytest.param({"scenario": sc.RandomMotion(weights=(0.3, 0.2, 0.5)) + sc.Ramp(0.2, start=1.0)}, id="scenario"),
+    pytest.param({"scenario": sc.Step(1.0) + sc.Step(-1.0, start=2.0)}, id="same-kind-twice"),
+    pytest.param({"true_params": PlantParams(static_friction=0.01), "reward_weights": RewardWeights(velocity=0.1)}, id="true"),
+]
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "gc_env/ResidualGravityCompensation-v0"])
+@pytest.mark.parametrize("kwargs", ROUND_TRIP)
+def test_spec_json_round_trip_makes_the_same_env(env_id: str, kwargs: dict) -> None:
+    from gymnasium.envs.registration import EnvSpec
+
+    env = gym.make(env_id, **kwargs)
+    again = gym.make(EnvSpec.from_json(env.spec.to_json()))
+    assert again.unwrapped.params == env.unwrapped.params
+    assert again.spec.to_json() == env.spec.to_json()
+    traj = []
+    for e in (env, again):
+        obs, _ = e.reset(seed=5)
+        rows = [obs]
+        for k in range(60):
+            rows.append(e.step(np.array([0.02 * np.sin(k)], dtype=np.float32))[0])
+        traj.append(np.array(rows))
+    np.testing.assert_array_equal(traj[0], traj[1])
+
+
+def test_vector_env_accepts_mappings_and_keeps_a_json_spec() -> None:
+    venv = gym.make_vec(ENV_ID, num_envs=2, params={"static_friction": 0.008}, scenario=sc.Step(1.0) + sc.Step(-1.0, start=2.0))
+    assert venv.unwrapped.params.static_friction == 0.008
+    assert sc.as_scenario(venv.spec.kwargs["scenario"]) == sc.Step(1.0) + sc.Step(-1.0, start=2.0)
