@@ -11,11 +11,14 @@ import yaml
 __all__ = [
     "ALGOS",
     "BASE_ENV_ID",
+    "DEFAULT_ENV_KWARGS",
+    "DEFAULT_TRAINING",
     "EVAL_SEED",
     "HYPERPARAMS_DIR",
     "RESIDUAL_ENV_ID",
     "TEST_SEED",
     "TRAIN_ENV_KWARGS",
+    "default_env_kwargs",
     "load_hyperparams",
     "parse_policy_kwargs",
 ]
@@ -27,6 +30,30 @@ BASE_ENV_ID = "gc_env/GravityCompensation-v0"
 
 #: training draws randomised plants and random robot motion with rests (the env's default scenario)
 TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
+
+#: the recommended residual env (``python -m agents.train`` with no ``--env-kwargs``): the paper's controller with
+#: the breakaway kick as the base, a 0.03 N m residual through a 5 ms low-pass, the reward's acceleration scale at
+#: 0.25 m/s^2 and training motion rich in slow ramps (see the README's results for what each part buys)
+DEFAULT_ENV_KWARGS: dict[str, Any] = {
+    "randomize": True,
+    "base": "pi_fuzzy_kick",
+    "smoothness": 0.1,
+    "residual_torque": 0.03,
+    "residual_time_constant": 0.005,
+    "reward_weights": {"velocity": 0.1, "position": 0.02, "acceleration_scale": 0.25},
+    "scenario": {"random": {"weights": [0.3, 0.2, 0.5], "ramp_period": [0.4, 4.0]}},
+}
+
+#: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each), early stop
+#: after ``stop_after`` evaluations without a new best (0: never), and which model ``--save-as`` keeps
+DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 5000, "eval_episodes": 5, "stop_after": 0, "keep": "final"}
+
+
+def default_env_kwargs(env_id: str) -> dict[str, Any]:
+    """The env keyword arguments ``agents.train`` uses without ``--env-kwargs`` (a fresh copy)."""
+    import copy
+
+    return copy.deepcopy(DEFAULT_ENV_KWARGS if env_id == RESIDUAL_ENV_ID else TRAIN_ENV_KWARGS)
 
 #: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the held-out comparison
 #: suite uses TEST_SEED + ... — three disjoint ranges.

@@ -18,7 +18,7 @@ import numpy as np
 
 from agents.config import parse_policy_kwargs
 
-__all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "load_pretrained", "save_pretrained"]
+__all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "check_agent_name", "load_pretrained", "save_pretrained"]
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
@@ -28,12 +28,26 @@ def available(directory: Path = PRETRAINED_DIR) -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in directory.glob("*.json") if p.with_suffix(".pt").exists()))
 
 
-def save_pretrained(model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR) -> Path:
-    """Write ``model``'s policy weights and ``meta`` as a shipped agent."""
+def check_agent_name(name: str, directory: Path = PRETRAINED_DIR, force: bool = False) -> None:
+    """``name`` must be a plain word; in the shipped folder an existing agent is replaced only with ``force``."""
+    if not name or any(c in name for c in "/\\. ") or name.startswith("-"):
+        raise ValueError(f"agent name {name!r} must be a plain word (letters, digits, _ and -)")
+    shipped = directory.resolve() == PRETRAINED_DIR.resolve()
+    if shipped and not force and ((directory / f"{name}.json").exists() or (directory / f"{name}.pt").exists()):
+        raise ValueError(
+            f"a shipped agent {name!r} exists in {directory}: choose another name, another folder (--save-dir / "
+            f"--dir), or replace it with --force"
+        )
+
+
+def save_pretrained(
+    model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR, force: bool = False
+) -> Path:
+    """Write ``model``'s policy weights and ``meta`` as a shipped agent.  In the shipped folder an existing name is
+    refused unless ``force`` (elsewhere it is replaced)."""
     import torch
 
-    if not name or any(c in name for c in "/\\. "):
-        raise ValueError(f"agent name {name!r} must be a plain word (letters, digits, _ and -)")
+    check_agent_name(name, directory, force)
     directory.mkdir(parents=True, exist_ok=True)
     weights = directory / f"{name}.pt"
     torch.save({k: v.detach().cpu() for k, v in model.policy.state_dict().items()}, weights)

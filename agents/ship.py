@@ -10,19 +10,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
-from agents.pretrained import PRETRAINED_DIR, save_pretrained
+from agents.pretrained import PRETRAINED_DIR, check_agent_name, save_pretrained
 
 __all__ = ["main", "ship"]
 
 
-def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR, best: bool = False) -> Path:
+def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR, best: bool = False, force: bool = False) -> Path:
     """Write the run's final model (``best``: the EvalCallback's best one, chosen on the evaluation seeds, which
-    the comparison never uses) as the shipped agent ``name``; returns the weights file."""
+    the comparison never uses) as the shipped agent ``name``; returns the weights file.  In the shipped folder an
+    existing name is refused unless ``force``."""
     import numpy as np
     import stable_baselines3 as sb3
+
+    check_agent_name(name, directory, force)  # before loading anything
 
     meta_path = run_dir / "meta.json"
     model_path = run_dir / ("best/best_model.zip" if best else "model.zip")
@@ -31,10 +35,9 @@ def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR, best: bool 
     meta = json.loads(meta_path.read_text())
     cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[meta["algo"]]
     model = cls.load(model_path, device="cpu")
-    if best:  # train, then ship the run's best model
-        meta["command"] = f"{meta['command']} && python -m agents.ship runs/<the run> {name} --best"
-    elif "--save-as" not in meta["command"]:
-        meta["command"] = f"{meta['command']} --save-as {name}"
+    # the training command that writes this very agent itself (agents.train --keep --save-as)
+    command = re.sub(r" --(keep \S+|save-as \S+)", "", meta["command"])
+    meta["command"] = f"{command} --keep {'best' if best else 'final'} --save-as {name}"
     if best:
         evals = np.load(run_dir / "evaluations.npz")
         k = int(np.argmax(evals["results"].mean(axis=1)))
@@ -44,7 +47,7 @@ def ship(run_dir: Path, name: str, directory: Path = PRETRAINED_DIR, best: bool 
             "mean_reward": round(float(evals["results"][k].mean()), 3),
             "file": "best/best_model.zip of the run",
         }
-    return save_pretrained(model, name, meta, directory)
+    return save_pretrained(model, name, meta, directory, force=force)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,9 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         "--dir", type=Path, default=PRETRAINED_DIR, help="where to write it (default %(default)s; compare: --agents-dir)"
     )
     parser.add_argument("--best", action="store_true", help="the EvalCallback's best model instead of the final one")
+    parser.add_argument("--force", action="store_true", help="replace an existing agent of that name in the shipped folder")
     args = parser.parse_args(argv)
-    args.dir.mkdir(parents=True, exist_ok=True)
-    path = ship(args.run_dir, args.name, args.dir, best=args.best)
+    path = ship(args.run_dir, args.name, args.dir, best=args.best, force=args.force)
     print(f"wrote {path} and {path.with_suffix('.json')}")
     return 0
 

@@ -1,18 +1,23 @@
 """Train a Stable-Baselines3 agent on the residual (or the plain) gravity compensation env.
 
-    python -m agents.train --algo sac --seed 0 --timesteps 60000
-    python -m agents.train --algo ppo --seed 1 --env gc_env/GravityCompensation-v0    # from scratch
-    python -m agents.train --algo sac --seed 0 --save-as sac_residual                 # also ship it
+    python -m agents.train                                                   # the recommended configuration
+    python -m agents.train --seed 3 --save-as my_agent --save-dir my_agents  # ... and keep it, in the shipped format
+    python -m agents.train --algo ppo --seed 1 --env gc_env/GravityCompensation-v0 --env-kwargs '{"randomize": true}'
+    python -m agents.train --env-kwargs '{"params": {"static_friction": 0.008}, "randomization": {"friction": [0.5, 2]}}'
 
-Every run writes ``runs/<env>_<algo>_s<seed>_<time>/`` with the resolved config (``config.yaml``), the seed, the git
-commit and the wall time (``meta.json``), TensorBoard logs, EvalCallback results on held-out seeds
-(``evaluations.npz``), checkpoints and the final model (``model.zip``).
+With no configuration flags it trains the recommended configuration (``agents.config.DEFAULT_ENV_KWARGS``, the
+residual env's entry of ``agents/hyperparams/<algo>.yml``, ``agents.config.DEFAULT_TRAINING``).  Every run writes
+``runs/<env>_<algo>_s<seed>_<time>/`` (below the current directory, or ``--run-root``) with the resolved config
+(``config.yaml``), the seed, the git commit and the wall time (``meta.json``), TensorBoard logs, EvalCallback results
+on held-out seeds (``evaluations.npz``), checkpoints and the final model (``model.zip``).  Everything is checked before
+the run directory is made: a rejected start leaves nothing behind.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -27,16 +32,20 @@ import yaml
 from agents.config import (
     ALGOS,
     BASE_ENV_ID,
+    DEFAULT_ENV_KWARGS,
+    DEFAULT_TRAINING,
     EVAL_SEED,
     RESIDUAL_ENV_ID,
-    TRAIN_ENV_KWARGS,
+    default_env_kwargs,
     load_hyperparams,
     parse_policy_kwargs,
 )
+from agents.pretrained import PRETRAINED_DIR, check_agent_name
 
-__all__ = ["Args", "main", "train"]
+__all__ = ["Args", "check_args", "main", "train"]
 
 ROOT = Path(__file__).resolve().parent.parent
+KEEP = ("best", "final")
 
 
 @dataclass
@@ -44,21 +53,33 @@ class Args:
     algo: str = "sac"
     """one of sac, td3, ppo"""
     seed: int = 0
-    """seed of the agent and of the training envs (env i uses seed + i)"""
+    """seed of the agent and of the training envs (env i uses seed + i); >= 0"""
     timesteps: int | None = None
     """total environment steps (default: n_timesteps of the hyperparameter file)"""
     env: str = RESIDUAL_ENV_ID
     """env id: the residual env, or gc_env/GravityCompensation-v0 to train from scratch"""
-    env_kwargs: dict[str, Any] = field(default_factory=lambda: dict(TRAIN_ENV_KWARGS))
-    """env keyword arguments (randomised plants by default)"""
-    eval_freq: int = 5000
-    """env steps between evaluations on held-out seeds"""
-    eval_episodes: int = 5
+    env_kwargs: dict[str, Any] | None = None
+    """env keyword arguments, JSON values (None: agents.config.default_env_kwargs(env))"""
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    """overrides of the hyperparameter file's entry (as rl-zoo3's --hyperparams)"""
+    eval_freq: int = DEFAULT_TRAINING["eval_freq"]
+    """env steps between evaluations on held-out seeds; 0 or negative: no evaluation"""
+    eval_episodes: int = DEFAULT_TRAINING["eval_episodes"]
+    """episodes per evaluation (seeds EVAL_SEED + k, the same every time)"""
+    stop_after: int = DEFAULT_TRAINING["stop_after"]
+    """stop when this many evaluations in a row did not improve on the best (0: never)"""
+    keep: str = DEFAULT_TRAINING["keep"]
+    """the model saved with --save-as: 'best' (the EvalCallback's best) or 'final'"""
     checkpoint_freq: int = 20_000
+    """env steps between checkpoints; 0 or negative: none"""
     run_root: str = "runs"
-    """where run directories are made"""
+    """where run directories are made (relative: to the current directory)"""
     save_as: str | None = None
-    """also write the policy weights + metadata to agents/pretrained/<save_as>.{pt,json}"""
+    """also write the agent in the shipped format (weights + metadata) as <save_dir>/<save_as>.{pt,json}"""
+    save_dir: str = str(PRETRAINED_DIR)
+    """folder of --save-as (default: the shipped agents, where an existing name needs --force)"""
+    force: bool = False
+    """let --save-as replace an agent of that name in the shipped folder"""
     progress: bool = True
     """show a progress bar"""
     threads: int = 1
@@ -97,12 +118,21 @@ def _git_commit() -> str:
 
 
 def command_line(args: Args) -> str:
-    """The command that reproduces a run."""
-    parts = ["python -m agents.train", f"--algo {args.algo}", f"--seed {args.seed}", f"--env {args.env}"]
+    """The command that reproduces a run (flags that differ from the defaults)."""
+    d = Args()
+    parts = ["python -m agents.train", f"--algo {args.algo}", f"--seed {args.seed}"]
+    if args.env != d.env:
+        parts.append(f"--env {args.env}")
     if args.timesteps is not None:
         parts.append(f"--timesteps {args.timesteps}")
-    if args.env_kwargs != TRAIN_ENV_KWARGS:
+    if args.env_kwargs is not None:
         parts.append(f"--env-kwargs '{json.dumps(args.env_kwargs)}'")
+    if args.hyperparams:
+        parts.append(f"--hyperparams '{json.dumps(args.hyperparams)}'")
+    for name, flag in (("eval_freq", "--eval-freq"), ("eval_episodes", "--eval-episodes"), ("stop_after", "--stop-after"),
+                       ("keep", "--keep")):  # fmt: skip
+        if getattr(args, name) != getattr(d, name):
+            parts.append(f"{flag} {getattr(args, name)}")
     if args.save_as:
         parts.append(f"--save-as {args.save_as}")
     return " ".join(parts)
@@ -126,7 +156,10 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
     elif noise_type is not None:
         raise ValueError(f"noise_type={noise_type!r} is not supported (only 'normal')")
     cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
-    return cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
+    try:
+        return cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
+    except TypeError as err:  # an unknown hyperparameter
+        raise ValueError(f"hyperparameters of {algo}: {err}") from None
 
 
 def new_run_dir(root: Path, name: str) -> Path:
@@ -143,42 +176,112 @@ def new_run_dir(root: Path, name: str) -> Path:
     raise RuntimeError(f"no free run directory {name}-k below {root}")
 
 
-def train(args: Args) -> Path:
-    """Run one training; returns the run directory."""
+def check_env_kwargs(env_id: str, env_kwargs: Any) -> None:
+    """Build the env once: an unknown key, a wrong type or a bad value is a ``ValueError`` naming it."""
     import gymnasium as gym
-    import torch
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
-    from stable_baselines3.common.env_util import make_vec_env
 
     import gc_env  # noqa: F401  (registers the envs)
 
-    from .vec_env import make_native_vec_env
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {env_kwargs!r}")
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except TypeError as err:  # an unknown keyword, or a value of a type the env's checks did not expect
+        raise ValueError(f"--env-kwargs for {env_id}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"--env-kwargs for {env_id}: {err}") from None
+    env.close()
 
+
+def check_args(args: Args) -> dict[str, Any]:
+    """Validate everything a run needs before it starts; returns the resolved hyperparameters."""
     if args.algo not in ALGOS:
         raise ValueError(f"--algo {args.algo!r} is not one of {list(ALGOS)}")
     if args.env not in (RESIDUAL_ENV_ID, BASE_ENV_ID):
         raise ValueError(f"--env {args.env!r} must be {RESIDUAL_ENV_ID} or {BASE_ENV_ID}")
+    if isinstance(args.seed, bool) or not isinstance(args.seed, int) or args.seed < 0:
+        raise ValueError(f"--seed {args.seed!r} must be a non-negative integer")
     if args.timesteps is not None and args.timesteps < 1:
         raise ValueError(f"--timesteps {args.timesteps} must be positive")
-    torch.set_num_threads(args.threads)
+    if args.eval_freq > 0 and args.eval_episodes < 1:
+        raise ValueError(f"--eval-episodes {args.eval_episodes} must be positive (or --eval-freq 0: no evaluation)")
+    if args.stop_after < 0:
+        raise ValueError(f"--stop-after {args.stop_after} must be 0 (never) or positive")
+    if args.keep not in KEEP:
+        raise ValueError(f"--keep {args.keep!r} must be one of {list(KEEP)}")
+    if args.keep == "best" and args.eval_freq <= 0 and args.save_as:
+        raise ValueError("--keep best needs evaluations: give --eval-freq > 0 or --keep final")
+    if args.threads < 1:
+        raise ValueError(f"--threads {args.threads} must be positive")
+    if not isinstance(args.hyperparams, dict):
+        raise ValueError(f"--hyperparams must be a JSON object, got {args.hyperparams!r}")
+    if args.save_as is not None:
+        check_agent_name(args.save_as, Path(args.save_dir), force=args.force)
     hyper = load_hyperparams(args.algo, args.env)
+    unknown = sorted(set(args.hyperparams) - _hyperparam_keys(args.algo))
+    if unknown:
+        raise ValueError(f"--hyperparams: unknown key(s) {unknown} for {args.algo}")
+    hyper.update(args.hyperparams)
+    check_env_kwargs(args.env, env_kwargs_of(args))
+    return hyper
+
+
+def env_kwargs_of(args: Args) -> dict[str, Any]:
+    """The env keyword arguments of a run: ``--env-kwargs`` or the env's default."""
+    return default_env_kwargs(args.env) if args.env_kwargs is None else args.env_kwargs
+
+
+def _hyperparam_keys(algo: str) -> set[str]:
+    """The keys a hyperparameter entry of ``algo`` may hold: the model's constructor arguments and the zoo's."""
+    import inspect
+
+    import stable_baselines3 as sb3
+
+    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+    own = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "seed", "verbose", "tensorboard_log"}
+    return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std"}
+
+
+def train(args: Args) -> Path:
+    """Run one training; returns the run directory.  Raises ``ValueError`` for bad arguments before it makes any."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3.common.callbacks import (
+        CallbackList,
+        CheckpointCallback,
+        EvalCallback,
+        StopTrainingOnNoModelImprovement,
+    )
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from .vec_env import make_native_vec_env
+
+    started = time.perf_counter()
+    hyper = check_args(args)
+    torch.set_num_threads(args.threads)
     timesteps = int(args.timesteps if args.timesteps is not None else hyper["n_timesteps"])
     n_envs = int(hyper.get("n_envs", 1))
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    run_dir = new_run_dir(ROOT / args.run_root, f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}")
+    env_kwargs = env_kwargs_of(args)
     if n_envs > 1:  # one batched env (agents.vec_env): the same episodes as a DummyVecEnv, a fraction of the cost
-        env = make_native_vec_env(args.env, n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
+        env = make_native_vec_env(args.env, n_envs, seed=args.seed, env_kwargs=env_kwargs)
     else:
-        env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
-    eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
-    eval_env = make_vec_env(
-        args.env, n_envs=1, env_kwargs=args.env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}
-    )
-    model = build_model(args.algo, env, hyper, args.seed, str(run_dir / "tb"))
+        env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs)
+    model = build_model(args.algo, env, hyper, args.seed, None)
+    # every check has passed: only now the run directory
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = new_run_dir(Path(args.run_root), f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}")
+    model.tensorboard_log = str(run_dir / "tb")  # read by learn()
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    callbacks = CallbackList(
-        [
+    callbacks: list[Any] = []
+    eval_env = None
+    if args.eval_freq > 0:
+        eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
+        eval_env = make_vec_env(
+            args.env, n_envs=1, env_kwargs=env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}
+        )
+        stop = StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1) if args.stop_after > 0 else None
+        callbacks.append(
             EvalCallback(
                 eval_env,
                 n_eval_episodes=args.eval_episodes,
@@ -187,25 +290,30 @@ def train(args: Args) -> Path:
                 best_model_save_path=str(run_dir / "best"),
                 deterministic=True,
                 verbose=0,
-            ),
-            CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model"),
-        ]
-    )
+                callback_after_eval=stop,
+            )
+        )
+    if args.checkpoint_freq > 0:
+        callbacks.append(
+            CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
+        )
     commit = _git_commit()  # the code the run starts from (the tree may change while it trains)
     start = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=args.progress)
+    model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), progress_bar=args.progress)
     wall = time.perf_counter() - start
     model.save(run_dir / "model.zip")
-    meta = {
+    meta: dict[str, Any] = {
         "env_id": args.env,
-        "env_kwargs": args.env_kwargs,
+        "env_kwargs": env_kwargs,
         "algo": args.algo,
         "seed": args.seed,
         "timesteps": timesteps,
+        "timesteps_done": int(model.num_timesteps),
         "wall_time_s": round(wall, 1),
-        "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "git_commit": commit,
         "command": command_line(args),
+        "hyperparams": {k: v for k, v in hyper.items() if isinstance(v, (int, float, str, bool, type(None)))},
         "policy_kwargs": hyper.get("policy_kwargs", "dict()"),
         "use_sde": bool(hyper.get("use_sde", False)),
         "versions": {
@@ -222,43 +330,111 @@ def train(args: Args) -> Path:
             "timesteps": data["timesteps"].tolist(),
             "mean_reward": data["results"].mean(axis=1).round(3).tolist(),
         }
-    (run_dir / "meta.json").write_text(json.dumps(meta, indent=2))
     if args.save_as:
         from agents.pretrained import save_pretrained
 
-        save_pretrained(model, args.save_as, meta)
+        kept = model
+        if args.keep == "best":
+            kept = type(model).load(run_dir / "best" / "best_model.zip", device="cpu")
+            curve = meta["learning_curve"]
+            k = int(np.argmax(curve["mean_reward"]))
+            meta["checkpoint"] = {
+                "which": "best of the EvalCallback (highest mean return on the evaluation seeds)",
+                "timesteps": curve["timesteps"][k],
+                "mean_reward": curve["mean_reward"][k],
+            }
+        meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)  # checks, envs, training and saving
+        save_pretrained(kept, args.save_as, meta, Path(args.save_dir), force=args.force)
+    meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)
+    (run_dir / "meta.json").write_text(json.dumps(meta, indent=2))
     env.close()
-    eval_env.close()
+    if eval_env is not None:
+        eval_env.close()
     return run_dir
 
 
+def _json_object(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({err})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object {{...}}, got {text!r}")
+    return value
+
+
 def parse_args(argv: list[str] | None = None) -> Args:
-    parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n")[0])
-    defaults = Args()
-    parser.add_argument("--algo", choices=ALGOS, default=defaults.algo, help="RL algorithm")
-    parser.add_argument("--seed", type=int, default=defaults.seed, help="seed of agent and training envs")
-    parser.add_argument("--timesteps", type=int, default=None, help="total env steps (default: from the YAML)")
-    parser.add_argument("--env", default=defaults.env, choices=(RESIDUAL_ENV_ID, BASE_ENV_ID), help="env id")
-    parser.add_argument("--env-kwargs", type=json.loads, default=None, help="env kwargs as JSON (default randomize)")
-    parser.add_argument("--eval-freq", type=int, default=defaults.eval_freq)
-    parser.add_argument("--eval-episodes", type=int, default=defaults.eval_episodes)
-    parser.add_argument("--run-root", default=defaults.run_root)
-    parser.add_argument("--save-as", default=None, help="also ship as agents/pretrained/<name>")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    d = Args()
+    parser = argparse.ArgumentParser(
+        prog="python -m agents.train",
+        description=__doc__.split("\n")[0],
+    )
+    parser.add_argument("--algo", choices=ALGOS, default=d.algo, help="RL algorithm (default: %(default)s)")
+    parser.add_argument(
+        "--seed", type=int, default=d.seed, help="seed of the agent and the training envs, >= 0 (default: %(default)s)"
+    )
+    parser.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the YAML)")
+    parser.add_argument("--env", default=d.env, choices=(RESIDUAL_ENV_ID, BASE_ENV_ID), help="env id (default: %(default)s)")
+    parser.add_argument(
+        "--env-kwargs", type=_json_object, default=None, metavar="JSON",
+        help=f"env keyword arguments as a JSON object; params, true_params and randomization take mappings of their "
+        f"fields (default, for the residual env: {json.dumps(DEFAULT_ENV_KWARGS)}; for the plain env: "
+        f"{json.dumps(default_env_kwargs(BASE_ENV_ID))})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--hyperparams", type=_json_object, default={}, metavar="JSON",
+        help="overrides of agents/hyperparams/<algo>.yml, e.g. '{\"learning_rate\": 0.001}' (default: none)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--eval-freq", type=int, default=d.eval_freq, help="env steps between evaluations; <= 0: none (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=d.eval_episodes, help="episodes per evaluation (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--stop-after", type=int, default=d.stop_after,
+        help="stop after this many evaluations without a new best; 0: never (default: %(default)s)",
+    )  # fmt: skip
+    parser.add_argument("--keep", choices=KEEP, default=d.keep, help="the model --save-as writes (default: %(default)s)")
+    parser.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=d.checkpoint_freq,
+        help="env steps between checkpoints; <= 0: none (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--run-root", default=d.run_root, help="folder of the run directories, relative to the current one (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--save-as", default=None, metavar="NAME", help="also write the agent in the shipped format as NAME (default: not)"
+    )
+    parser.add_argument(
+        "--save-dir", default=d.save_dir, metavar="DIR", help="folder of --save-as (default: the shipped agents, %(default)s)"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="let --save-as replace an existing agent in the shipped folder (default: refuse)"
+    )
+    parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (default: %(default)s)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (default: show one)")
     ns = parser.parse_args(argv)
-    if ns.env_kwargs is not None and not isinstance(ns.env_kwargs, dict):
-        parser.error("--env-kwargs must be a JSON object")
     return Args(
         algo=ns.algo,
         seed=ns.seed,
         timesteps=ns.timesteps,
         env=ns.env,
-        env_kwargs=dict(TRAIN_ENV_KWARGS) if ns.env_kwargs is None else ns.env_kwargs,
+        env_kwargs=ns.env_kwargs,
+        hyperparams=ns.hyperparams,
         eval_freq=ns.eval_freq,
         eval_episodes=ns.eval_episodes,
+        stop_after=ns.stop_after,
+        keep=ns.keep,
+        checkpoint_freq=ns.checkpoint_freq,
         run_root=ns.run_root,
         save_as=ns.save_as,
+        save_dir=ns.save_dir,
+        force=ns.force,
         progress=not ns.no_progress,
+        threads=ns.threads,
     )
 
 
@@ -266,6 +442,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     run_dir = train(args)
     print(f"run directory: {run_dir}")
+    if args.save_as:
+        print(f"agent: {Path(args.save_dir) / args.save_as}.{{pt,json}}")
     return 0
 
 

@@ -1,0 +1,154 @@
+"""The training command line as users expect it: bad input ends in one line and no run directory, agents are
+saved where asked (never over a shipped one without --force), relative paths are relative to the current folder."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import shlex
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.pretrained import PRETRAINED_DIR, available, check_agent_name, load_pretrained, save_pretrained
+from agents.train import main, parse_args
+from experiments.cli import USAGE_ERROR, run_cli
+
+#: the smallest run: no gradient step (64 < learning_starts), no evaluation, no checkpoint
+TINY = ["--timesteps", "64", "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress"]
+
+
+def run(argv: list[str]) -> tuple[int, str]:
+    err = io.StringIO()
+    code = run_cli(main, argv, prog="python -m agents.train", stderr=err)
+    return code, err.getvalue()
+
+
+BAD = [
+    pytest.param(["--seed", "-1"], r"--seed -1 must be a non-negative integer", id="negative-seed"),
+    pytest.param(["--env-kwargs", '{"nope": 1}'], r"unexpected keyword argument 'nope'", id="unknown-key"),
+    pytest.param(["--env-kwargs", '{"randomize": "yes"}'], r"randomize='yes' must be True or False", id="wrong-type"),
+    pytest.param(["--env-kwargs", '{"residual_torque": "big"}'], r"residual_torque='big' must be a number", id="wrong-type-2"),
+    pytest.param(["--env-kwargs", "[1, 2]"], r"must be a JSON object", id="not-an-object"),
+    pytest.param(["--env-kwargs", "{oops"], r"not valid JSON", id="not-json"),
+    pytest.param(["--env-kwargs", '{"params": {"static_friction": "x"}}'], r"params: static_friction='x'", id="bad-params"),
+    pytest.param(["--env-kwargs", '{"params": {"friction": 1}}'], r"params has unknown field\(s\) \['friction'\]", id="key"),
+    pytest.param(
+        ["--env-kwargs", '{"randomize": true, "randomization": {"friction": 2}}'],
+        r"Randomization.friction=2 must be a pair of numbers",
+        id="bad-randomization",
+    ),
+    pytest.param(["--hyperparams", '{"learning_rat": 0.1}'], r"unknown key\(s\) \['learning_rat'\] for sac", id="hyperparams"),
+    pytest.param(["--timesteps", "0"], r"--timesteps 0 must be positive", id="timesteps"),
+    pytest.param(["--save-as", "a/b"], r"agent name 'a/b' must be a plain word", id="save-as-path"),
+]
+
+
+@pytest.mark.parametrize(("argv", "pattern"), BAD)
+def test_bad_arguments_give_one_error_line_exit_2_and_no_run_directory(
+    argv: list[str], pattern: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, err = run([*TINY, *argv, "--run-root", "runs"])
+    assert code == USAGE_ERROR
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("python -m agents.train: error: "), err
+    assert re.search(pattern, lines[0]), lines[0]
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # no run directory, not even an empty runs/
+
+
+def test_an_existing_shipped_name_is_refused_before_training(tmp_path: Path) -> None:
+    name = available()[0]
+    code, err = run(["--save-as", name, *TINY, "--run-root", str(tmp_path / "runs")])
+    assert code == USAGE_ERROR and f"a shipped agent {name!r} exists" in err and "--force" in err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_save_pretrained_and_ship_refuse_shipped_names_unless_forced(tmp_path: Path) -> None:
+    from agents.ship import main as ship_main
+    from agents.ship import ship
+
+    name = available()[0]
+    with pytest.raises(ValueError, match="exists"):
+        check_agent_name(name)
+    check_agent_name(name, force=True)  # allowed, not done
+    check_agent_name(name, tmp_path)  # another folder: free
+    with pytest.raises(ValueError, match="exists"):
+        save_pretrained(object(), name, {})  # refused before touching the model
+    with pytest.raises(ValueError, match="exists"):
+        ship(tmp_path / "not-even-a-run", name)  # refused before reading the run
+    err = io.StringIO()
+    assert run_cli(ship_main, ["nowhere", name], stderr=err) == USAGE_ERROR
+    assert "exists" in err.getvalue() and "--force" in err.getvalue()
+
+
+def test_relative_run_root_is_below_the_current_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, err = run([*TINY, "--run-root", "my_runs"])
+    assert code == 0, err
+    (run_dir,) = (tmp_path / "my_runs").iterdir()
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["timesteps_done"] == 64
+    assert not (run_dir / "evaluations.npz").exists()  # --eval-freq 0: no evaluation
+    assert not (run_dir / "checkpoints").exists()
+
+
+@pytest.mark.slow
+def test_save_as_and_save_dir_write_an_agent_that_loads(tmp_path: Path) -> None:
+    kwargs = {"randomize": True, "params": {"static_friction": 0.008}, "randomization": {"friction": [0.5, 2.0]}}
+    argv = ["--seed", "3", "--timesteps", "128", "--eval-freq", "64", "--eval-episodes", "1", "--checkpoint-freq", "0",
+            "--hyperparams", '{"learning_starts": 32, "batch_size": 16}', "--env-kwargs", json.dumps(kwargs), "--keep", "best",
+            "--run-root", str(tmp_path / "runs"), "--save-as", "mine", "--save-dir", str(tmp_path / "agents"),
+            "--no-progress"]  # fmt: skip
+    code, err = run(argv)
+    assert code == 0, err
+    agent = load_pretrained("mine", directory=tmp_path / "agents")
+    assert agent.meta["seed"] == 3 and agent.meta["env_kwargs"] == kwargs
+    assert agent.meta["checkpoint"]["timesteps"] in (64, 128)  # --keep best: the EvalCallback's best model
+    assert "--seed 3" in agent.meta["command"] and "--save-as mine" in agent.meta["command"]
+    env = agent.make_env()
+    assert env.unwrapped.params.static_friction == 0.008
+    obs, _ = env.reset(seed=0)
+    assert agent.predict(obs)[0].shape == (1,)
+    # outside the shipped folder the same name may be written again
+    code, err = run([*argv[:-5], "--eval-freq", "0", "--keep", "final", "--save-as", "mine", "--save-dir",
+                     str(tmp_path / "agents"), "--no-progress"])  # fmt: skip
+    assert code == 0, err
+    assert "checkpoint" not in load_pretrained("mine", directory=tmp_path / "agents").meta
+
+
+def test_the_command_line_reproduces_the_run() -> None:
+    args = parse_args(["--seed", "4", "--env-kwargs", '{"randomize": true}', "--eval-freq", "0"])
+    from agents.train import command_line
+
+    words = shlex.split(command_line(args))
+    assert words[:3] == ["python", "-m", "agents.train"]
+    assert parse_args(words[3:]) == args
+
+
+def test_every_flag_has_help_with_its_default(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        parse_args(["--help"])
+    text = capsys.readouterr().out
+    entries = re.split(r"\n  (?=-)", text.split("options:")[1])[1:]
+    assert len(entries) >= 15
+    for entry in entries:
+        if entry.startswith("-h"):
+            continue
+        assert "default" in entry, entry
+
+
+def test_default_run_trains_the_recommended_configuration() -> None:
+    from agents.config import DEFAULT_ENV_KWARGS, RESIDUAL_ENV_ID, load_hyperparams
+    from agents.train import check_args, env_kwargs_of
+
+    args = parse_args([])
+    assert args.env == RESIDUAL_ENV_ID and env_kwargs_of(args) == DEFAULT_ENV_KWARGS
+    assert check_args(args) == load_hyperparams(args.algo, RESIDUAL_ENV_ID)
+    assert np.isfinite(float(load_hyperparams("sac", RESIDUAL_ENV_ID)["n_timesteps"]))
+    assert PRETRAINED_DIR.is_dir()
