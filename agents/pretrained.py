@@ -47,10 +47,17 @@ def save_pretrained(
     refused unless ``force`` (elsewhere it is replaced)."""
     import torch
 
+    from agents.libs import actor_state_dict, is_sbx
+
     check_agent_name(name, directory, force)
     directory.mkdir(parents=True, exist_ok=True)
     weights = directory / f"{name}.pt"
-    torch.save({k: v.detach().cpu() for k, v in model.policy.state_dict().items()}, weights)
+    if is_sbx(model):  # flax parameters, copied into the SB3 actor's layout: loads with torch alone
+        state = actor_state_dict(model, meta["algo"])
+        meta = dict(meta, lib="sbx", weights_of="actor")
+    else:
+        state = {k: v.detach().cpu() for k, v in model.policy.state_dict().items()}
+    torch.save(state, weights)
     meta = dict(meta, name=name, weights=weights.name)
     (directory / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
     return weights
@@ -130,7 +137,10 @@ def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAg
         policy_kwargs["use_sde"] = True  # a model argument in SB3, but it shapes the policy network
     policy = _policy_class(algo)(env.observation_space, env.action_space, lambda _: 0.0, **policy_kwargs)
     try:
-        policy.load_state_dict(state)
+        if meta.get("weights_of") == "actor":  # an SBX agent: the actor only (all that predict uses)
+            policy.actor.load_state_dict({k.removeprefix("actor."): v for k, v in state.items()})
+        else:
+            policy.load_state_dict(state)
     except RuntimeError as exc:
         raise ValueError(f"agent weights {weights_path} do not fit its metadata: {exc}") from exc
     policy.set_training_mode(False)

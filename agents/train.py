@@ -40,6 +40,7 @@ from agents.config import (
     load_hyperparams,
     parse_policy_kwargs,
 )
+from agents.libs import LIBS
 from agents.pretrained import PRETRAINED_DIR, check_agent_name
 
 __all__ = ["Args", "check_args", "main", "train"]
@@ -52,6 +53,8 @@ KEEP = ("best", "final")
 class Args:
     algo: str = "sac"
     """one of sac, td3, ppo"""
+    lib: str = "sb3"
+    """sb3 (Stable-Baselines3, torch) or sbx (SBX, JAX: the extra pip install -e ".[jax]"; sac and td3)"""
     seed: int = 0
     """seed of the agent and of the training envs (env i uses seed + i); >= 0"""
     timesteps: int | None = None
@@ -121,6 +124,8 @@ def command_line(args: Args) -> str:
     """The command that reproduces a run (flags that differ from the defaults)."""
     d = Args()
     parts = ["python -m agents.train", f"--algo {args.algo}", f"--seed {args.seed}"]
+    if args.lib != d.lib:
+        parts.append(f"--lib {args.lib}")
     if args.env != d.env:
         parts.append(f"--env {args.env}")
     if args.timesteps is not None:
@@ -138,14 +143,18 @@ def command_line(args: Args) -> str:
     return " ".join(parts)
 
 
-def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboard_log: str | None) -> Any:
-    """An SB3 model from zoo-style hyperparameters."""
-    import stable_baselines3 as sb3
+def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboard_log: str | None, lib: str = "sb3") -> Any:
+    """An SB3 (or SBX) model from zoo-style hyperparameters."""
     from stable_baselines3.common.noise import NormalActionNoise
+
+    from .libs import SBX_UNSUPPORTED, model_class
 
     hp = dict(hyper)
     hp.pop("n_timesteps", None)
     hp.pop("n_envs", None)
+    if lib == "sbx":
+        for key in SBX_UNSUPPORTED:
+            hp.pop(key, None)
     policy = hp.pop("policy", "MlpPolicy")
     hp["policy_kwargs"] = parse_policy_kwargs(hp.get("policy_kwargs"))
     noise_type = hp.pop("noise_type", None)
@@ -155,7 +164,7 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
         hp["action_noise"] = NormalActionNoise(np.zeros(n), noise_std * np.ones(n))
     elif noise_type is not None:
         raise ValueError(f"noise_type={noise_type!r} is not supported (only 'normal')")
-    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+    cls = model_class(lib, algo)
     try:
         return cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
     except TypeError as err:  # an unknown hyperparameter
@@ -217,8 +226,11 @@ def check_args(args: Args) -> dict[str, Any]:
         raise ValueError(f"--hyperparams must be a JSON object, got {args.hyperparams!r}")
     if args.save_as is not None:
         check_agent_name(args.save_as, Path(args.save_dir), force=args.force)
+    from .libs import model_class
+
+    model_class(args.lib, args.algo)  # the library is installed and has the algorithm
     hyper = load_hyperparams(args.algo, args.env)
-    unknown = sorted(set(args.hyperparams) - _hyperparam_keys(args.algo))
+    unknown = sorted(set(args.hyperparams) - _hyperparam_keys(args.lib, args.algo))
     if unknown:
         raise ValueError(f"--hyperparams: unknown key(s) {unknown} for {args.algo}")
     hyper.update(args.hyperparams)
@@ -231,13 +243,13 @@ def env_kwargs_of(args: Args) -> dict[str, Any]:
     return default_env_kwargs(args.env) if args.env_kwargs is None else args.env_kwargs
 
 
-def _hyperparam_keys(algo: str) -> set[str]:
+def _hyperparam_keys(lib: str, algo: str) -> set[str]:
     """The keys a hyperparameter entry of ``algo`` may hold: the model's constructor arguments and the zoo's."""
     import inspect
 
-    import stable_baselines3 as sb3
+    from .libs import model_class
 
-    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+    cls = model_class(lib, algo)
     own = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "seed", "verbose", "tensorboard_log"}
     return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std"}
 
@@ -254,9 +266,11 @@ def train(args: Args) -> Path:
     )
     from stable_baselines3.common.env_util import make_vec_env
 
+    from .libs import prepare
     from .vec_env import make_native_vec_env
 
     started = time.perf_counter()
+    prepare(args.lib, args.threads)
     hyper = check_args(args)
     torch.set_num_threads(args.threads)
     timesteps = int(args.timesteps if args.timesteps is not None else hyper["n_timesteps"])
@@ -266,7 +280,7 @@ def train(args: Args) -> Path:
         env = make_native_vec_env(args.env, n_envs, seed=args.seed, env_kwargs=env_kwargs)
     else:
         env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs)
-    model = build_model(args.algo, env, hyper, args.seed, None)
+    model = build_model(args.algo, env, hyper, args.seed, None, lib=args.lib)
     # every check has passed: only now the run directory
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = new_run_dir(Path(args.run_root), f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}")
@@ -306,6 +320,7 @@ def train(args: Args) -> Path:
         "env_id": args.env,
         "env_kwargs": env_kwargs,
         "algo": args.algo,
+        "lib": args.lib,
         "seed": args.seed,
         "timesteps": timesteps,
         "timesteps_done": int(model.num_timesteps),
@@ -315,7 +330,7 @@ def train(args: Args) -> Path:
         "command": command_line(args),
         "hyperparams": {k: v for k, v in hyper.items() if isinstance(v, (int, float, str, bool, type(None)))},
         "policy_kwargs": hyper.get("policy_kwargs", "dict()"),
-        "use_sde": bool(hyper.get("use_sde", False)),
+        "use_sde": bool(hyper.get("use_sde", False)) and args.lib == "sb3",  # SBX has no gSDE
         "versions": {
             "python": sys.version.split()[0],
             "stable_baselines3": __import__("stable_baselines3").__version__,
@@ -323,6 +338,11 @@ def train(args: Args) -> Path:
             "gymnasium": gym.__version__,
         },
     }
+    if args.lib == "sbx":
+        import jax
+        import sbx
+
+        meta["versions"].update(sbx=sbx.__version__, jax=jax.__version__)
     evaluations = run_dir / "evaluations.npz"
     if evaluations.exists():
         data = np.load(evaluations)
@@ -370,6 +390,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
         description=__doc__.split("\n")[0],
     )
     parser.add_argument("--algo", choices=ALGOS, default=d.algo, help="RL algorithm (default: %(default)s)")
+    parser.add_argument(
+        "--lib", choices=LIBS, default=d.lib,
+        help="sb3: Stable-Baselines3 (torch); sbx: SBX (JAX, sac and td3; the extra pip install -e '.[jax]') "
+        "(default: %(default)s)",
+    )  # fmt: skip
     parser.add_argument(
         "--seed", type=int, default=d.seed, help="seed of the agent and the training envs, >= 0 (default: %(default)s)"
     )
@@ -419,6 +444,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ns = parser.parse_args(argv)
     return Args(
         algo=ns.algo,
+        lib=ns.lib,
         seed=ns.seed,
         timesteps=ns.timesteps,
         env=ns.env,

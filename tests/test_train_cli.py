@@ -152,3 +152,38 @@ def test_default_run_trains_the_recommended_configuration() -> None:
     assert check_args(args) == load_hyperparams(args.algo, RESIDUAL_ENV_ID)
     assert np.isfinite(float(load_hyperparams("sac", RESIDUAL_ENV_ID)["n_timesteps"]))
     assert PRETRAINED_DIR.is_dir()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_an_sbx_agent_ships_weights_only_and_loads_with_torch_alone(algo: str, tmp_path: Path) -> None:
+    """--lib sbx: the flax actor copied into the SB3 actor; the shipped agent acts as the SBX model."""
+    sbx = pytest.importorskip("sbx")
+    argv = ["--lib", "sbx", "--algo", algo, "--timesteps", "200", "--eval-freq", "0", "--checkpoint-freq", "0",
+            "--keep", "final", "--hyperparams", '{"learning_starts": 50, "batch_size": 16}', "--run-root",
+            str(tmp_path / "runs"), "--save-as", "jax", "--save-dir", str(tmp_path), "--no-progress"]  # fmt: skip
+    code, err = run(argv)
+    assert code == 0, err
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    model = getattr(sbx, algo.upper()).load(run_dir / "model.zip")
+    agent = load_pretrained("jax", directory=tmp_path)
+    assert agent.meta["lib"] == "sbx" and "--lib sbx" in agent.meta["command"]
+    weights = __import__("torch").load(tmp_path / "jax.pt", weights_only=True)
+    assert all(k.startswith("actor.") for k in weights)
+    env = agent.make_env()
+    obs, _ = env.reset(seed=1)
+    rows = [obs]
+    for _ in range(40):
+        obs, *_ = env.step(agent.predict(obs)[0])
+        rows.append(obs)
+    batch = np.array(rows)
+    np.testing.assert_allclose(agent.predict(batch)[0], model.predict(batch, deterministic=True)[0], atol=1e-6)
+
+
+def test_sbx_missing_is_one_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "sbx", None)  # as if not installed
+    code, err = run(["--lib", "sbx", *TINY, "--run-root", str(tmp_path / "runs")])
+    assert code == USAGE_ERROR and "pip install -e" in err and ".[jax]" in err
+    assert not (tmp_path / "runs").exists()
