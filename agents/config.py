@@ -90,8 +90,9 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[s
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {list(ALGOS)}")
     path = path or HYPERPARAMS_DIR / f"{algo}.yml"
-    if not path.exists():
-        raise FileNotFoundError(f"no hyperparameter file {path}")
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml")))
+        raise FileNotFoundError(f"no hyperparameter file {path} (in {HYPERPARAMS_DIR}: {known})")
     with open(path) as fh:
         table = yaml.safe_load(fh)
     if env_id not in table:

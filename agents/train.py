@@ -35,6 +35,7 @@ from agents.config import (
     DEFAULT_ENV_KWARGS,
     DEFAULT_TRAINING,
     EVAL_SEED,
+    HYPERPARAMS_DIR,
     RESIDUAL_ENV_ID,
     default_env_kwargs,
     load_hyperparams,
@@ -63,6 +64,8 @@ class Args:
     """env id: the residual env, or gc_env/GravityCompensation-v0 to train from scratch"""
     env_kwargs: dict[str, Any] | None = None
     """env keyword arguments, JSON values (None: agents.config.default_env_kwargs(env))"""
+    conf_file: str | None = None
+    """YAML file of hyperparameters, or the name of one in agents/hyperparams (default: <algo>.yml there)"""
     hyperparams: dict[str, Any] = field(default_factory=dict)
     """overrides of the hyperparameter file's entry (as rl-zoo3's --hyperparams)"""
     eval_freq: int = DEFAULT_TRAINING["eval_freq"]
@@ -132,6 +135,8 @@ def command_line(args: Args) -> str:
         parts.append(f"--timesteps {args.timesteps}")
     if args.env_kwargs is not None:
         parts.append(f"--env-kwargs '{json.dumps(args.env_kwargs)}'")
+    if args.conf_file is not None:
+        parts.append(f"--conf-file {args.conf_file}")
     if args.hyperparams:
         parts.append(f"--hyperparams '{json.dumps(args.hyperparams)}'")
     for name, flag in (("eval_freq", "--eval-freq"), ("eval_episodes", "--eval-episodes"), ("stop_after", "--stop-after"),
@@ -229,13 +234,23 @@ def check_args(args: Args) -> dict[str, Any]:
     from .libs import model_class
 
     model_class(args.lib, args.algo)  # the library is installed and has the algorithm
-    hyper = load_hyperparams(args.algo, args.env)
+    hyper = load_hyperparams(args.algo, args.env, conf_path(args.conf_file))
     unknown = sorted(set(args.hyperparams) - _hyperparam_keys(args.lib, args.algo))
     if unknown:
         raise ValueError(f"--hyperparams: unknown key(s) {unknown} for {args.algo}")
     hyper.update(args.hyperparams)
     check_env_kwargs(args.env, env_kwargs_of(args))
     return hyper
+
+
+def conf_path(conf_file: str | None) -> Path | None:
+    """``--conf-file``: a path, or a bare name (``sac_v1``) of a file in ``agents/hyperparams``."""
+    if conf_file is None:
+        return None
+    path = Path(conf_file)
+    if not path.suffix and path.parent == Path("."):
+        path = HYPERPARAMS_DIR / f"{conf_file}.yml"
+    return path
 
 
 def env_kwargs_of(args: Args) -> dict[str, Any]:
@@ -254,8 +269,9 @@ def _hyperparam_keys(lib: str, algo: str) -> set[str]:
     return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std"}
 
 
-def train(args: Args) -> Path:
-    """Run one training; returns the run directory.  Raises ``ValueError`` for bad arguments before it makes any."""
+def train(args: Args, callbacks: list[Any] | None = None) -> Path:
+    """Run one training; returns the run directory.  Raises ``ValueError`` for bad arguments before it makes any.
+    ``callbacks``: more SB3 callbacks (``experiments.train_bench`` times the run with one)."""
     import gymnasium as gym
     import torch
     from stable_baselines3.common.callbacks import (
@@ -287,7 +303,7 @@ def train(args: Args) -> Path:
     model.tensorboard_log = str(run_dir / "tb")  # read by learn()
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    callbacks: list[Any] = []
+    callbacks = list(callbacks or [])
     eval_env = None
     if args.eval_freq > 0:
         eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
@@ -407,6 +423,10 @@ def parse_args(argv: list[str] | None = None) -> Args:
         f"{json.dumps(default_env_kwargs(BASE_ENV_ID))})",
     )  # fmt: skip
     parser.add_argument(
+        "--conf-file", default=None, metavar="YAML",
+        help="hyperparameter file, or the name of one in agents/hyperparams such as sac_v1 (default: <algo>.yml there)",
+    )  # fmt: skip
+    parser.add_argument(
         "--hyperparams", type=_json_object, default={}, metavar="JSON",
         help="overrides of agents/hyperparams/<algo>.yml, e.g. '{\"learning_rate\": 0.001}' (default: none)",
     )  # fmt: skip
@@ -449,6 +469,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         timesteps=ns.timesteps,
         env=ns.env,
         env_kwargs=ns.env_kwargs,
+        conf_file=ns.conf_file,
         hyperparams=ns.hyperparams,
         eval_freq=ns.eval_freq,
         eval_episodes=ns.eval_episodes,
