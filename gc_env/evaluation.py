@@ -1,0 +1,294 @@
+"""Rollouts return data; metrics are pure functions of it; plots read it (and live elsewhere, in ``experiments``).
+
+traj = rollout(env, controller, seed=0)
+rms_acceleration_error(traj, start=0.1, window=1.0)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from .dynamics import INFO_KEYS
+
+__all__ = [
+    "MOVE_THRESHOLD",
+    "SUSTAIN_TIME",
+    "FrictionTest",
+    "Policy",
+    "Trajectory",
+    "apparent_static_friction",
+    "drift",
+    "final_velocity_error",
+    "friction_test",
+    "max_speed",
+    "peak_acceleration_error",
+    "peak_position_error",
+    "peak_velocity_error",
+    "rms_acceleration_error",
+    "rms_torque",
+    "rollout",
+    "saturated_error_share",
+]
+
+#: payload speed (m/s) above which the payload counts as moving (the apparent static friction test, stillness)
+MOVE_THRESHOLD = 1e-3
+#: how long (s) the motion must last in the force's direction to count as breaking free (12 samples at 230 Hz)
+SUSTAIN_TIME = 0.05
+
+
+class Policy(Protocol):
+    """Anything with the Stable-Baselines3 ``predict`` (controllers, agents)."""
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+@dataclass
+class Trajectory:
+    """One episode, sampled at the control rate: ``time[k]`` is the end of step ``k``; SI arrays."""
+
+    time: np.ndarray
+    observation: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    info: dict[str, np.ndarray]
+    termination_reason: str | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.info[key]
+
+    @property
+    def acc_error(self) -> np.ndarray:
+        return self.info["payload_acc"] - self.info["ideal_acc"]
+
+    @property
+    def vel_error(self) -> np.ndarray:
+        return self.info["payload_vel"] - self.info["ideal_vel"]
+
+    @property
+    def pos_error(self) -> np.ndarray:
+        return self.info["payload_pos"] - self.info["ideal_pos"]
+
+    def window(self, start: float, duration: float) -> np.ndarray:
+        """Boolean mask of the samples in ``[start, start + duration)``."""
+        return (self.time >= start) & (self.time < start + duration)
+
+
+def rollout(
+    env: gym.Env,
+    policy: Policy | Callable[[np.ndarray], np.ndarray],
+    *,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+) -> Trajectory:
+    """Run one episode of ``policy`` (a ``predict`` object, or a function obs -> action) on ``env``."""
+    predict = getattr(policy, "predict", None)
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+    obs, info0 = env.reset(seed=seed, options=options)
+    sample_rate = env.unwrapped.params.sample_rate
+    observations, actions, rewards = [obs], [], []
+    infos: dict[str, list[float]] = {k: [] for k in INFO_KEYS}
+    reason = None
+    episode_start = np.ones(1, dtype=bool)
+    state = None
+    k = 0
+    while max_steps is None or k < max_steps:
+        if predict is not None:
+            action, state = predict(obs, state=state, episode_start=episode_start, deterministic=True)
+        else:
+            action = policy(obs)  # type: ignore[operator]
+        episode_start = np.zeros(1, dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
+        rewards.append(float(reward))
+        for key in INFO_KEYS:
+            infos[key].append(info[key])
+        k += 1
+        if terminated or truncated:
+            reason = info.get("termination_reason") if terminated else "truncated"
+            break
+    n = len(rewards)
+    return Trajectory(
+        time=(np.arange(n) + 1) / sample_rate,
+        observation=np.asarray(observations[:-1] if n else observations),
+        action=np.asarray(actions).reshape(n, -1) if n else np.zeros((0, 1)),
+        reward=np.asarray(rewards),
+        info={k: np.asarray(v) for k, v in infos.items()},
+        termination_reason=reason,
+        extras={"initial_info": info0},
+    )
+
+
+def _masked(x: np.ndarray, traj: Trajectory, start: float, duration: float | None) -> np.ndarray:
+    if duration is None:
+        return x[traj.time >= start]
+    return x[traj.window(start, duration)]
+
+
+def rms_acceleration_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """RMS of the payload's acceleration error against the ideal body over the window, m/s^2."""
+    e = _masked(traj.acc_error, traj, start, duration)
+    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+
+
+def peak_acceleration_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    e = _masked(traj.acc_error, traj, start, duration)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
+
+
+def peak_velocity_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    e = _masked(traj.vel_error, traj, start, duration)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
+
+
+def peak_position_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    e = _masked(traj.pos_error, traj, start, duration)
+    return float(np.max(np.abs(e))) if e.size else float("nan")
+
+
+def final_velocity_error(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """Velocity error at the end of the window, m/s."""
+    e = _masked(traj.vel_error, traj, start, duration)
+    return float(e[-1]) if e.size else float("nan")
+
+
+@dataclass(frozen=True)
+class FrictionTest:
+    """What a slow force ramp shows (:func:`friction_test`).
+
+    ``force``: the apparent static friction, N (NaN where it cannot be measured; ``status`` says why);
+    ``time``: when the sustained motion starts, s; ``jolt``: the payload moved faster than the threshold before any
+    force acted, or against the force before it broke free (the controller, not the push, moved it);
+    ``jolt_speed``: the largest such speed, m/s; ``status``: ``"ok"``, ``"jolt"``, ``"never broke free"`` or
+    ``"terminated: <reason>"``; ``final_force``: |force| at the last sample, N (a lower bound where it never broke
+    free).
+    """
+
+    force: float
+    time: float
+    jolt: bool
+    jolt_speed: float
+    status: str
+    final_force: float
+
+    @property
+    def measured(self) -> bool:
+        return self.status == "ok"
+
+
+def friction_test(traj: Trajectory, threshold: float = MOVE_THRESHOLD, sustain: float = SUSTAIN_TIME) -> FrictionTest:
+    """Score a slow force ramp (``gc_env.scenarios.ramp``): the apparent static friction by *sustained* motion.
+
+    Definition: the payload breaks free at the first sample from which its speed *in the force's direction* stays
+    above ``threshold`` (1 mm/s) for at least ``sustain`` (50 ms, 12 samples at 230 Hz); the apparent static
+    friction is |external force| at that sample.  A jolt after the force starts that stops again within
+    ``sustain`` does not count as breaking free.  Motion faster than ``threshold`` before any force acts, or against
+    the force before the payload breaks free, is a *jolt*: the controller moved the payload, and the test has no
+    friction to show (an aggregate scores it as the worst outcome, never as a gap).
+    """
+    if threshold <= 0 or sustain < 0:
+        raise ValueError(f"threshold={threshold!r} must be positive and sustain={sustain!r} non-negative")
+    force = np.asarray(traj.info["external_force"], dtype=float)
+    vel = np.asarray(traj.info["payload_vel"], dtype=float)
+    n = len(force)
+    final = float(abs(force[-1])) if n else math.nan
+    reason = traj.termination_reason
+    direction = np.sign(force)
+    acting = direction != 0
+    forward = (vel * direction > threshold) & acting
+    dt = float(traj.time[0]) if n else 0.0  # time[k] = (k + 1) / fs
+    need = max(1, math.ceil(sustain / dt - 1e-9)) if dt > 0 else 1
+    start = -1
+    run = 0
+    for k in range(n):  # first run of `need` forward samples (ends of the episode count only if long enough)
+        run = run + 1 if forward[k] else 0
+        if run >= need:
+            start = k - need + 1
+            break
+    before = slice(0, start if start >= 0 else n)
+    pre_force = (~acting[before]) & (np.abs(vel[before]) > threshold)
+    against = acting[before] & (vel[before] * direction[before] < -threshold)
+    jolting = pre_force | against
+    jolt_speed = float(np.max(np.abs(vel[before][jolting]))) if jolting.any() else 0.0
+    if jolting.any():
+        return FrictionTest(math.nan, math.nan, True, jolt_speed, "jolt", final)
+    if start < 0:
+        status = f"terminated: {reason}" if reason not in (None, "truncated") else "never broke free"
+        return FrictionTest(math.nan, math.nan, False, 0.0, status, final)
+    return FrictionTest(float(abs(force[start])), float(traj.time[start]), False, 0.0, "ok", final)
+
+
+def apparent_static_friction(traj: Trajectory, threshold: float = MOVE_THRESHOLD, sustain: float = SUSTAIN_TIME) -> float:
+    """External force (N) at which the payload starts moving in the force's direction and keeps moving (see
+    :func:`friction_test`, which also says why a ramp could not be scored); NaN if it never does, or if the
+    controller jolted the payload (moved it before any force, or against the force)."""
+    return friction_test(traj, threshold, sustain).force
+
+
+def first_motion_force(traj: Trajectory, threshold: float = MOVE_THRESHOLD) -> float:
+    """The former definition, kept only to show what the protocol changed: |force| at the first sample faster than
+    ``threshold`` in either direction, NaN if that is before any force (a jolt, which the former comparison then
+    left out of its means)."""
+    moving = np.flatnonzero(np.abs(traj.info["payload_vel"]) > threshold)
+    if moving.size == 0:
+        return float("nan")
+    force = float(abs(traj.info["external_force"][moving[0]]))
+    return float("nan") if force == 0.0 else force
+
+
+def max_speed(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """Largest payload speed over the window, m/s (stillness at rest: a resting payload should not move)."""
+    v = _masked(traj.info["payload_vel"], traj, start, duration)
+    return float(np.max(np.abs(v))) if v.size else float("nan")
+
+
+def drift(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """Largest distance of the payload from where it started, m (stillness at rest)."""
+    z = _masked(traj.info["payload_pos"], traj, start, duration)
+    if not z.size:
+        return float("nan")
+    z0 = float(traj.extras.get("initial_info", {}).get("payload_pos", z[0]))
+    return float(np.max(np.abs(z - z0)))
+
+
+def rms_torque(traj: Trajectory, start: float = 0.0, duration: float | None = None) -> float:
+    """RMS of the applied motor torque, N m."""
+    e = _masked(traj.info["motor_torque"], traj, start, duration)
+    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+
+
+def saturated_error_share(
+    traj: Trajectory, weights: Any, level: float = 0.9, start: float = 0.0, duration: float | None = None
+) -> float:
+    """Share of the window's squared acceleration error (what the RMS metric sums) that falls on samples where the
+    bounded reward with ``weights`` (a :class:`gc_env.RewardWeights`; effort term left out, at most 1%) is at or
+    below ``-level``: error the reward barely tells apart from a worse one (NaN for a window without error).
+
+    At ``r = -c / (1 + c) <= -level`` the reward's slope is ``(1 - level)^2`` of its slope at zero error or less: at
+    0.9, a hundredth.  A share near 1 means an agent trained on that reward is nearly blind to what the RMS measures.
+    """
+    from .reward import reward
+
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level={level!r} must be in (0, 1)")
+    acc, vel, pos = (_masked(x, traj, start, duration) for x in (traj.acc_error, traj.vel_error, traj.pos_error))
+    r = reward(acc, vel, pos, 0.0, weights)
+    total = float(np.sum(acc**2))
+    if total == 0.0:
+        return float("nan")
+    return float(np.sum(acc[r <= -level] ** 2)) / total
