@@ -8,6 +8,8 @@ from typing import Any
 
 import yaml
 
+from gc_env.suites import SUITE_SEEDS
+
 __all__ = [
     "ALGOS",
     "BASE_ENV_ID",
@@ -16,6 +18,7 @@ __all__ = [
     "RESIDUAL_ENV_ID",
     "TEST_SEED",
     "TRAIN_ENV_KWARGS",
+    "VALIDATION_SEED",
     "load_hyperparams",
     "parse_policy_kwargs",
 ]
@@ -28,10 +31,11 @@ BASE_ENV_ID = "gc_env/GravityCompensation-v0"
 #: training draws randomised plants and random robot motion with rests (the env's default scenario)
 TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
 
-#: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the held-out comparison
-#: suite uses TEST_SEED + ... — three disjoint ranges.
+#: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the validation suite
+#: (every choice) VALIDATION_SEED + ..., the test suite (reports only) TEST_SEED + ... (``gc_env.suites``): disjoint.
 EVAL_SEED = 10_000
-TEST_SEED = 100_000
+VALIDATION_SEED = SUITE_SEEDS["validation"]
+TEST_SEED = SUITE_SEEDS["test"]
 
 _ACTIVATIONS = {"nn.ReLU": "ReLU", "nn.Tanh": "Tanh", "nn.ELU": "ELU", "nn.LeakyReLU": "LeakyReLU"}
 

@@ -1,0 +1,185 @@
+"""Score an agent on an evaluation suite against the paper's controller: the numbers every choice is made on.
+
+    from agents.scoring import score
+    s = score(agents.load_pretrained("sac_recommended"), suite="validation")
+    s.beats_paper, s.acc_vs_paper, s.friction_vs_paper, s.jolts
+
+Choose on ``suite="validation"``; report on ``"test"`` (``gc_env.suites``).  The agent is anything with the SB3
+``predict`` and ``make_env(**overrides)`` (:class:`agents.PretrainedAgent`, or :class:`LiveAgent` around a model
+being trained).  The passive system's and the paper's rows of a suite are computed once per process.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from gc_env import evaluation as ev
+from gc_env import suites
+
+__all__ = ["PAPER", "PASSIVE", "LiveAgent", "Score", "case_env", "classical_rows", "rollout_rows", "score"]
+
+PASSIVE = "passive"
+PAPER = "PI + fuzzy (paper)"
+
+
+def case_env(make_env: Any, case: suites.Case) -> gym.Env:
+    """``make_env(**overrides)`` for one case: its true plant, scenario, gravity and length."""
+    return make_env(
+        randomize=False,
+        true_params=case.true_params,
+        scenario=case.scenario,
+        target_gravity=case.target_gravity,
+        max_episode_steps=case.steps,
+    )
+
+
+def _base_make_env(**kwargs: Any) -> gym.Env:
+    import gc_env  # noqa: F401  (registers the envs)
+
+    return gym.make("gc_env/GravityCompensation-v0", **kwargs)
+
+
+def rollout_rows(
+    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None
+) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
+    """One controller on every case: ``make(case) -> (env, policy)``; its raw rows (``gc_env.suites.case_metrics``)
+    and the trajectories of the cases ``keep(case)`` selects."""
+    rows, kept = [], {}
+    for case in cases:
+        env, policy = make(case)
+        traj = ev.rollout(env, policy, seed=case.seed)
+        env.close()
+        rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
+                     **suites.case_metrics(case, traj)})  # fmt: skip
+        if keep is not None and keep(case):
+            kept[(case.name, name)] = traj
+    return rows, kept
+
+
+def classical_maker(cls: type) -> Any:
+    def make(case: suites.Case) -> tuple[gym.Env, Any]:
+        env = case_env(_base_make_env, case)
+        return env, cls(env)
+
+    return make
+
+
+_CLASSICAL: dict[tuple[str, int | None], list[dict[str, Any]]] = {}
+
+
+def classical_rows(suite: str, seed: int | None = None) -> list[dict[str, Any]]:
+    """The passive system's and the paper controller's raw rows on the suite (deterministic; cached)."""
+    import baselines
+
+    key = (suite, seed)
+    if key not in _CLASSICAL:
+        cases = suites.build_suite(suite, seed)
+        rows: list[dict[str, Any]] = []
+        for name, cls in ((PASSIVE, baselines.PassiveController), (PAPER, baselines.PaperController)):
+            rows += rollout_rows(cases, name, "classical", classical_maker(cls))[0]
+        _CLASSICAL[key] = rows
+    return [dict(r) for r in _CLASSICAL[key]]
+
+
+@dataclass
+class LiveAgent:
+    """A model being trained (anything with ``predict``) and the env id and kwargs it trains on, scored as a
+    shipped agent would be."""
+
+    model: Any
+    env_id: str
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def make_env(self, **overrides: Any) -> gym.Env:
+        import gc_env  # noqa: F401
+
+        return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
+
+    def reset(self) -> None:
+        pass
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+@dataclass
+class Score:
+    """An agent on a suite.  ``acc_vs_paper``: relative change of the RMS acceleration error against the paper's
+    controller, case by case; ``friction_vs_paper``: change of the apparent static friction, N (both negative is
+    better, failures scored as the worst outcome); ``jolts``: ramps and rests on which it moved the payload by
+    itself; ``beats_paper``: both intervals below zero and no jolt."""
+
+    name: str
+    suite: str
+    acc_vs_paper: suites.Stat
+    friction_vs_paper: suites.Stat
+    acc_reduction: suites.Stat
+    friction_reduction: suites.Stat
+    jolts: int
+    jolt_cases: int
+    failures: int
+    rows: list[dict[str, Any]]
+
+    @property
+    def beats_paper(self) -> bool:
+        return (
+            self.jolts == 0
+            and self.acc_vs_paper.has_interval
+            and self.friction_vs_paper.has_interval
+            and self.acc_vs_paper.hi < 0
+            and self.friction_vs_paper.hi < 0
+        )
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """A flat dict of floats (e.g. for an Optuna trial's user attributes)."""
+        own = [r for r in self.rows if r["controller"] == self.name]
+        acc = [r for r in own if r["group"] in suites.ACC_GROUPS]
+        held = [r["acc_reduction"] for r in acc if r["plant"].startswith("held-out")]
+        out: dict[str, float] = {}
+        for key, stat in (("acc_vs_paper", self.acc_vs_paper), ("friction_vs_paper", self.friction_vs_paper),
+                          ("acc_reduction", self.acc_reduction), ("friction_reduction", self.friction_reduction)):  # fmt: skip
+            out[key], out[f"{key}_lo"], out[f"{key}_hi"], out[f"{key}_n"] = stat.mean, stat.lo, stat.hi, float(stat.n)
+        out["acc_reduction_iqm"] = suites.iqm(r["acc_reduction"] for r in acc)
+        out["acc_reduction_held_out"] = float(np.mean(held)) if held else math.nan
+        out["rms_acc_error"] = float(np.mean([r["acc_scored"] for r in acc])) if acc else math.nan
+        out["static_friction"] = float(np.mean([r["friction_scored"] for r in own if r["group"] == "ramp"] or [math.nan]))
+        out["peak_vel_error"] = float(np.nanmax([r["peak_vel_error"] for r in acc] or [math.nan]))
+        out["peak_pos_error"] = float(np.nanmax([r["peak_pos_error"] for r in acc] or [math.nan]))
+        out["rest_max_speed"] = float(np.nanmax([r["max_speed"] for r in own if r["group"] == "rest"] or [math.nan]))
+        out["jolts"], out["failures"], out["beats_paper"] = float(self.jolts), float(self.failures), float(self.beats_paper)
+        return out
+
+
+def score(agent: Any, suite: str = "validation", *, seed: int | None = None, name: str | None = None) -> Score:
+    """Roll ``agent`` out on every case of ``suite`` and score it against the paper's controller (see
+    :class:`Score`)."""
+    name = name or getattr(agent, "name", None) or "agent"
+    if name in (PASSIVE, PAPER):
+        raise ValueError(f"name={name!r} is taken by a reference controller")
+    cases = suites.build_suite(suite, seed)
+
+    def make(case: suites.Case) -> tuple[gym.Env, Any]:
+        return case_env(agent.make_env, case), agent
+
+    own, _ = rollout_rows(cases, name, "agent", make)
+    rows = suites.score_rows(classical_rows(suite, seed) + own)
+    mine = [r for r in rows if r["controller"] == name]
+    paired = suites.paired_differences(rows, PAPER, [name])[name]
+    return Score(
+        name=name,
+        suite=suite,
+        acc_vs_paper=paired["acc"],
+        friction_vs_paper=paired["friction"],
+        acc_reduction=suites.mean_ci(r["acc_reduction"] for r in mine if r["group"] in suites.ACC_GROUPS),
+        friction_reduction=suites.mean_ci(r["friction_reduction"] for r in mine if r["group"] == "ramp"),
+        jolts=sum(int(r["jolt"]) for r in mine),
+        jolt_cases=sum(1 for r in mine if r["group"] in ("ramp", "rest")),
+        failures=sum(1 for r in mine if r["note"]),
+        rows=rows,
+    )
