@@ -1,17 +1,18 @@
-"""Compare every controller on a held-out suite: the project's main job.
+"""Compare every controller on an evaluation suite: the project's main job.
 
-    python -m experiments.compare            # full suite, about a minute with the shipped agents on 2 cores
-    python -m experiments.compare --quick    # smoke run
+    python -m experiments.compare                      # the test suite: what the README reports (about two minutes)
+    python -m experiments.compare --suite validation   # the suite every choice is made on
+    python -m experiments.compare --quick              # smoke run (its own cases and output folder)
 
-Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), every shipped agent
-(``agents.PRETRAINED``: residual agents on the PI controller, and the agent trained from scratch) and the two oracles
-(the paper's ideal torque with the true force and friction, limited only by the sampling delay; the second also
-damps the cable modes with the true stretch rate).
+Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), the paper's controller with
+the breakaway kick (a hand rule), every shipped agent (``agents.PRETRAINED``) and any in ``--agents-dir``, and the
+two oracles (the paper's ideal torque with the true force and friction, limited only by the sampling delay; the
+second also damps the cable modes with the true stretch rate: bounds that know the true state, not controllers).
 
-Suite (seeds disjoint from training and from the EvalCallback): the paper's steps (1.03 N and 0.286 N, both
-signs), other amplitudes, slow ramps (apparent static friction), random robot motion; on the nominal plant and on
-randomised plants never seen in training; lunar gravity; a varying truss share.  Writes ``summary.md``,
-``results.csv`` and PNG figures to ``results/compare/``.
+Suites (``gc_env.suites``): validation and test have the same design and disjoint plants, motions and seeds.  Every
+case counts: a ramp on which a controller jolts the payload, or that it cannot score, is its worst outcome (no
+friction reduction), an acceleration case it ends early is no better than passive, and every mean says how many
+cases it rests on (``n``).  Writes ``summary.md``, ``results.csv`` and PNG figures to ``results/compare/<suite>/``.
 """
 
 from __future__ import annotations
@@ -31,83 +32,26 @@ import gymnasium as gym
 import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
-from agents.config import TEST_SEED
-from experiments import evaluation as ev
+from agents import scoring
 from experiments.cli import usable_cores
-from gc_env import PlantParams, Randomization
-from gc_env import scenarios as sc
+from gc_env import evaluation as ev
+from gc_env import suites
+from gc_env.suites import (
+    ACC_GROUPS,
+    STEP_START,
+    STEP_WINDOW,  # noqa: F401  (re-exported: experiments.bound and its tests use it)
+    Case,
+    Stat,
+    held_out_plants,
+    mean_ci,
+)
 
-__all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "main", "summarise"]
-
-STEP_START = 0.1
-STEP_WINDOW = 1.0  # s: metrics of a step test are taken over 1 s after the step
-RAMP_RATE = 0.2  # N/s
-RAMP_STEPS = 6 * 230  # 6 s: the passive payload breaks away near 3.6 s
-
-
-@dataclass(frozen=True)
-class Case:
-    """One held-out test: a plant, a scenario and a seed."""
-
-    name: str
-    group: str  # "step", "ramp", "random", "lunar", "truss"
-    plant: str  # "nominal" or "held-out #k"
-    true_params: PlantParams
-    scenario: sc.Scenario
-    seed: int
-    steps: int = 1150
-    window: tuple[float, float] | None = None  # (start, duration) of the metrics, else the whole episode
-    target_gravity: float = 0.0
+__all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "summarise"]
 
 
-def held_out_plants(n: int, nominal: PlantParams | None = None, seed: int = TEST_SEED) -> list[PlantParams]:
-    """``n`` plants drawn from the training distribution with seeds no training run or EvalCallback uses."""
-    nominal = PlantParams() if nominal is None else nominal
-    return [Randomization().sample(nominal, np.random.default_rng(seed + 7919 * k)) for k in range(n)]
-
-
-def build_suite(quick: bool = False, seed: int = TEST_SEED) -> list[Case]:
-    """The held-out suite (``quick``: a handful of cases for a smoke run).  ``seed`` draws its randomised plants and
-    motions: another value (far from the training seeds, below 1000, and the EvalCallback's, from 10000) gives a
-    fresh suite of the same design, to check a result that was chosen on this one."""
-    if seed < 100_000:
-        raise ValueError(f"seed={seed!r} must be at least 100000 (below, the seeds are the training and evaluation ones)")
-    nominal = PlantParams()
-    win = (STEP_START, STEP_WINDOW)
-    steps = [1.03, -1.03, 0.286, -0.286, 0.6, -0.6] if not quick else [1.03, 0.286]
-    cases: list[Case] = []
-    case_seed = seed
-
-    def add(name: str, group: str, plant: str, p: PlantParams, scenario: sc.Scenario, **kw: Any) -> None:
-        nonlocal case_seed
-        case_seed += 1
-        cases.append(Case(name, group, plant, p, scenario, case_seed, **kw))
-
-    drawn = held_out_plants(1 if quick else 4, seed=seed)
-    plants = [("nominal", nominal)] + [(f"held-out #{k + 1}", p) for k, p in enumerate(drawn)]
-    for label, p in plants:
-        amps = steps if label == "nominal" else ([1.03, -0.286] if not quick else [1.03])
-        for a in amps:
-            add(f"step {a:+.3g} N", "step", label, p, sc.step(a, start=STEP_START), steps=int(1.2 * 230), window=win)
-        for r in [RAMP_RATE, -RAMP_RATE] if not quick else [RAMP_RATE]:
-            add(f"ramp {r:+.2g} N/s", "ramp", label, p, sc.ramp(r, start=STEP_START), steps=RAMP_STEPS)
-        for k in range(1 if quick else 2):
-            add(f"random motion {k + 1}", "random", label, p, sc.RandomMotion())
-    add("lunar random motion", "lunar", "nominal", nominal, sc.RandomMotion(), target_gravity=1.62)
-    add(
-        "lunar step +1.03 N",
-        "lunar",
-        "nominal",
-        nominal,
-        sc.step(1.03, start=STEP_START),
-        steps=int(1.2 * 230),
-        window=win,
-        target_gravity=1.62,
-    )
-    if not quick:
-        add("truss share, random motion", "truss", "nominal", nominal, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
-        add("truss share, rest", "truss", "nominal", nominal, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
-    return cases
+def build_suite(suite: str = "test", seed: int | None = None, *, quick: bool = False) -> list[Case]:
+    """``gc_env.suites.build_suite``: the cases of ``suite`` (``quick=True``: the smoke suite)."""
+    return suites.build_suite("quick" if quick else suite, seed)
 
 
 #: the second oracle: the paper's ideal torque plus a damper on the true cable stretch rate (N s/m), see
@@ -139,10 +83,13 @@ def _base_env(case: Case) -> gym.Env:
 
 
 def controllers(
-    include_agents: bool = True, names: list[str] | None = None, directory: Path | None = None
+    include_agents: bool = True,
+    names: list[str] | None = None,
+    directory: Path | None = None,
+    shipped: bool = True,
 ) -> list[Entry]:
-    """Everything the comparison evaluates, in table order: the classical controllers, the shipped agents (only
-    ``names`` if given; from ``directory``, default ``agents/pretrained``) and the oracle."""
+    """Everything the comparison evaluates, in table order: the classical controllers, the agents (the shipped
+    ones unless ``shipped=False``, plus those in ``directory``; only ``names`` if given) and the two oracles."""
     import baselines
 
     def classical(cls: type) -> Callable[[Case], tuple[gym.Env, Any]]:
@@ -153,35 +100,35 @@ def controllers(
         return make
 
     entries = [
-        Entry("passive", "classical", classical(baselines.PassiveController)),
+        Entry(scoring.PASSIVE, "classical", classical(baselines.PassiveController)),
         Entry("PI", "classical", classical(baselines.PIController)),
-        Entry("PI + fuzzy (paper)", "classical", classical(baselines.PaperController)),
+        Entry(scoring.PAPER, "classical", classical(baselines.PaperController)),
         Entry(KICK, "classical", classical(baselines.BreakawayKickController)),
     ]
     if include_agents:
         import agents
         from agents.pretrained import PRETRAINED_DIR, available
 
-        directory = PRETRAINED_DIR if directory is None else directory
-        known = available(directory)
-        unknown = sorted(set(names or ()) - set(known))
+        sources: dict[str, Path] = {}
+        if shipped:
+            sources.update({n: PRETRAINED_DIR for n in available(PRETRAINED_DIR)})
+        if directory is not None:
+            for n in available(directory):
+                if n in sources and sources[n] != directory:
+                    raise ValueError(f"agent {n!r} is both shipped and in {directory}: rename one, or pass --no-shipped")
+                sources[n] = directory
+        unknown = sorted(set(names or ()) - set(sources))
         if unknown:
-            raise ValueError(f"no shipped agent(s) {unknown} in {directory}; available: {list(known)}")
-        for name in known if names is None else names:
-            agent = agents.load_pretrained(name, directory)
+            raise ValueError(f"no agent(s) {unknown} among the agents compared; available: {sorted(sources)}")
+        for name in sorted(sources) if names is None else names:
+            agent = agents.load_pretrained(name, sources[name])
 
             def make(case: Case, agent: Any = agent) -> tuple[gym.Env, Any]:
-                env = agent.make_env(
-                    randomize=False,
-                    true_params=case.true_params,
-                    scenario=case.scenario,
-                    target_gravity=case.target_gravity,
-                    max_episode_steps=case.steps,
-                )
-                return env, agent
+                return scoring.case_env(agent.make_env, case), agent
 
             kind = "residual agent" if "Residual" in agent.env_id else "agent (from scratch)"
             entries.append(Entry(name, kind, make, agent.meta))
+
     def oracle(**kw: Any) -> Callable[[Case], tuple[gym.Env, Any]]:
         def make(case: Case) -> tuple[gym.Env, Any]:
             env = _base_env(case)
@@ -189,69 +136,34 @@ def controllers(
 
         return make
 
-    entries.append(Entry("oracle", "oracle", oracle()))
-    entries.append(Entry(DAMPED_ORACLE, "oracle", oracle(cable_damping=ORACLE_CABLE_DAMPING)))
+    entries.append(Entry("oracle", "oracle (bound: knows the true state)", oracle()))
+    entries.append(Entry(DAMPED_ORACLE, "oracle (bound: knows the true state)", oracle(cable_damping=ORACLE_CABLE_DAMPING)))
     return entries
 
 
-def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, float]:
-    """The metrics of one rollout."""
-    if case.group == "ramp":  # a ramp is a friction test: once the payload moves, the ideal body runs away
-        nan = math.nan
-        return {
-            "rms_acc_error": nan,
-            "peak_vel_error": nan,
-            "peak_pos_error": nan,
-            "rms_torque": nan,
-            "static_friction": ev.apparent_static_friction(traj),
-            "terminated": 0.0,
-        }
-    start, duration = case.window if case.window else (0.0, None)
-    out = {
-        "rms_acc_error": ev.rms_acceleration_error(traj, start, duration),
-        "peak_vel_error": ev.peak_velocity_error(traj, start, duration),
-        "peak_pos_error": ev.peak_position_error(traj, start, duration),
-        "rms_torque": ev.rms_torque(traj, start, duration),
-        "static_friction": ev.apparent_static_friction(traj) if case.group == "ramp" else math.nan,
-        "terminated": 1.0 if traj.termination_reason not in (None, "truncated") else 0.0,
-    }
-    return out
+#: the nominal-plant step cases whose traces the figures overlay
+TRACED = ("step +1.03 N", "step +0.286 N")
 
 
 def _rollouts(cases: list[Case], entry: Entry) -> tuple[list[dict[str, Any]], dict]:
-    """One controller on every case: its rows and the step traces the figures overlay."""
-    rows: list[dict[str, Any]] = []
-    traces: dict[tuple[str, str], ev.Trajectory] = {}
-    for case in cases:
-        env, policy = entry.make(case)
-        traj = ev.rollout(env, policy, seed=case.seed)
-        env.close()
-        rows.append({
-            "case": case.name,
-            "group": case.group,
-            "plant": case.plant,
-            "controller": entry.name,
-            "kind": entry.kind,
-            **case_metrics(case, traj),
-        })  # fmt: skip
-        if case.plant == "nominal" and case.name in ("step +1.03 N", "step +0.286 N"):
-            traces[(case.name, entry.name)] = traj
-    return rows, traces
+    """One controller on every case: its raw rows and the step traces the figures overlay."""
+    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, lambda c: c.plant == "nominal" and c.name in TRACED)
 
 
 @dataclass(frozen=True)
 class SuiteSpec:
     """What a worker process rebuilds the cases and controllers from (closures do not cross processes)."""
 
-    quick: bool = False
+    suite: str = "test"
     include_agents: bool = True
     names: tuple[str, ...] | None = None
     directory: Path | None = None
-    seed: int = TEST_SEED
+    seed: int | None = None
+    shipped: bool = True
 
     def build(self) -> tuple[list[Case], list[Entry]]:
         names = None if self.names is None else list(self.names)
-        return build_suite(self.quick, self.seed), controllers(self.include_agents, names, self.directory)
+        return suites.build_suite(self.suite, self.seed), controllers(self.include_agents, names, self.directory, self.shipped)
 
 
 _WORKER: dict[str, Any] = {}
@@ -272,10 +184,11 @@ def _worker_run(index: int) -> tuple[int, list[dict[str, Any]], dict]:
 def evaluate(
     cases: list[Case], entries: list[Entry], progress: bool = True, jobs: int = 1, spec: SuiteSpec | None = None
 ) -> tuple[list[dict[str, Any]], dict]:
-    """Roll out every controller on every case; returns one row per (case, controller), case by case, and the step
-    traces.  ``jobs > 1`` spreads the controllers over that many worker processes, which rebuild ``cases`` and
-    ``entries`` from ``spec`` (the rollouts are seeded by their case, so the numbers do not depend on ``jobs``).
-    The workers are spawned: a script that calls this with ``jobs > 1`` needs ``if __name__ == "__main__":``."""
+    """Roll out every controller on every case; returns one scored row per (case, controller), case by case
+    (``gc_env.suites.score_rows``), and the step traces.  ``jobs > 1`` spreads the controllers over that many
+    worker processes, which rebuild ``cases`` and ``entries`` from ``spec`` (the rollouts are seeded by their
+    case, so the numbers do not depend on ``jobs``).  The workers are spawned: a script that calls this with
+    ``jobs > 1`` needs ``if __name__ == "__main__":``."""
     from tqdm.auto import tqdm
 
     per_entry: list[tuple[list[dict[str, Any]], dict]] = [([], {})] * len(entries)
@@ -300,103 +213,132 @@ def evaluate(
     bar.close()
     rows = [per_entry[e][0][c] for c in range(len(cases)) for e in range(len(entries))]  # case by case
     traces = {k: v for _, t in per_entry for k, v in t.items()}
-    passive = {(r["case"], r["plant"]): r for r in rows if r["controller"] == "passive"}
-    for r in rows:
-        ref = passive[(r["case"], r["plant"])]
-        r["acc_reduction"] = 1.0 - r["rms_acc_error"] / ref["rms_acc_error"]
-        r["friction_reduction"] = 1.0 - r["static_friction"] / ref["static_friction"] if r["group"] == "ramp" else math.nan
-    return rows, traces
+    return suites.score_rows(rows, scoring.PASSIVE), traces
 
 
-def mean_ci(values: list[float], resamples: int = 2000) -> tuple[float, float, float]:
-    """Mean and a 95% bootstrap percentile interval over the cases (NaNs, i.e. not measurable, are left out)."""
-    x = np.asarray([v for v in values if not math.isnan(v)], dtype=float)
-    if x.size == 0:
-        return math.nan, math.nan, math.nan
-    m = float(x.mean())
-    if x.size < 2:
-        return m, m, m
-    rng = np.random.default_rng(0)
-    means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return m, float(lo), float(hi)
-
-
+#: (column, label, rows it is taken over, scale, digits, unit)
 COLUMNS = (
-    ("rms_acc_error", "RMS acc. error (m/s^2)", 3),
-    ("acc_reduction", "acc. error reduction vs passive", 1),
-    ("peak_vel_error", "peak vel. error (m/s)", 3),
-    ("peak_pos_error", "peak pos. error (m)", 3),
-    ("static_friction", "apparent static friction (N)", 3),
-    ("friction_reduction", "friction reduction vs passive", 1),
-    ("rms_torque", "RMS torque (N m)", 4),
+    ("acc_reduction", "RMS acc. error reduction vs passive", "acc", 100, 1, "%"),
+    ("acc_scored", "RMS acc. error (m/s^2)", "acc", 1, 3, ""),
+    ("peak_vel_error", "peak vel. error (m/s)", "acc", 1, 3, ""),
+    ("peak_pos_error", "peak pos. error (m)", "acc", 1, 3, ""),
+    ("friction_scored", "apparent static friction (N)", "ramp", 1, 3, ""),
+    ("friction_reduction", "static friction reduction", "ramp", 100, 1, "%"),
 )
+_ROWS = {
+    "acc": lambda r: r["group"] in ACC_GROUPS,
+    "ramp": lambda r: r["group"] == "ramp",
+    "rest": lambda r: r["group"] == "rest",
+}
 
 
-def summarise(rows: list[dict[str, Any]], subset: Callable[[dict], bool] = lambda r: True) -> dict[str, dict[str, tuple]]:
-    """controller -> column -> (mean, lo, hi) over the rows in ``subset``."""
-    out: dict[str, dict[str, tuple]] = {}
-    for r in rows:
-        if subset(r):
-            out.setdefault(r["controller"], {k: [] for k, _, _ in COLUMNS})
-            for k, _, _ in COLUMNS:
-                out[r["controller"]][k].append(r[k])
-    return {c: {k: mean_ci(v) for k, v in cols.items()} for c, cols in out.items()}
+def summarise(rows: list[dict[str, Any]], subset: Callable[[dict], bool] = lambda r: True) -> dict[str, dict[str, Any]]:
+    """controller -> column -> :class:`gc_env.suites.Stat` over the rows in ``subset`` (each column over its own
+    groups: acceleration metrics over the acceleration cases, friction over the ramps), plus ``jolts`` (ramps and
+    rests on which the controller moved the payload itself, of how many), ``failures`` and the rests' stillness."""
+    out: dict[str, dict[str, Any]] = {}
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    for name in names:
+        mine = [r for r in rows if r["controller"] == name and subset(r)]
+        cols: dict[str, Any] = {}
+        for key, _, which, *_ in COLUMNS:
+            values = [r[key] for r in mine if _ROWS[which](r)]
+            if key.startswith("peak"):  # raw metrics of a terminated case are left out, and the count says so
+                values = [v for v in values if not math.isnan(v)]
+            cols[key] = mean_ci(values)
+        tests = [r for r in mine if r["group"] in ("ramp", "rest")]
+        cols["jolts"] = (sum(int(r["jolt"]) for r in tests), len(tests))
+        cols["failures"] = sum(1 for r in mine if r["note"] and not r["jolt"])
+        rest = [r for r in mine if r["group"] == "rest"]
+        cols["rest_max_speed"] = max((r["max_speed"] for r in rest), default=math.nan)
+        cols["rest_drift"] = max((r["drift"] for r in rest), default=math.nan)
+        cols["n_rest"] = len(rest)
+        out[name] = cols
+    return out
 
 
-def markdown_table(summary: dict[str, dict[str, tuple]]) -> str:
-    head = "| controller | " + " | ".join(label for _, label, _ in COLUMNS) + " |"
-    sep = "|---|" + "---|" * len(COLUMNS)
-    lines = [head, sep]
+def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
+    head = "| controller | " + " | ".join(label for _, label, *_ in COLUMNS) + " | jolts | failures |"
+    lines = [head, "|---|" + "---|" * (len(COLUMNS) + 2)]
     for name, cols in summary.items():
-        cells = []
-        for key, _, digits in COLUMNS:
-            m, lo, hi = cols[key]
-            if math.isnan(m):
-                cells.append("-")
-            elif key.endswith("reduction"):
-                cells.append(f"{100 * m:.{digits}f}% [{100 * lo:.{digits}f}, {100 * hi:.{digits}f}]")
-            else:
-                cells.append(f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]")
+        cells = [cols[key].format(scale, digits, unit) for key, _, _, scale, digits, unit in COLUMNS]
+        j, n = cols["jolts"]
+        cells += [f"{j} of {n}" + (" **(moves the payload)**" if j else ""), str(cols["failures"])]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-PAIRED_REFERENCE = "PI + fuzzy (paper)"
-
-
-def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> dict[str, dict[str, tuple]]:
-    """controller -> {"acc": relative change of the RMS acceleration error against ``reference`` on the same case,
-    "friction": change of the apparent static friction (N)} as (mean, lo, hi) over the cases: paired, so the
-    case-to-case spread (which dominates the intervals of the absolute figures) cancels."""
-    ref = {(r["case"], r["plant"]): r for r in rows if r["controller"] == reference}
-    acc: dict[str, list[float]] = {}
-    fric: dict[str, list[float]] = {}
-    for r in rows:
-        base = ref.get((r["case"], r["plant"]))
-        if base is None or r["controller"] == reference:
+def stillness_table(summary: dict[str, dict[str, Any]]) -> str:
+    """Max payload speed and drift at rest (no force) per controller; a controller that moves a resting payload
+    (faster than ``MOVE_THRESHOLD``) is flagged."""
+    lines = ["| controller | rest cases | max payload speed (mm/s) | max drift (mm) | at rest |", "|---|---|---|---|---|"]
+    for name, cols in summary.items():
+        speed, drift, n = cols["rest_max_speed"], cols["rest_drift"], cols["n_rest"]
+        if n == 0:
             continue
-        acc.setdefault(r["controller"], [])
-        fric.setdefault(r["controller"], [])
-        if not math.isnan(r["rms_acc_error"]) and base["rms_acc_error"] > 0:
-            acc[r["controller"]].append(r["rms_acc_error"] / base["rms_acc_error"] - 1.0)
-        if not math.isnan(r["static_friction"]) and not math.isnan(base["static_friction"]):
-            fric[r["controller"]].append(r["static_friction"] - base["static_friction"])
-    return {c: {"acc": mean_ci(acc[c]), "friction": mean_ci(fric[c])} for c in acc}
+        flag = "**moves the resting payload**" if speed > ev.MOVE_THRESHOLD else "still"
+        lines.append(f"| {name} | {n} | {1e3 * speed:.2f} | {1e3 * drift:.2f} | {flag} |")
+    return "\n".join(lines)
 
 
-def paired_table(paired: dict[str, dict[str, tuple]], reference: str = PAIRED_REFERENCE) -> str:
-    """Markdown: each controller against ``reference``, case by case; "better" when the whole interval is < 0."""
+def failures_table(rows: list[dict[str, Any]]) -> str:
+    """Every case a controller jolted, could not be scored on, or ended early: what happened and how it counts."""
+    lines = ["| controller | case | plant | what happened | counted as |", "|---|---|---|---|---|"]
+    for r in rows:
+        if not r["note"]:
+            continue
+        if r["group"] == "ramp":
+            counted = f"friction {r['friction_scored']:.3f} N (no reduction)"
+        elif r["group"] in ACC_GROUPS:
+            counted = f"acc. error reduction {100 * r['acc_reduction']:.1f}% (no better than passive)"
+        else:
+            counted = "a jolt"
+        what = r["note"] + (f" ({1e3 * r['jolt_speed']:.1f} mm/s)" if r["jolt"] else "")
+        lines.append(f"| {r['controller']} | {r['case']} | {r['plant']} | {what} | {counted} |")
+    return "\n".join(lines) if len(lines) > 2 else "none"
+
+
+def protocol_table(rows: list[dict[str, Any]]) -> str:
+    """The friction figures of the former protocol (first sample faster than 1 mm/s, jolts left out of the mean)
+    beside this one's (sustained motion, jolts counted as no reduction), from the same rollouts."""
+    lines = ["| controller | former: mean friction over the ramps it could score | now: mean over all ramps | jolts | "
+             "former: reduction | now: reduction |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        ramps = [r for r in rows if r["controller"] == name and r["group"] == "ramp"]
+        old = [(r["first_motion_force"], r["breakaway_force"]) for r in ramps if not math.isnan(r["first_motion_force"])]
+        old_f = f"{np.mean([f for f, _ in old]):.4f} N (n={len(old)} of {len(ramps)})" if old else f"n/a (n=0 of {len(ramps)})"
+        old_r = f"{100 * np.mean([1 - f / b for f, b in old]):.1f}%" if old else "n/a"
+        new = mean_ci(r["friction_scored"] for r in ramps)
+        red = mean_ci(r["friction_reduction"] for r in ramps)
+        jolts = sum(int(r["jolt"]) for r in ramps)
+        lines.append(f"| {name} | {old_f} | {new.format(1, 4, ' N')} | {jolts} | {old_r} | {red.format(100, 1, '%')} |")
+    return "\n".join(lines)
+
+
+PAIRED_REFERENCE = scoring.PAPER
+
+
+def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> dict[str, dict[str, Stat]]:
+    """controller -> {"acc": relative change of the RMS acceleration error against ``reference`` on the same case,
+    "friction": change of the apparent static friction (N)}: ``gc_env.suites.paired_differences`` on scored rows."""
+    return suites.paired_differences(rows, reference)
+
+
+def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> str:
+    """Markdown: each controller against ``reference``, case by case; "better on both" when both intervals are
+    below zero and the controller never moved the payload itself."""
+    paired = paired_differences(rows, reference)
+    jolts = summarise(rows)
     lines = [
-        f"| controller | RMS acc. error vs {reference} | apparent static friction vs {reference} (N) | better on both |",
-        "|---|---|---|---|",
+        f"| controller | RMS acc. error vs {reference} | apparent static friction vs {reference} (N) | jolts | better on both |",
+        "|---|---|---|---|---|",
     ]
     for name, d in paired.items():
-        (am, alo, ahi), (fm, flo, fhi) = d["acc"], d["friction"]
-        acc = "-" if math.isnan(am) else f"{100 * am:+.1f}% [{100 * alo:+.1f}, {100 * ahi:+.1f}]"
-        fric = "-" if math.isnan(fm) else f"{fm:+.4f} [{flo:+.4f}, {fhi:+.4f}]"
-        better = "yes" if ahi < 0 and fhi < 0 else "no"
-        lines.append(f"| {name} | {acc} | {fric} | {better} |")
+        acc, fric = d["acc"], d["friction"]
+        j, n = jolts[name]["jolts"]
+        better = acc.has_interval and fric.has_interval and acc.hi < 0 and fric.hi < 0 and j == 0
+        lines.append(f"| {name} | {acc.format(100, 1, '%', True)} | {fric.format(1, 4, '', True)} | {j} of {n} | "
+                     f"{'yes' if better else 'no'} |")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -407,28 +349,51 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
         writer.writerows(rows)
 
 
-def plot_traces(traces: dict, out: Path) -> list[Path]:
+def story(summary: dict[str, dict[str, Any]], entries: list[Entry]) -> list[str]:
+    """The few controllers a figure shows: passive, the paper's, the best other classical one, the best agent of
+    each algorithm (by mean acceleration error reduction), and the oracles (the rest is in the CSV)."""
+    best: dict[str, tuple[float, str]] = {}
+    for e in entries:
+        if "agent" in e.kind:
+            algo = str(e.meta.get("algo", "agent"))
+            m = summary[e.name]["acc_reduction"].mean
+            if algo not in best or m > best[algo][0]:
+                best[algo] = (m, e.name)
+    classical = [e.name for e in entries if e.kind == "classical" and e.name not in (scoring.PASSIVE, scoring.PAPER)]
+    top = max(classical, key=lambda n: summary[n]["acc_reduction"].mean, default=None)
+    names = [scoring.PASSIVE, scoring.PAPER] + ([top] if top else []) + [n for _, n in sorted(best.values(), reverse=True)]
+    return names + [e.name for e in entries if e.kind.startswith("oracle")]
+
+
+def plot_traces(traces: dict, out: Path, show: list[str] | None = None) -> list[Path]:
+    """The step responses of the nominal plant, one figure per step: ``show`` (default: all) in distinct colours,
+    oracles dashed, the legend beside the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     paths = []
+    names = show if show is not None else list(dict.fromkeys(n for _, n in traces))
+    palette = iter(
+        ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
+    )
+    colors = {n: {"passive": "k", "oracle": "0.55", DAMPED_ORACLE: "0.25"}.get(n) or next(palette, "0.4") for n in names}
     for case in sorted({c for c, _ in traces}):
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        for (c, name), traj in traces.items():
-            if c != case:
+        fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
+        for name in names:
+            traj = traces.get((case, name))
+            if traj is None:
                 continue
             t = traj.time - STEP_START
-            style = {"passive": "k", "oracle": "0.6", DAMPED_ORACLE: "0.3"}.get(name)
             for ax, y in zip(axes, (traj.acc_error, traj.vel_error, traj.pos_error), strict=True):
-                ax.plot(t, y, lw=0.9, label=name, color=style, ls="--" if name.startswith("oracle") else "-")
+                ax.plot(t, y, lw=1.0, label=name, color=colors[name], ls="--" if name.startswith("oracle") else "-")
         for ax, label in zip(axes, ("acceleration error (m/s$^2$)", "velocity error (m/s)", "position error (m)"), strict=True):
             ax.set_ylabel(label)
             ax.axhline(0, color="0.8", lw=0.5)
             ax.grid(alpha=0.3)
         axes[0].set_title(f"{case} on the nominal plant: error against the ideal weightless body")
-        axes[0].legend(fontsize=7, ncol=3)
+        axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         axes[-1].set_xlabel("time after the step (s)")
         fig.tight_layout()
         path = out / f"step_{case.split()[1].replace('+', 'p').replace('-', 'm')}.png"
@@ -438,34 +403,36 @@ def plot_traces(traces: dict, out: Path) -> list[Path]:
     return paths
 
 
-def plot_bars(summary: dict[str, dict[str, tuple]], out: Path) -> Path:
+def plot_bars(summary: dict[str, dict[str, Any]], out: Path) -> Path:
+    """Horizontal bars of the two reductions with their intervals and ``n``; a value that could not be measured is
+    written "n/a", not drawn as an empty bar."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = list(summary)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 1.6), sharey=True)
     for ax, key, title in zip(
         axes,
         ("acc_reduction", "friction_reduction"),
-        ("RMS acceleration error reduction vs passive", "apparent static friction reduction"),
+        ("RMS acceleration error reduction vs passive (%)", "apparent static friction reduction (%)"),
         strict=True,
     ):
-        m = np.array([summary[n][key][0] for n in names]) * 100
-        lo = np.array([summary[n][key][1] for n in names]) * 100
-        hi = np.array([summary[n][key][2] for n in names]) * 100
-        ax.bar(
-            range(len(names)),
-            np.nan_to_num(m),
-            yerr=[np.nan_to_num(m - lo), np.nan_to_num(hi - m)],
-            capsize=4,
-            color=["0.3" if n == "passive" else "0.6" if n.startswith("oracle") else "tab:blue" for n in names],
-        )
-        ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
-        ax.set_ylabel("%")
+        for i, name in enumerate(names):
+            st: Stat = summary[name][key]
+            color = "0.3" if name == "passive" else "0.65" if name.startswith("oracle") else "tab:blue"
+            if st.n == 0 or math.isnan(st.mean):
+                ax.text(0, i, " n/a", va="center", fontsize=8)
+                continue
+            err = None if not st.has_interval else [[100 * (st.mean - st.lo)], [100 * (st.hi - st.mean)]]
+            ax.barh(i, 100 * st.mean, xerr=err, capsize=3, color=color, hatch="//" if name.startswith("oracle") else None)
+            ax.text(max(100 * st.mean, 0) + 1, i, f"n={st.n}", va="center", fontsize=7, color="0.3")
+        ax.set_yticks(range(len(names)), names, fontsize=8)
+        ax.invert_yaxis()
         ax.set_title(title, fontsize=10)
-        ax.grid(axis="y", alpha=0.3)
+        ax.axvline(0, color="k", lw=0.6)
+        ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     path = out / "bars.png"
     fig.savefig(path, dpi=110)
@@ -549,45 +516,90 @@ def plot_learning_curves(out: Path) -> Path | None:
     return path
 
 
+def _existing_agents_dir(path: str) -> Path:
+    from agents.pretrained import available
+
+    p = Path(path)
+    if not p.is_dir():
+        raise argparse.ArgumentTypeError(f"no such folder: {path!r}")
+    if not available(p):
+        raise argparse.ArgumentTypeError(f"{path!r} holds no agent in the shipped format (<name>.json + <name>.pt)")
+    return p
+
+
+SUITE_NOTE = {
+    "test": "the **test** suite: report on it; nothing is chosen on it",
+    "validation": "the **validation** suite: every choice (configurations, seeds, checkpoints, thresholds) is made on it",
+    "quick": "the **quick** smoke suite: a handful of cases, for a smoke run only",
+}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m experiments.compare", description="Compare every controller on the held-out suite."
+        prog="python -m experiments.compare",
+        description="Compare every controller (classical, shipped agents, oracles) on an evaluation suite.",
     )
-    parser.add_argument("--quick", action="store_true", help="a few cases only (smoke run)")
-    parser.add_argument("--out", type=Path, default=Path("results/compare"), help="output folder")
-    parser.add_argument("--no-agents", action="store_true", help="classical controllers and the oracle only")
-    parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these shipped agents (default: all)")
+    parser.add_argument("--suite", choices=("validation", "test"), default="test",
+                        help="validation: choose on it; test: report on it (default %(default)s)")  # fmt: skip
+    parser.add_argument("--quick", action="store_true", help="a handful of cases only (smoke run; its own output folder)")
     parser.add_argument(
-        "--agents-dir", type=Path, default=None, help="folder of agents in the shipped format (default agents/pretrained)"
+        "--out", type=Path, default=None, help="output folder (default results/compare/<suite>, or results/compare/quick)"
+    )
+    parser.add_argument("--no-agents", action="store_true", help="classical controllers and the oracles only")
+    parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents (default: all of them)")
+    parser.add_argument(
+        "--agents-dir",
+        type=_existing_agents_dir,
+        default=None,
+        help="a folder of agents in the shipped format, compared IN ADDITION to the shipped ones (see --no-shipped)",
+    )
+    parser.add_argument(
+        "--no-shipped", action="store_true", help="with --agents-dir: only that folder's agents, not the shipped ones"
     )
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
-    parser.add_argument(
-        "--suite-seed", type=int, default=TEST_SEED,
-        help="seed of the suite's plants and motions (default %(default)s; another value >= 100000: a fresh suite)",
-    )  # fmt: skip
+    parser.add_argument("--suite-seed", type=int, default=None,
+                        help="first seed of the suite's plants and motions (default: the suite's own, gc_env.suites.SUITE_SEEDS; "
+                             "another value >= 100000: a fresh suite of the same design)")  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.jobs < 1:  # before anything is written
         parser.error(f"--jobs {args.jobs} must be at least 1")
-    args.out.mkdir(parents=True, exist_ok=True)
+    if args.no_agents and (args.agents or args.agents_dir):
+        parser.error("--no-agents cannot be combined with --agents or --agents-dir")
+    if args.no_shipped and args.agents_dir is None:
+        parser.error("--no-shipped needs --agents-dir (else there is no agent to compare)")
+    suite = "quick" if args.quick else args.suite
+    out = args.out if args.out is not None else Path("results/compare") / suite
     start = time.perf_counter()
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
     names = None if args.agents is None else tuple(args.agents)
-    spec = SuiteSpec(args.quick, not args.no_agents, names, args.agents_dir, args.suite_seed)
-    cases, entries = spec.build()
+    spec = SuiteSpec(suite, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped)
+    cases, entries = spec.build()  # raises on unknown agents before anything is written
+    out.mkdir(parents=True, exist_ok=True)
     rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=spec)
     overall = summarise(rows)
     held_out = summarise(rows, lambda r: r["plant"].startswith("held-out"))
     nominal = summarise(rows, lambda r: r["plant"] == "nominal")
-    write_csv(rows, args.out / "results.csv")
+    write_csv(rows, out / "results.csv")
+    first = suites.suite_seed(suite) if args.suite_seed is None else args.suite_seed
+    groups = {g: sum(1 for c in cases if c.group == g) for g in dict.fromkeys(c.group for c in cases)}
+    moving = [n for n, c in overall.items() if c["jolts"][0]]
     text = [
-        "# Controller comparison on the held-out suite",
+        f"# Controller comparison on the {suite} suite",
         "",
-        f"{len(cases)} cases x {len(entries)} controllers; mean [95% bootstrap interval] over the cases. Step metrics over 1 s "
-        "after the step; static friction from slow ramps (force when the payload first exceeds 1 mm/s).",
+        f"{SUITE_NOTE[suite]} (first seed {first}). {len(cases)} cases x {len(entries)} controllers "
+        f"({', '.join(f'{n} {g}' for g, n in groups.items())}). Each figure is the mean [95% bootstrap interval] (n = the "
+        f"cases it rests on; no interval below {suites.MIN_INTERVAL_CASES} cases). Step metrics over 1 s after the step. "
+        f"Apparent static friction from {suites.RAMP_RATE} N/s ramps after {suites.RAMP_START} s at rest: the force at which "
+        f"the payload starts moving in the force's direction and keeps moving faster than {1e3 * ev.MOVE_THRESHOLD:g} mm/s "
+        f"for {1e3 * ev.SUSTAIN_TIME:g} ms; reductions against the rig's own static friction. A **jolt** (the payload "
+        "moves faster than that before any force acts, or against the force) counts as no friction reduction on that "
+        "ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
+        "",
+        "**Moves a resting payload:** " + (", ".join(moving) if moving else "none"),
         "",
         "## All cases",
         "",
@@ -596,9 +608,14 @@ def main(argv: list[str] | None = None) -> int:
         f"## Case by case against {PAIRED_REFERENCE}",
         "",
         "Mean [95% bootstrap interval] over the cases of each controller's change against the paper's controller on the "
-        "same case (RMS acceleration error relative, static friction in N; negative is better).",
+        "same case (RMS acceleration error relative, static friction in N; negative is better). Better on both: both "
+        "intervals below zero and no jolt.",
         "",
-        paired_table(paired_differences(rows)),
+        paired_table(rows),
+        "",
+        "## Stillness at rest (no force)",
+        "",
+        stillness_table(overall),
         "",
         "## Held-out randomised plants",
         "",
@@ -608,18 +625,29 @@ def main(argv: list[str] | None = None) -> int:
         "",
         markdown_table(nominal),
         "",
+        "## What the protocol changed (static friction)",
+        "",
+        "The same rollouts scored by the former rule (the force at the first sample faster than 1 mm/s in either "
+        "direction; a jolt before any force was left out of the mean) and by this one.",
+        "",
+        protocol_table(rows),
+        "",
+        "## Jolts and failures, case by case",
+        "",
+        failures_table(rows),
+        "",
     ]
     if not args.no_plots:
-        figures = plot_traces(traces, args.out) + [plot_bars(overall, args.out)]
-        curve = plot_learning_curves(args.out)
+        figures = plot_traces(traces, out, story(overall, entries)) + [plot_bars(overall, out)]
+        curve = plot_learning_curves(out)
         if curve:
             figures.append(curve)
         text += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures] + [""]
     text.append(f"wall time {time.perf_counter() - start:.1f} s")
     summary = "\n".join(text)
-    (args.out / "summary.md").write_text(summary + "\n")
+    (out / "summary.md").write_text(summary + "\n")
     print(summary)
-    print(f"\nwrote {args.out}/summary.md, results.csv and figures")
+    print(f"\nwrote {out}/summary.md, results.csv and figures")
     return 0
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from gc_env import RewardWeights
+from gc_env.suites import ACC_GROUPS
 
 from . import compare as cmp
 from . import evaluation as ev
@@ -55,7 +56,7 @@ def saturation_rows(
     import agents
 
     reference = RewardWeights.coerce(agents.load_pretrained(REFERENCE_AGENT).meta["env_kwargs"].get("reward_weights"))
-    cases = [c for c in cmp.build_suite(quick=quick) if c.group != "ramp"]
+    cases = [c for c in cmp.build_suite(quick=quick) if c.group in ACC_GROUPS]
     rows: list[dict[str, float | str]] = []
     for entry in entries:
         meta = entry.meta or {}
