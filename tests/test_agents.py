@@ -111,6 +111,7 @@ def test_compare_quick_runs(tmp_path: Path) -> None:
     text = (tmp_path / "summary.md").read_text()
     for name in ("passive", "PI + fuzzy (paper)", "oracle", *agents.PRETRAINED):
         assert name in text
+    assert "| jolts |" in text and "Stillness at rest" in text and "(n=" in text
     assert (tmp_path / "results.csv").exists() and (tmp_path / "bars.png").exists()
     shutil.rmtree(tmp_path)
 
@@ -133,7 +134,7 @@ def test_compare_in_worker_processes_gives_the_serial_numbers() -> None:
 
     from experiments import compare
 
-    spec = compare.SuiteSpec(quick=True, names=("sac_residual_fuzzy_wide",))
+    spec = compare.SuiteSpec("quick", names=("sac_residual_fuzzy_wide",))
     cases, entries = spec.build()
     serial, _ = compare.evaluate(cases, entries, progress=False)
     parallel, traces = compare.evaluate(cases, entries, progress=False, jobs=2, spec=spec)

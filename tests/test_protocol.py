@@ -1,0 +1,194 @@
+"""The evaluation protocol: sustained-motion friction, jolts as failures, counts beside every mean, disjoint suites."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import baselines
+import gc_env  # noqa: F401
+from gc_env import evaluation as ev
+from gc_env import suites
+
+FS = 230.0
+
+
+def _synthetic(force: np.ndarray, vel: np.ndarray, reason: str | None = None) -> ev.Trajectory:
+    n = len(force)
+    info = {k: np.zeros(n) for k in ("payload_vel", "external_force", "payload_pos")}
+    info["payload_vel"], info["external_force"] = np.asarray(vel, float), np.asarray(force, float)
+    return ev.Trajectory(np.arange(1, n + 1) / FS, np.zeros((n, 5)), np.zeros((n, 1)), np.zeros(n), info, reason)
+
+
+def _ramp(n: int = 400, start: int = 100, rate: float = 0.25) -> np.ndarray:
+    k = np.arange(n)
+    return np.where(k >= start, rate * (k - start) / FS, 0.0)
+
+
+def test_a_brief_jolt_after_the_force_starts_is_not_breaking_free() -> None:
+    force, vel = _ramp(), np.zeros(400)
+    vel[150:155] = 0.02  # 5 samples (22 ms) forward, then stuck again
+    vel[250:] = 0.01  # sustained from sample 250 on
+    test = ev.friction_test(_synthetic(force, vel))
+    assert test.measured and not test.jolt
+    assert test.force == pytest.approx(force[250])
+    # the old first-sample rule would have taken the brief jolt
+    assert force[150] < test.force
+
+
+def test_sustained_motion_needs_the_documented_duration() -> None:
+    need = math.ceil(ev.SUSTAIN_TIME * FS)
+    assert need == 12  # 50 ms at 230 Hz
+    force = _ramp()
+    short, long = np.zeros(400), np.zeros(400)
+    short[200 : 200 + need - 1] = 0.01
+    long[200 : 200 + need] = 0.01
+    assert ev.friction_test(_synthetic(force, short)).status == "never broke free"
+    assert ev.friction_test(_synthetic(force, long)).force == pytest.approx(force[200])
+
+
+@pytest.mark.parametrize(
+    ("where", "speed"),
+    [(slice(20, 25), 0.03), (slice(150, 153), -0.005)],  # before any force; against the force
+)
+def test_motion_before_the_force_or_against_it_is_a_jolt(where: slice, speed: float) -> None:
+    force, vel = _ramp(), np.zeros(400)
+    vel[where] = speed
+    vel[250:] = 0.01
+    test = ev.friction_test(_synthetic(force, vel))
+    assert test.jolt and test.status == "jolt" and math.isnan(test.force)
+    assert test.jolt_speed == pytest.approx(abs(speed))
+    assert math.isnan(ev.apparent_static_friction(_synthetic(force, vel)))
+
+
+def test_negative_ramps_break_free_downward() -> None:
+    force, vel = -_ramp(), np.zeros(400)
+    vel[260:] = -0.01
+    assert ev.friction_test(_synthetic(force, vel)).force == pytest.approx(abs(force[260]))
+
+
+class _Jolter:
+    """The paper's controller plus a torque pulse in the first 20 samples (the ramp starts at 0.5 s, sample 115)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.inner = baselines.PaperController(env)
+        self.k = 0
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.k = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        action, state = self.inner.predict(obs, state, episode_start, deterministic)
+        self.k += 1
+        return (action + (0.4 if self.k <= 20 else 0.0)).astype(np.float32), state
+
+
+def _case(group: str = "ramp") -> suites.Case:
+    return next(c for c in suites.build_suite("quick") if c.group == group and c.plant == "nominal")
+
+
+def _row(case: suites.Case, name: str, policy_cls: type) -> dict:
+    env = gym.make("gc_env/GravityCompensation-v0", true_params=case.true_params, scenario=case.scenario,
+                   max_episode_steps=case.steps)  # fmt: skip
+    traj = ev.rollout(env, policy_cls(env), seed=case.seed)
+    return {"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": "",
+            **suites.case_metrics(case, traj)}  # fmt: skip
+
+
+def test_a_controller_that_jolts_a_resting_payload_scores_no_friction_reduction() -> None:
+    case = _case("ramp")
+    rows = [_row(case, "passive", baselines.PassiveController), _row(case, "paper", baselines.PaperController),
+            _row(case, "jolter", _Jolter)]  # fmt: skip
+    suites.score_rows(rows)
+    _, paper, jolter = rows
+    assert jolter["jolt"] == 1 and jolter["jolt_speed"] > ev.MOVE_THRESHOLD and jolter["note"] == "jolt"
+    assert paper["jolt"] == 0 and paper["friction_reduction"] > 0.9
+    # counted, not dropped: the full static friction of the rig, no reduction
+    assert jolter["friction_scored"] == pytest.approx(case.breakaway_force)
+    assert jolter["friction_reduction"] == pytest.approx(0.0)
+    paired = suites.paired_differences(rows, "paper")
+    assert paired["jolter"]["friction"].n == 1
+    assert paired["jolter"]["friction"].mean == pytest.approx(case.breakaway_force - paper["friction_scored"])
+
+
+def test_the_rest_case_flags_a_controller_that_moves_the_payload() -> None:
+    case = _case("rest")
+    still, moved = _row(case, "paper", baselines.PaperController), _row(case, "jolter", _Jolter)
+    assert still["jolt"] == 0 and still["max_speed"] <= ev.MOVE_THRESHOLD and still["note"] == ""
+    assert moved["jolt"] == 1 and moved["max_speed"] > ev.MOVE_THRESHOLD and moved["drift"] > 0
+    assert "moved the resting payload" in moved["note"]
+
+
+def test_a_terminated_acceleration_case_is_no_better_than_passive() -> None:
+    rows = [
+        {"case": "c", "plant": "p", "group": "step", "controller": "passive", "rms_acc_error": 2.0, "terminated": 0},
+        {"case": "c", "plant": "p", "group": "step", "controller": "crash", "rms_acc_error": 0.5, "terminated": 1},
+        {"case": "c", "plant": "p", "group": "step", "controller": "nan", "rms_acc_error": math.nan, "terminated": 1},
+        {"case": "c", "plant": "p", "group": "step", "controller": "ok", "rms_acc_error": 0.5, "terminated": 0},
+    ]
+    suites.score_rows(rows)
+    assert [r["acc_reduction"] for r in rows] == [0.0, 0.0, 0.0, 0.75]
+
+
+def test_aggregates_say_how_many_cases_and_refuse_gaps() -> None:
+    st = suites.mean_ci([1.0, 2.0, 3.0])
+    assert (st.mean, st.n, st.has_interval) == (2.0, 3, False)  # below five cases: no interval
+    assert st.format() == "2.000 (n=3)"
+    st = suites.mean_ci([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    assert st.n == 6 and st.lo < st.mean < st.hi and st.format().endswith("(n=6)")
+    with pytest.raises(ValueError, match="NaN"):
+        suites.mean_ci([1.0, math.nan])
+    assert suites.mean_ci([]).format() == "n/a (n=0)"
+
+
+def test_iqm_is_the_mean_of_the_middle_half() -> None:
+    assert suites.iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(np.mean([2, 3, 4, 5]))
+
+
+def test_validation_and_test_suites_are_disjoint_and_reproducible() -> None:
+    val, test = suites.build_suite("validation"), suites.build_suite("test")
+    assert [(c.name, c.group, c.plant) for c in val] == [(c.name, c.group, c.plant) for c in test]  # one design
+    assert {c.seed for c in val}.isdisjoint(c.seed for c in test)
+    held = lambda cases: {c.true_params for c in cases if c.plant != "nominal"}  # noqa: E731
+    assert held(val).isdisjoint(held(test)) and len(held(val)) == 4
+    assert suites.build_suite("validation") == val and suites.build_suite("test") == test
+    assert {c.group for c in val} >= {"step", "ramp", "rest", "random", "lunar", "truss"}
+    with pytest.raises(ValueError, match="suite"):
+        suites.build_suite("train")
+
+
+def test_compare_refuses_silent_mistakes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("torch")
+    from experiments import compare
+    from experiments.cli import USAGE_ERROR, run_cli
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for argv, message in (
+        (["--agents-dir", str(tmp_path / "missing")], "no such folder"),
+        (["--agents-dir", str(empty)], "holds no agent"),
+        (["--no-agents", "--agents", "sac_residual"], "cannot be combined"),
+        (["--no-shipped"], "needs --agents-dir"),
+        (["--agents", "no_such_agent", "--out", str(tmp_path / "o")], "no agent(s) ['no_such_agent']"),
+    ):
+        assert run_cli(compare.main, argv, prog="compare") == USAGE_ERROR
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()  # nothing written before the arguments are known to be good
+
+
+def test_quick_writes_to_its_own_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("torch")
+    from experiments import compare
+
+    monkeypatch.chdir(tmp_path)
+    assert compare.main(["--quick", "--no-agents", "--no-plots", "--no-progress", "--jobs", "1"]) == 0
+    assert (tmp_path / "results/compare/quick/summary.md").exists()
+    assert not (tmp_path / "results/compare/test").exists()
+    text = (tmp_path / "results/compare/quick/summary.md").read_text()
+    assert "quick** smoke suite" in text and "| jolts |" in text
