@@ -8,6 +8,8 @@ from typing import Any
 
 import yaml
 
+from gc_env.suites import SUITE_SEEDS
+
 __all__ = [
     "ALGOS",
     "BASE_ENV_ID",
@@ -18,6 +20,7 @@ __all__ = [
     "RESIDUAL_ENV_ID",
     "TEST_SEED",
     "TRAIN_ENV_KWARGS",
+    "VALIDATION_SEED",
     "default_env_kwargs",
     "load_hyperparams",
     "parse_policy_kwargs",
@@ -55,10 +58,12 @@ def default_env_kwargs(env_id: str) -> dict[str, Any]:
 
     return copy.deepcopy(DEFAULT_ENV_KWARGS if env_id == RESIDUAL_ENV_ID else TRAIN_ENV_KWARGS)
 
-#: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the held-out comparison
-#: suite uses TEST_SEED + ... — three disjoint ranges.
+
+#: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the validation suite
+#: (every choice) VALIDATION_SEED + ..., the test suite (reports only) TEST_SEED + ... (``gc_env.suites``): disjoint.
 EVAL_SEED = 10_000
-TEST_SEED = 100_000
+VALIDATION_SEED = SUITE_SEEDS["validation"]
+TEST_SEED = SUITE_SEEDS["test"]
 
 _ACTIVATIONS = {"nn.ReLU": "ReLU", "nn.Tanh": "Tanh", "nn.ELU": "ELU", "nn.LeakyReLU": "LeakyReLU"}
 
