@@ -155,8 +155,8 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
     from .libs import SBX_UNSUPPORTED, model_class
 
     hp = dict(hyper)
-    hp.pop("n_timesteps", None)
-    hp.pop("n_envs", None)
+    for key in ("n_timesteps", "n_envs", "terminal_penalty_cap"):  # the run's, not the model's
+        hp.pop(key, None)
     if lib == "sbx":
         for key in SBX_UNSUPPORTED:
             hp.pop(key, None)
@@ -266,7 +266,7 @@ def _hyperparam_keys(lib: str, algo: str) -> set[str]:
 
     cls = model_class(lib, algo)
     own = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "seed", "verbose", "tensorboard_log"}
-    return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std"}
+    return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std", "terminal_penalty_cap"}
 
 
 def train(args: Args, callbacks: list[Any] | None = None) -> Path:
@@ -283,7 +283,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     from stable_baselines3.common.env_util import make_vec_env
 
     from .libs import prepare
-    from .vec_env import make_native_vec_env
+    from .vec_env import CapTerminalPenalty, make_native_vec_env
 
     started = time.perf_counter()
     prepare(args.lib, args.threads)
@@ -296,6 +296,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         env = make_native_vec_env(args.env, n_envs, seed=args.seed, env_kwargs=env_kwargs)
     else:
         env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs)
+    if hyper.get("terminal_penalty_cap") is not None:
+        env = CapTerminalPenalty(env, float(hyper["terminal_penalty_cap"]))
     model = build_model(args.algo, env, hyper, args.seed, None, lib=args.lib)
     # every check has passed: only now the run directory
     stamp = time.strftime("%Y%m%d-%H%M%S")

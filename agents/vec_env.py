@@ -15,9 +15,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
-__all__ = ["NativeVecEnv", "make_native_vec_env"]
+__all__ = ["CapTerminalPenalty", "NativeVecEnv", "make_native_vec_env"]
 
 
 class NativeVecEnv(VecEnv):
@@ -86,3 +86,29 @@ def make_native_vec_env(env_id: str, n_envs: int, seed: int | None = None, env_k
     venv = NativeVecEnv(gym.make_vec(env_id, num_envs=n_envs, **(env_kwargs or {})))
     venv.seed(seed)
     return VecMonitor(venv)
+
+
+class CapTerminalPenalty(VecEnvWrapper):
+    """Training only: the reward of a terminated step (slack cable, end stop) no lower than ``-cap``.
+
+    The envs charge a terminated step -1 for every step left of the 5 s episode (up to -1150), so that ending early
+    never pays.  To a discounted learner, ``1 / (1 - gamma)`` (50 at gamma 0.98) already says that: the most any
+    continuation can cost.  A single -1000 transition among rewards in (-1, 0], by contrast, dominates the critic's
+    squared error for thousands of updates (measured: SAC's critic loss rose from 0.5 to 40-85 after one early end
+    and the run never recovered).  Evaluation (the EvalCallback, the suites) sees the env's own reward."""
+
+    def __init__(self, venv: VecEnv, cap: float) -> None:
+        if not cap > 0:
+            raise ValueError(f"terminal_penalty_cap={cap!r} must be positive")
+        super().__init__(venv)
+        self.cap = float(cap)
+
+    def reset(self) -> np.ndarray:
+        return self.venv.reset()
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        obs, reward, done, infos = self.venv.step_wait()
+        for i in np.flatnonzero(done):
+            if not infos[i].get("TimeLimit.truncated", False):
+                reward[i] = max(reward[i], -self.cap)
+        return obs, reward, done, infos

@@ -187,3 +187,54 @@ def test_sbx_missing_is_one_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_pat
     code, err = run(["--lib", "sbx", *TINY, "--run-root", str(tmp_path / "runs")])
     assert code == USAGE_ERROR and "pip install -e" in err and ".[jax]" in err
     assert not (tmp_path / "runs").exists()
+
+
+def test_terminal_penalty_cap_bounds_the_terminated_reward_only() -> None:
+    """Full-scale random torques slacken the cable within a few dozen steps: the env charges the steps left of the
+    episode, the training wrapper no more than the cap; other steps are untouched."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.vec_env import CapTerminalPenalty
+
+    rewards = {}
+    for capped in (False, True):
+        venv = make_vec_env("gc_env/GravityCompensation-v0", n_envs=1, seed=0)
+        venv = CapTerminalPenalty(venv, 50.0) if capped else venv
+        venv.reset()
+        rng = np.random.default_rng(0)
+        out = []
+        for _ in range(300):
+            _, r, done, _ = venv.step(rng.uniform(-1, 1, size=(1, 1)).astype(np.float32))
+            out.append((float(r[0]), bool(done[0])))
+            if done[0]:
+                break
+        rewards[capped] = out
+    assert rewards[False][-1][1] and rewards[False][-1][0] < -50  # terminated, charged the steps left
+    assert rewards[True][-1][0] == -50.0
+    assert [r for r, _ in rewards[True][:-1]] == [r for r, _ in rewards[False][:-1]]
+    with pytest.raises(ValueError, match="must be positive"):
+        CapTerminalPenalty(make_vec_env("gc_env/GravityCompensation-v0", n_envs=1), 0.0)
+
+
+def test_train_bench_times_to_the_first_winning_check(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The race callback: scoring off the clock, the run stops at the first check that beats the paper (a fake
+    score here: the validation rollouts are the bench's job, not a test's)."""
+    from types import SimpleNamespace
+
+    import agents.scoring
+    from experiments import train_bench
+
+    calls = []
+
+    def fake_score(agent, suite="validation", name=None, **_):
+        calls.append(suite)
+        stat = SimpleNamespace(mean=-0.1, lo=-0.2, hi=0.1 if len(calls) < 2 else -0.05)
+        return SimpleNamespace(beats_paper=len(calls) >= 2, acc_vs_paper=stat, friction_vs_paper=stat, jolts=0)
+
+    monkeypatch.setattr(agents.scoring, "score", fake_score)
+    monkeypatch.setitem(train_bench.CONFIGS, "tiny", {"label": "tiny", "argv": ["--eval-freq", "0"]})
+    result = train_bench.race("tiny", seed=0, check_freq=32, max_steps=200)
+    assert calls == ["validation", "validation"]
+    assert result.beaten and result.steps == 64 and [c["steps"] for c in result.checks] == [32, 64]
+    assert 0 < result.checks[0]["train_s"] <= result.checks[1]["train_s"] == result.train_s
+    assert "| tiny | 0 | yes |" in train_bench.report([result])
