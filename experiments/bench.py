@@ -2,6 +2,7 @@
 
     python -m experiments.bench            # about 5 min on 2 cores
     python -m experiments.bench --quick    # smoke run, about a minute
+    python -m experiments.bench --train    # also section 6, training to a validation win (experiments.train_bench)
 
 Every figure is the median of ``--repeats`` runs (of 4x as many shorter ones for the single envs), and the cases are
 interleaved: each repeat runs every case once, the order reversed on odd repeats, so a load spike on a shared
@@ -86,6 +87,10 @@ class Args:
     """leave out the SB3 training measurement"""
     sizes: tuple[int, ...] = field(default=VECTOR_SIZES)
     """vector env sizes"""
+    train: bool = False
+    """also section 6 (experiments.train_bench): training runs timed to their first validation win (long)"""
+    train_seeds: tuple[int, ...] = (0,)
+    """training seeds of section 6"""
 
 
 # --- measuring ---
@@ -661,6 +666,10 @@ def report(res: dict[str, Any]) -> str:
             f"| {label} | {', '.join(f'{x:.3g}' for x in t['single'])} | {', '.join(f'{x:.3g}' for x in t['vector256'])} |"
         )
     lines += ["", note]
+    if res.get("training"):
+        from experiments import train_bench
+
+        lines += ["", train_bench.report([train_bench.RaceResult(**r) for r in res["training"]])]
     lines += ["", "## Targets (of issue 4; informational: a benchmark, not a test)", ""]
     for name, ok, measured in res["checks"]:
         lines.append(f"- [{'PASS' if ok else 'MISS'}] {name}: {measured}")
@@ -744,6 +753,10 @@ def run(args: Args) -> dict[str, Any]:
         res["scaling"] = bench_scaling(args, bar)
         res["sb3"] = None if args.skip_sb3 else bench_sb3(args, bar)
         res["jit"] = bench_jit(bar)
+    if args.train:  # after the speed sections: its runs take minutes each
+        from experiments import train_bench
+
+        res["training"] = [r.__dict__ for r in train_bench.run(list(args.train_seeds))]
     res["wall_s"] = time.perf_counter() - start
     res["load_after"] = os.getloadavg()[0]
     res["machine"] = machine()
@@ -766,8 +779,14 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--seed", type=int, default=Args.seed, help="env seed (default %(default)s)")
     parser.add_argument("--skip-sb3", action="store_true", help="leave out the SB3 training measurement")
     parser.add_argument("--sizes", type=int, nargs="+", default=list(VECTOR_SIZES), help="vector env sizes (default 1 64 1024)")
+    parser.add_argument(
+        "--train", action="store_true",
+        help="also time training to its first validation win, shipped vs recommended configuration (long; default off)",
+    )  # fmt: skip
+    parser.add_argument("--train-seeds", type=int, nargs="+", default=[0], help="seeds of --train (default 0)")
     ns = parser.parse_args(argv)
-    return Args(out=ns.out, quick=ns.quick, repeats=ns.repeats, seed=ns.seed, skip_sb3=ns.skip_sb3, sizes=tuple(ns.sizes))
+    return Args(out=ns.out, quick=ns.quick, repeats=ns.repeats, seed=ns.seed, skip_sb3=ns.skip_sb3, sizes=tuple(ns.sizes),
+                train=ns.train, train_seeds=tuple(ns.train_seeds))  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
