@@ -330,9 +330,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
         )
     commit = _git_commit()  # the code the run starts from (the tree may change while it trains)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), progress_bar=args.progress)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     model.save(run_dir / "model.zip")
     meta: dict[str, Any] = {
         "env_id": args.env,
@@ -343,6 +343,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         "timesteps": timesteps,
         "timesteps_done": int(model.num_timesteps),
         "wall_time_s": round(wall, 1),
+        # the process's CPU time while learning: on a shared machine, what the wall time would be alone (one thread)
+        "cpu_time_s": round(cpu, 1),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "git_commit": commit,
         "command": command_line(args),
@@ -382,8 +384,10 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
                 "mean_reward": curve["mean_reward"][k],
             }
         meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)  # checks, envs, training and saving
+        meta["total_cpu_time_s"] = round(time.process_time(), 1)
         save_pretrained(kept, args.save_as, meta, Path(args.save_dir), force=args.force)
     meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)
+    meta["total_cpu_time_s"] = round(time.process_time(), 1)  # of the whole process: imports, checks, envs, saving
     (run_dir / "meta.json").write_text(json.dumps(meta, indent=2))
     env.close()
     if eval_env is not None:
