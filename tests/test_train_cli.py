@@ -238,3 +238,19 @@ def test_train_bench_times_to_the_first_winning_check(monkeypatch: pytest.Monkey
     assert result.beaten and result.steps == 64 and [c["steps"] for c in result.checks] == [32, 64]
     assert 0 < result.checks[0]["train_s"] <= result.checks[1]["train_s"] == result.train_s
     assert "| tiny | 0 | yes |" in train_bench.report([result])
+
+
+@pytest.mark.parametrize("name", available())
+def test_every_shipped_agents_command_parses_to_its_metadata(name: str) -> None:
+    """The recorded command reproduces the run under today's defaults: everything that was a default then is
+    spelled out (the hyperparameter file, the env kwargs, which model was kept)."""
+    from agents.train import env_kwargs_of
+
+    meta = json.loads((PRETRAINED_DIR / f"{name}.json").read_text())
+    words = shlex.split(meta["command"])
+    assert words[:3] == ["python", "-m", "agents.train"]
+    args = parse_args(words[3:])
+    assert (args.algo, args.seed, args.save_as, args.env) == (meta["algo"], meta["seed"], name, meta["env_id"])
+    assert env_kwargs_of(args) == meta["env_kwargs"]
+    assert args.keep == ("best" if "checkpoint" in meta else "final")
+    assert args.lib == meta.get("lib", "sb3")
