@@ -1,8 +1,10 @@
 """Training benchmark: the wall time until a training run's policy first beats the paper's controller on the
-validation suite, for today's shipped configuration and for the recommended one, side by side in one run.
+validation suite, for today's shipped configuration and for the recommended one, side by side in one run; and the
+recommended configuration's seeds, each trained as a user would and scored on the validation suite.
 
     python -m experiments.bench --train                  # the whole bench and this section (long: minutes per run)
     python -m experiments.train_bench --seeds 0 1        # this section alone
+    python -m experiments.train_bench --recommended-seeds 0 1 2 3 4   # python -m agents.train --seed S, timed, scored
 
 Each run is ``agents.train`` with one more callback: every ``check_freq`` env steps it stops the clock, scores the
 policy of that moment on the validation suite (``agents.scoring.score``, paired against the paper's controller, jolts
@@ -25,7 +27,7 @@ from typing import Any
 
 from agents.config import DEFAULT_ENV_KWARGS
 
-__all__ = ["CONFIGS", "RaceResult", "race", "report", "run"]
+__all__ = ["CONFIGS", "RaceResult", "race", "report", "run", "seeds_report", "train_seeds"]
 
 #: sac_residual_kick's training (agents/pretrained/sac_residual_kick.json): SB3 SAC, the residual env's entry of the
 #: SAC hyperparameters as it was shipped (agents/hyperparams/sac_v1.yml), evaluations every 5000 steps
@@ -146,6 +148,75 @@ def report(results: list[RaceResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def train_seeds(seeds: list[int], out: Path, extra: list[str] | None = None) -> list[dict[str, Any]]:
+    """``python -m agents.train --seed S`` (the recommended configuration) for each seed, one after the other, each
+    in its own process as a user runs it: the process's wall and CPU time and the load around it, then the agent
+    (``out/agents/seed<S>``) scored on the validation suite."""
+    import resource
+    import subprocess
+
+    from agents.pretrained import load_pretrained
+    from agents.scoring import score
+
+    rows = []
+    for seed in seeds:
+        name = f"seed{seed}"
+        cmd = [sys.executable, "-m", "agents.train", "--seed", str(seed), *(extra or []), "--save-as", name,
+               "--save-dir", str(out / "agents"), "--run-root", str(out / "runs"), "--no-progress"]  # fmt: skip
+        load0, cpu0 = os.getloadavg()[0], resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        row: dict[str, Any] = {"seed": seed, "command": " ".join(["python", "-m", "agents.train", *cmd[3:]]),
+                               "wall_s": round(wall, 1), "cpu_s": round(cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime
+                               - cpu0.ru_stime, 1), "load_start": load0, "load_end": os.getloadavg()[0]}  # fmt: skip
+        if done.returncode != 0:  # a failed run is the worst outcome, never a gap
+            row.update(beats_paper=False, error=done.stderr.strip().splitlines()[-1:])
+            rows.append(row)
+            continue
+        agent = load_pretrained(name, directory=out / "agents")
+        s = score(agent, suite="validation", name=name)
+        row.update(
+            learn_wall_s=agent.meta["wall_time_s"], learn_cpu_s=agent.meta.get("cpu_time_s"),
+            steps=agent.meta.get("timesteps_done"), kept=agent.meta.get("checkpoint", {}).get("timesteps"),
+            acc_vs_paper=[s.acc_vs_paper.mean, s.acc_vs_paper.lo, s.acc_vs_paper.hi, s.acc_vs_paper.n],
+            friction_vs_paper=[s.friction_vs_paper.mean, s.friction_vs_paper.lo, s.friction_vs_paper.hi,
+                               s.friction_vs_paper.n],
+            jolts=s.jolts, jolt_cases=s.jolt_cases, failures=s.failures, beats_paper=s.beats_paper,
+        )  # fmt: skip
+        rows.append(row)
+        (out / "seeds.json").write_text(json.dumps(rows, indent=2, default=float))
+    return rows
+
+
+def seeds_report(rows: list[dict[str, Any]]) -> str:
+    """The seeds' table (markdown)."""
+
+    def ci(v: list[float], scale: float, unit: str) -> str:
+        return f"{v[0] * scale:+.{1 if unit == '%' else 4}f}{unit} [{v[1] * scale:+.{1 if unit == '%' else 4}f}, " \
+               f"{v[2] * scale:+.{1 if unit == '%' else 4}f}] (n={v[3]})"  # fmt: skip
+
+    lines = [
+        "| seed | process wall time (s) | its CPU time (s) | load (start / end) | env steps (kept) | RMS acc. error vs paper "
+        "| static friction vs paper (N) | jolts | beats the paper |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if "acc_vs_paper" not in r:
+            lines.append(f"| {r['seed']} | {r['wall_s']:.0f} | {r['cpu_s']:.0f} | {r['load_start']:.1f} / {r['load_end']:.1f} "
+                         f"| failed: {' '.join(r.get('error', []))} | | | | no |")  # fmt: skip
+            continue
+        lines.append(
+            f"| {r['seed']} | {r['wall_s']:.0f} | {r['cpu_s']:.0f} | {r['load_start']:.1f} / {r['load_end']:.1f} | "
+            f"{r['steps']} ({r['kept']}) | {ci(r['acc_vs_paper'], 100, '%')} | {ci(r['friction_vs_paper'], 1, '')} | "
+            f"{r['jolts']}/{r['jolt_cases']} | {'yes' if r['beats_paper'] else 'no'} |"
+        )
+    wins = sum(bool(r["beats_paper"]) for r in rows)
+    lines += ["", f"{wins} of {len(rows)} seeds beat the paper's controller on the validation suite."]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.train_bench", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default: 0)")
@@ -155,9 +226,20 @@ def main(argv: list[str] | None = None) -> int:
         help="stop the shipped configuration's run here if it has not won (default: %(default)s of its 1e5)",
     )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder (default: %(default)s)")
+    parser.add_argument(
+        "--recommended-seeds", type=int, nargs="+", default=None,
+        help="instead: train the recommended configuration with these seeds and score each (default: not)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
-    if args.check_freq < 1 or any(s < 0 for s in args.seeds):
+    if args.check_freq < 1 or any(s < 0 for s in args.seeds + (args.recommended_seeds or [])):
         raise ValueError("--check-freq must be positive and --seeds non-negative")
+    if args.recommended_seeds is not None:
+        out = args.out.parent / "training" if args.out == Path("results/bench") else args.out
+        out.mkdir(parents=True, exist_ok=True)
+        text = seeds_report(train_seeds(args.recommended_seeds, out))
+        (out / "seeds.md").write_text(text)
+        print(text)
+        return 0
     results = run(args.seeds, args.check_freq, {"shipped": args.max_steps_shipped})
     args.out.mkdir(parents=True, exist_ok=True)
     text = report(results)

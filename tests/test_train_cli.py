@@ -254,3 +254,17 @@ def test_every_shipped_agents_command_parses_to_its_metadata(name: str) -> None:
     assert env_kwargs_of(args) == meta["env_kwargs"]
     assert args.keep == ("best" if "checkpoint" in meta else "final")
     assert args.lib == meta.get("lib", "sb3")
+
+
+def test_seeds_report_counts_a_failed_run_as_not_beating_the_paper() -> None:
+    from experiments.train_bench import seeds_report
+
+    good = {"seed": 0, "wall_s": 100.0, "cpu_s": 90.0, "load_start": 1.0, "load_end": 1.2, "steps": 16000,
+            "kept": 14000, "acc_vs_paper": [-0.12, -0.2, -0.05, 28], "friction_vs_paper": [-0.015, -0.02, -0.01, 10],
+            "jolts": 0, "jolt_cases": 15, "beats_paper": True}  # fmt: skip
+    failed = {"seed": 1, "wall_s": 5.0, "cpu_s": 4.0, "load_start": 1.0, "load_end": 1.0, "beats_paper": False,
+              "error": ["python -m agents.train: error: ..."]}  # fmt: skip
+    text = seeds_report([good, failed])
+    assert "| 0 | 100 | 90 | 1.0 / 1.2 | 16000 (14000) | -12.0% [-20.0, -5.0] (n=28) |" in text
+    assert "| 1 | 5 | 4 |" in text and "failed" in text
+    assert "1 of 2 seeds beat the paper's controller on the validation suite." in text
