@@ -312,6 +312,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         eval_env = make_vec_env(
             args.env, n_envs=1, env_kwargs=env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}
         )
+        if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
+            eval_env = CapTerminalPenalty(eval_env, env.cap)
         stop = StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1) if args.stop_after > 0 else None
         callbacks.append(
             EvalCallback(

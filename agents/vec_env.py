@@ -95,7 +95,8 @@ class CapTerminalPenalty(VecEnvWrapper):
     never pays.  To a discounted learner, ``1 / (1 - gamma)`` (50 at gamma 0.98) already says that: the most any
     continuation can cost.  A single -1000 transition among rewards in (-1, 0], by contrast, dominates the critic's
     squared error for thousands of updates (measured: SAC's critic loss rose from 0.5 to 40-85 after one early end
-    and the run never recovered).  Evaluation (the EvalCallback, the suites) sees the env's own reward."""
+    and the run never recovered).  ``agents.train`` gives its EvalCallback the same cap (the returns differ only
+    where an episode ends early); the evaluation suites score the env's own trajectories, not rewards."""
 
     def __init__(self, venv: VecEnv, cap: float) -> None:
         if not cap > 0:
