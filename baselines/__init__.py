@@ -15,6 +15,8 @@ on one observation (5,) or a batch (n, 5).
 
 from __future__ import annotations
 
+from gc_env.residual import ResidualGravityCompensationEnv, ResidualGravityCompensationVectorEnv, register_base
+
 from .base import BatchController
 from .design import PIDesign, PIGains, default_gains, design_pi
 from .filters import BatchBiquad, butterworth_coefficients
@@ -25,6 +27,11 @@ from .oracle import OracleController
 from .paper import PaperController
 from .passive import PassiveController
 from .pi import INTERNAL_STATE_NAMES, PIController
+
+# the residual envs' base controllers (gc_env gets them passed in; gym.make of the residual ids imports this module)
+register_base("pi", PIController)
+register_base("pi_fuzzy", PaperController)
+register_base("pi_fuzzy_kick", BreakawayKickController)
 
 __all__ = [
     "INTERNAL_STATE_NAMES",
@@ -41,6 +48,8 @@ __all__ = [
     "PIGains",
     "PaperController",
     "PassiveController",
+    "ResidualGravityCompensationEnv",
+    "ResidualGravityCompensationVectorEnv",
     "butterworth_coefficients",
     "default_gains",
     "design_pi",

@@ -46,7 +46,8 @@ if "gc_env/GravityCompensation-v0" not in registry:
 if "gc_env/ResidualGravityCompensation-v0" not in registry:
     register(
         id="gc_env/ResidualGravityCompensation-v0",
-        entry_point="gc_env.residual:ResidualGravityCompensationEnv",
-        vector_entry_point="gc_env.residual:ResidualGravityCompensationVectorEnv",
+        # in baselines, which registers the base controllers the residual env is built on (lazy: a string)
+        entry_point="baselines:ResidualGravityCompensationEnv",
+        vector_entry_point="baselines:ResidualGravityCompensationVectorEnv",
         max_episode_steps=EPISODE_STEPS,
     )

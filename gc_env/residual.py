@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -18,15 +19,35 @@ from .reward import RewardWeights
 from .scenarios import Scenario
 from .vector_env import GravityCompensationVectorEnv
 
-__all__ = ["RESIDUAL_OBS_NAMES", "ResidualCore", "ResidualGravityCompensationEnv", "ResidualGravityCompensationVectorEnv"]
+__all__ = [
+    "BASES",
+    "BASE_CONTROLLERS",
+    "RESIDUAL_OBS_NAMES",
+    "ResidualCore",
+    "ResidualGravityCompensationEnv",
+    "ResidualGravityCompensationVectorEnv",
+    "register_base",
+]
 
 #: scales of the residual observation (each entry is divided by its scale)
 TENSION_SCALE = 0.2  # N
 VELOCITY_SCALE = 0.2  # m/s
 HISTORY = 4
-#: the base controllers: the paper's PI (with filter and offset buffer), the paper's complete controller, and that
-#: with the breakaway kick of :class:`baselines.BreakawayKickController` (not the paper's)
+#: the base controllers ``baselines`` provides: the paper's PI (with filter and offset buffer), the paper's complete
+#: controller, and that with the breakaway kick of :class:`baselines.BreakawayKickController` (not the paper's)
 BASES = ("pi", "pi_fuzzy", "pi_fuzzy_kick")
+#: base controllers by name: ``factory(env) -> controller`` with the batched ``predict``, ``predict_rows``, ``reset``
+#: and ``internal_state`` of :class:`baselines.PIController`.  The env gets its base controller passed in this way,
+#: so that gc_env imports nothing of the layers above it: ``baselines`` registers the names of :data:`BASES` when it
+#: is imported, which ``gym.make`` of the residual env ids does (their entry points are in ``baselines``).
+BASE_CONTROLLERS: dict[str, Callable[[Any], Any]] = {}
+
+
+def register_base(name: str, factory: Callable[[Any], Any]) -> None:
+    """Make ``base=name`` build its controller with ``factory(env)`` (``env`` is the inner plain env or vector env)."""
+    if not (isinstance(name, str) and name) or not callable(factory):
+        raise ValueError(f"register_base needs a name and a callable, got {name!r} and {factory!r}")
+    BASE_CONTROLLERS[name] = factory
 
 RESIDUAL_OBS_NAMES = (
     "tension_error",  # (reference - measured) / 0.2 N
@@ -47,8 +68,11 @@ RESIDUAL_OBS_NAMES = (
 
 def check_residual_args(base: str, residual_torque: float, residual_time_constant: float, smoothness: float) -> None:
     """The residual envs' own arguments, with errors that name the argument, its value and the allowed range."""
-    if base not in BASES:
-        raise ValueError(f"base={base!r} must be one of {', '.join(map(repr, BASES))}")
+    if base not in BASE_CONTROLLERS:
+        if base in BASES:
+            raise ValueError(f"base={base!r} is registered by baselines: import baselines first (gym.make does)")
+        known = sorted(set(BASES) | set(BASE_CONTROLLERS))
+        raise ValueError(f"base={base!r} must be one of {', '.join(map(repr, known))}")
     if not (isinstance(residual_torque, (int, float)) and 0 < residual_torque <= 1.0):
         raise ValueError(f"residual_torque={residual_torque!r} must be a number in (0, 1] N m")
     if not (isinstance(smoothness, (int, float)) and 0 <= smoothness < 1e6):
@@ -78,13 +102,10 @@ class ResidualCore:
         smoothness: float,
     ) -> None:
         check_residual_args(base, residual_torque, residual_time_constant, smoothness)
-        from baselines import BreakawayKickController, PaperController, PIController  # baselines builds on gc_env
-
         self.params = p = env.params
         self.num = num
         self.base = base
-        kinds = {"pi": PIController, "pi_fuzzy": PaperController, "pi_fuzzy_kick": BreakawayKickController}
-        self.controller = kinds[base](env)
+        self.controller = BASE_CONTROLLERS[base](env)
         self.residual_torque = float(residual_torque)
         self.smoothness = float(smoothness)
         #: weight of the new action in the residual's first-order low-pass (1 = no filter)

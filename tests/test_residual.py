@@ -185,3 +185,22 @@ def test_vector_residual_partial_reset_leaves_the_other_rigs_alone() -> None:
             obs, r, *_ = env.step(a[i])
             np.testing.assert_array_equal(vobs[i], obs)
             assert vr[i] == r
+
+
+def test_the_residual_env_gets_its_base_controller_from_baselines() -> None:
+    """gc_env imports nothing above it: the base controllers are registered by baselines, which the env ids'
+    entry points import; a direct construction before that says what to do."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium as gym, gc_env\n"
+        "assert 'baselines' not in sys.modules\n"
+        "try:\n    gc_env.ResidualGravityCompensationEnv(base='pi')\n"
+        "except ValueError as e:\n    assert 'import baselines' in str(e), e\nelse:\n    raise SystemExit('no error')\n"
+        "env = gym.make('gc_env/ResidualGravityCompensation-v0', base='pi_fuzzy')\n"
+        "assert 'baselines' in sys.modules and type(env.unwrapped.core.controller).__name__ == 'PaperController'\n"
+        "gc_env.ResidualGravityCompensationEnv(base='pi_fuzzy_kick')\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
