@@ -20,7 +20,8 @@ __all__ = [
     "parse_policy_kwargs",
 ]
 
-ALGOS = ("sac", "td3", "ppo")
+#: sac, td3, ppo from Stable-Baselines3; tqc, crossq from sb3-contrib
+ALGOS = ("sac", "td3", "ppo", "tqc", "crossq")
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 RESIDUAL_ENV_ID = "gc_env/ResidualGravityCompensation-v0"
 BASE_ENV_ID = "gc_env/GravityCompensation-v0"

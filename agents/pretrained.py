@@ -88,6 +88,14 @@ def _policy_class(algo: str) -> type:
         from stable_baselines3.common.policies import ActorCriticPolicy
 
         return ActorCriticPolicy
+    if algo == "tqc":
+        from sb3_contrib.tqc.policies import TQCPolicy
+
+        return TQCPolicy
+    if algo == "crossq":
+        from sb3_contrib.crossq.policies import CrossQPolicy
+
+        return CrossQPolicy
     raise ValueError(f"unknown algorithm {algo!r} in the agent's metadata")
 
 
@@ -112,7 +120,7 @@ def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAg
         raise ValueError(f"agent weights {weights_path} are corrupt or not a weights-only file: {exc}") from exc
     agent = PretrainedAgent(name, meta, None)
     env = agent.make_env()
-    if algo in ("ppo", "sac") and meta.get("use_sde"):
+    if algo in ("ppo", "sac", "tqc", "crossq") and meta.get("use_sde"):
         policy_kwargs["use_sde"] = True  # a model argument in SB3, but it shapes the policy network
     policy = _policy_class(algo)(env.observation_space, env.action_space, lambda _: 0.0, **policy_kwargs)
     try:

@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 @dataclass
 class Args:
     algo: str = "sac"
-    """one of sac, td3, ppo"""
+    """one of sac, td3, ppo (Stable-Baselines3), tqc, crossq (sb3-contrib)"""
     seed: int = 0
     """seed of the agent and of the training envs (env i uses seed + i)"""
     timesteps: int | None = None
@@ -63,6 +63,8 @@ class Args:
     """show a progress bar"""
     threads: int = 1
     """torch threads (1 is fastest for these small MLPs on 2 cores)"""
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    """overrides of agents/hyperparams/<algo>.yml (zoo keys, e.g. {"learning_rate": 1e-3})"""
 
 
 class SeedCycle:
@@ -103,6 +105,8 @@ def command_line(args: Args) -> str:
         parts.append(f"--timesteps {args.timesteps}")
     if args.env_kwargs != TRAIN_ENV_KWARGS:
         parts.append(f"--env-kwargs '{json.dumps(args.env_kwargs)}'")
+    if args.hyperparams:
+        parts.append(f"--hyperparams '{json.dumps(args.hyperparams)}'")
     if args.save_as:
         parts.append(f"--save-as {args.save_as}")
     return " ".join(parts)
@@ -125,7 +129,12 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
         hp["action_noise"] = NormalActionNoise(np.zeros(n), noise_std * np.ones(n))
     elif noise_type is not None:
         raise ValueError(f"noise_type={noise_type!r} is not supported (only 'normal')")
-    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+    if algo in ("tqc", "crossq"):
+        import sb3_contrib
+
+        cls = {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}[algo]
+    else:
+        cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
     return cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
 
 
@@ -152,6 +161,7 @@ def train(args: Args) -> Path:
 
     import gc_env  # noqa: F401  (registers the envs)
 
+    from .callbacks import WallClock
     from .vec_env import make_native_vec_env
 
     if args.algo not in ALGOS:
@@ -161,7 +171,7 @@ def train(args: Args) -> Path:
     if args.timesteps is not None and args.timesteps < 1:
         raise ValueError(f"--timesteps {args.timesteps} must be positive")
     torch.set_num_threads(args.threads)
-    hyper = load_hyperparams(args.algo, args.env)
+    hyper = {**load_hyperparams(args.algo, args.env), **args.hyperparams}
     timesteps = int(args.timesteps if args.timesteps is not None else hyper["n_timesteps"])
     n_envs = int(hyper.get("n_envs", 1))
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -177,6 +187,7 @@ def train(args: Args) -> Path:
     model = build_model(args.algo, env, hyper, args.seed, str(run_dir / "tb"))
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    wall_clock = WallClock()
     callbacks = CallbackList(
         [
             EvalCallback(
@@ -187,6 +198,7 @@ def train(args: Args) -> Path:
                 best_model_save_path=str(run_dir / "best"),
                 deterministic=True,
                 verbose=0,
+                callback_after_eval=wall_clock,
             ),
             CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model"),
         ]
@@ -221,6 +233,7 @@ def train(args: Args) -> Path:
         meta["learning_curve"] = {
             "timesteps": data["timesteps"].tolist(),
             "mean_reward": data["results"].mean(axis=1).round(3).tolist(),
+            "wall_time_s": wall_clock.wall_time_s,
         }
     (run_dir / "meta.json").write_text(json.dumps(meta, indent=2))
     if args.save_as:
@@ -243,11 +256,14 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--eval-freq", type=int, default=defaults.eval_freq)
     parser.add_argument("--eval-episodes", type=int, default=defaults.eval_episodes)
     parser.add_argument("--run-root", default=defaults.run_root)
+    parser.add_argument("--hyperparams", type=json.loads, default=None, help="overrides of the YAML as a JSON object")
     parser.add_argument("--save-as", default=None, help="also ship as agents/pretrained/<name>")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     ns = parser.parse_args(argv)
     if ns.env_kwargs is not None and not isinstance(ns.env_kwargs, dict):
         parser.error("--env-kwargs must be a JSON object")
+    if ns.hyperparams is not None and not isinstance(ns.hyperparams, dict):
+        parser.error("--hyperparams must be a JSON object")
     return Args(
         algo=ns.algo,
         seed=ns.seed,
@@ -259,6 +275,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         run_root=ns.run_root,
         save_as=ns.save_as,
         progress=not ns.no_progress,
+        hyperparams=ns.hyperparams or {},
     )
 
 
