@@ -1,0 +1,739 @@
+"""Agent studies: algorithms x seeds (and hyperparameter searches) as trials of an Optuna study on an RDB storage.
+
+    python -m agents.study create algorithms --spec agents/studies/algorithms.yml
+    python -m agents.study work algorithms        # on each machine, as many at once as there are cores to spare
+    python -m agents.study status algorithms
+    python -m agents.study report algorithms --out results/studies/algorithms
+
+The storage is a SQLite file (``runs/studies.db`` under the current directory) unless ``--storage`` gives a database
+URL (``postgresql://user:password@host/db`` for a cluster: every machine runs the same ``work`` command against it).
+``create`` puts one WAITING trial per (entry, seed) in the study's queue (``Study.enqueue_trial``), plus ``n_trials``
+for every entry with a ``search:`` section, whose hyperparameters Optuna's sampler (TPE) draws when a worker starts
+the trial.  ``work`` runs Optuna's own loop (``Study.optimize``) one trial at a time while the queue holds any: it
+trains (``agents.train.train``), saves the agent in the shipped format under ``runs/studies/<name>/agents/``,
+evaluates it on the spec's suite and stores every metric, the entry, the seed and the learning curve as the trial's
+user attributes.  A worker's heartbeat keeps its trial RUNNING; when a worker dies, the next worker to look fails the
+trial and Optuna's retry callback queues a copy with the same parameters, so nothing is lost and each (entry, seed)
+completes once.  See docs/studies.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from agents.config import ALGOS, BASE_ENV_ID, RESIDUAL_ENV_ID, load_hyperparams
+
+__all__ = [
+    "PRIMARY",
+    "SUITES",
+    "Entry",
+    "Search",
+    "StudySpec",
+    "TrainedAgent",
+    "TrialJob",
+    "create",
+    "default_storage_url",
+    "load_spec",
+    "main",
+    "open_storage",
+    "open_study",
+    "parse_spec",
+    "score_metrics",
+    "status",
+    "train_job",
+    "work",
+]
+
+#: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
+PRIMARY = "acc_reduction"
+SUITES = ("validation", "test", "quick")
+#: trials a dead worker's trial is retried before it stays FAIL
+MAX_RETRY = 3
+DEFAULT_HEARTBEAT_S = 60
+
+
+# --- the spec -----------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Search:
+    """A hyperparameter search of one entry: ``n_trials`` trials whose ``params`` Optuna's sampler draws.
+
+    Each range is ``{low: L, high: H}`` (an integer range if both are integers; ``log: true`` for a log scale) or
+    ``{choices: [...]}``."""
+
+    n_trials: int
+    params: dict[str, dict[str, Any]]
+
+    def suggest(self, trial: Any, entry: str) -> dict[str, Any]:
+        """The sampled hyperparameters (Optuna's parameter names carry the entry: ``<entry>.<name>``)."""
+        out: dict[str, Any] = {}
+        for key, rng in self.params.items():
+            name = f"{entry}.{key}"
+            if "choices" in rng:
+                out[key] = trial.suggest_categorical(name, list(rng["choices"]))
+            elif isinstance(rng["low"], int) and isinstance(rng["high"], int):
+                out[key] = trial.suggest_int(name, rng["low"], rng["high"], log=bool(rng.get("log", False)))
+            else:
+                out[key] = trial.suggest_float(name, float(rng["low"]), float(rng["high"]), log=bool(rng.get("log", False)))
+        return out
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One configuration of the study; ``None`` fields take ``agents.train.Args``'s defaults (an entry with only a
+    name trains the recommended configuration)."""
+
+    name: str
+    algo: str | None = None
+    lib: str | None = None
+    env: str | None = None
+    env_kwargs: dict[str, Any] | None = None
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    search: Search | None = None
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A study: every entry trained with every seed for ``timesteps`` env steps, evaluated on ``suite``."""
+
+    seeds: tuple[int, ...]
+    entries: tuple[Entry, ...]
+    suite: str = "validation"
+    timesteps: int | None = None
+    """env steps per trial (None: each algorithm's n_timesteps)"""
+    eval_freq: int = 5000
+    """env steps between the learning curve's evaluations"""
+    eval_episodes: int = 5
+
+    def slots(self) -> list[tuple[str, str, int]]:
+        """``(slot, entry, seed)`` of every planned trial, seed-major (early results cover every entry)."""
+        out = [(f"{e.name}/s{s}", e.name, s) for s in self.seeds for e in self.entries if e.search is None]
+        for e in self.entries:
+            if e.search is not None:
+                out += [(f"{e.name}/t{k}", e.name, self.seeds[k % len(self.seeds)]) for k in range(e.search.n_trials)]
+        return out
+
+    def entry(self, name: str) -> Entry:
+        return next(e for e in self.entries if e.name == name)
+
+    def to_dict(self) -> dict[str, Any]:
+        entries = []
+        for e in self.entries:
+            d: dict[str, Any] = {"name": e.name}
+            optional = (("algo", e.algo), ("lib", e.lib), ("env", e.env), ("env_kwargs", e.env_kwargs))
+            d.update({k: v for k, v in optional if v is not None})
+            if e.hyperparams:
+                d["hyperparams"] = e.hyperparams
+            if e.search is not None:
+                d["search"] = {"n_trials": e.search.n_trials, "params": e.search.params}
+            entries.append(d)
+        return {
+            "timesteps": self.timesteps,
+            "seeds": list(self.seeds),
+            "suite": self.suite,
+            "eval_freq": self.eval_freq,
+            "eval_episodes": self.eval_episodes,
+            "entries": entries,
+        }
+
+
+_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes"}
+_ENTRY_KEYS = {"name", "algo", "lib", "env", "env_kwargs", "hyperparams", "search"}
+
+
+def _int(value: Any, where: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{where} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def _mapping(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise ValueError(f"{where} must be a mapping with string keys, got {value!r}")
+    return dict(value)
+
+
+def _parse_search(data: Any, where: str) -> Search:
+    data = _mapping(data, where)
+    unknown = set(data) - {"n_trials", "params"}
+    if unknown:
+        raise ValueError(f"{where} has unknown keys {sorted(unknown)} (allowed: n_trials, params)")
+    n_trials = _int(data.get("n_trials"), f"{where}.n_trials", 1)
+    params = _mapping(data.get("params"), f"{where}.params")
+    if not params:
+        raise ValueError(f"{where}.params is empty")
+    for key, rng in params.items():
+        rng = _mapping(rng, f"{where}.params.{key}")
+        if "choices" in rng:
+            if set(rng) != {"choices"} or not isinstance(rng["choices"], list) or not rng["choices"]:
+                raise ValueError(f"{where}.params.{key} must be {{choices: [a non-empty list]}}, got {rng!r}")
+            continue
+        if set(rng) - {"low", "high", "log"} or not {"low", "high"} <= set(rng):
+            raise ValueError(f"{where}.params.{key} must be {{low: L, high: H[, log: true]}} or {{choices: [...]}}, got {rng!r}")
+        low, high = rng["low"], rng["high"]
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (low, high)) or not low < high:
+            raise ValueError(f"{where}.params.{key}: low and high must be numbers with low < high, got {rng!r}")
+        if rng.get("log") and low <= 0:
+            raise ValueError(f"{where}.params.{key}: a log range needs low > 0, got {low!r}")
+        params[key] = rng
+    return Search(n_trials, params)
+
+
+def _parse_entry(data: Any, k: int) -> Entry:
+    where = f"entries[{k}]"
+    data = _mapping(data, where)
+    unknown = set(data) - _ENTRY_KEYS
+    if unknown:
+        raise ValueError(f"{where} has unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(_ENTRY_KEYS))})")
+    name = data.get("name")
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-" for c in name):
+        raise ValueError(f"{where}.name must be a plain word (letters, digits, _ and -), got {name!r}")
+    algo = data.get("algo")
+    if algo is not None and algo not in ALGOS:
+        raise ValueError(f"{where} ({name}): algo {algo!r} is not one of {list(ALGOS)}")
+    lib = data.get("lib")
+    if lib is not None and lib not in ("sb3", "sbx"):
+        raise ValueError(f"{where} ({name}): lib {lib!r} is not sb3 or sbx")
+    env = data.get("env")
+    if env is not None and env not in (RESIDUAL_ENV_ID, BASE_ENV_ID):
+        raise ValueError(f"{where} ({name}): env {env!r} is not {RESIDUAL_ENV_ID} or {BASE_ENV_ID}")
+    env_kwargs = None if data.get("env_kwargs") is None else _mapping(data["env_kwargs"], f"{where}.env_kwargs")
+    hyperparams = _mapping(data.get("hyperparams") or {}, f"{where}.hyperparams")
+    search = None if data.get("search") is None else _parse_search(data["search"], f"{where}.search")
+    if algo is not None:  # the algorithm's hyperparameter file must exist and know the env
+        load_hyperparams(algo, env or RESIDUAL_ENV_ID)
+    return Entry(name, algo, lib, env, env_kwargs, hyperparams, search)
+
+
+def parse_spec(data: Any) -> StudySpec:
+    """A :class:`StudySpec` from the YAML's mapping; ``ValueError`` naming the key for anything malformed."""
+    data = _mapping(data, "the spec")
+    unknown = set(data) - _SPEC_KEYS
+    if unknown:
+        raise ValueError(f"the spec has unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(_SPEC_KEYS))})")
+    for key in ("seeds", "entries"):
+        if key not in data:
+            raise ValueError(f"the spec has no {key!r}")
+    seeds = data["seeds"]
+    if not isinstance(seeds, list) or not seeds:
+        raise ValueError(f"seeds must be a non-empty list of integers, got {seeds!r}")
+    seeds = tuple(_int(s, "every seed", 0) for s in seeds)
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds repeat: {list(seeds)}")
+    entries = data["entries"]
+    if not isinstance(entries, list) or not entries:
+        raise ValueError("entries must be a non-empty list")
+    parsed = tuple(_parse_entry(e, k) for k, e in enumerate(entries))
+    names = [e.name for e in parsed]
+    if len(set(names)) != len(names):
+        raise ValueError(f"entry names repeat: {names}")
+    suite = data.get("suite", "validation")
+    if suite not in SUITES:
+        raise ValueError(f"suite {suite!r} is not one of {list(SUITES)}")
+    timesteps = data.get("timesteps")
+    if timesteps is not None:
+        if isinstance(timesteps, float) and timesteps.is_integer():  # YAML's 3e4 is a float
+            timesteps = int(timesteps)
+        timesteps = _int(timesteps, "timesteps", 1)
+    return StudySpec(
+        seeds=seeds,
+        entries=parsed,
+        suite=suite,
+        timesteps=timesteps,
+        eval_freq=_int(data.get("eval_freq", 5000), "eval_freq", 1),
+        eval_episodes=_int(data.get("eval_episodes", 5), "eval_episodes", 1),
+    )
+
+
+def load_spec(path: Path) -> StudySpec:
+    """Read and check a study spec (YAML)."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+    try:
+        return parse_spec(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc
+
+
+# --- the storage --------------------------------------------------------------------------------------------------
+
+
+def default_storage_url() -> str:
+    """``sqlite:///<current directory>/runs/studies.db``."""
+    return f"sqlite:///{Path.cwd() / 'runs' / 'studies.db'}"
+
+
+def _safe_url(url: str) -> str:
+    """The URL without its password (for messages)."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # an unparsable URL has no password we can find
+        return url
+
+
+@contextmanager
+def storage_errors(url: str) -> Iterator[None]:
+    """Database errors (unreachable server, corrupt file, bad URL, missing driver) as one ``ValueError`` line."""
+    import sqlalchemy.exc
+
+    try:
+        yield
+    except sqlalchemy.exc.SQLAlchemyError as exc:
+        reason = getattr(exc, "orig", None) or exc
+        raise ValueError(f"storage {_safe_url(url)}: {type(reason).__name__}: {reason}") from exc
+    except ImportError as exc:
+        raise ValueError(f"storage {_safe_url(url)} needs a database driver that is not installed: {exc}") from exc
+
+
+def _retry_callback() -> tuple[str, Any]:
+    """Optuna's callback that queues a copy of a heartbeat-stale trial (renamed in Optuna 5)."""
+    try:
+        from optuna.storages import RetryHeartbeatStaleTrialCallback
+
+        return "heartbeat_stale_trial_callback", RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
+    except ImportError:  # Optuna 4
+        from optuna.storages import RetryFailedTrialCallback
+
+        return "failed_trial_callback", RetryFailedTrialCallback(max_retry=MAX_RETRY)
+
+
+def open_storage(url: str | None = None, heartbeat: int | None = None) -> Any:
+    """Optuna's ``RDBStorage`` on ``url`` (default: :func:`default_storage_url`); with ``heartbeat`` (s) the trials
+    of this process send heartbeats and a trial silent for twice as long goes FAIL and is retried."""
+    import optuna
+
+    url = url or default_storage_url()
+    kwargs: dict[str, Any] = {}
+    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
+    if url.startswith("sqlite:///") and url != "sqlite:///:memory:":
+        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+        # wait for a writer instead of failing: several workers share the file (see docs/studies.md)
+        engine_kwargs["connect_args"] = {"timeout": 60}
+    elif url.startswith(("postgresql", "mysql")):
+        engine_kwargs["connect_args"] = {"connect_timeout": 10}
+    if heartbeat is not None:
+        if heartbeat < 1:
+            raise ValueError(f"--heartbeat {heartbeat} must be at least 1 s")
+        key, callback = _retry_callback()
+        kwargs.update(heartbeat_interval=heartbeat, grace_period=2 * heartbeat, **{key: callback})
+    with storage_errors(url), warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **kwargs)
+
+
+def open_study(name: str, storage: Any) -> Any:
+    """The existing study ``name`` (``ValueError`` if the storage has none)."""
+    import optuna
+
+    try:
+        return optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        known = ", ".join(s.study_name for s in optuna.get_all_study_summaries(storage)) or "none"
+        raise ValueError(f"no study {name!r} in {_safe_url(storage.url)} (studies there: {known}); make it with create") from None
+
+
+def spec_of(study: Any) -> StudySpec:
+    return parse_spec(study.user_attrs["spec"])
+
+
+def create(name: str, spec: StudySpec, storage: Any) -> Any:
+    """A new study ``name`` with every planned trial in its queue."""
+    import optuna
+
+    if not name or not all(c.isalnum() or c in "_-" for c in name):
+        raise ValueError(f"study name {name!r} must be a plain word (letters, digits, _ and -)")
+    try:
+        study = optuna.create_study(study_name=name, storage=storage, direction="maximize")
+    except optuna.exceptions.DuplicatedStudyError:
+        raise ValueError(
+            f"study {name!r} exists in {_safe_url(storage.url)}; pick another name or delete it "
+            f"(optuna delete-study --study-name {name} --storage URL)"
+        ) from None
+    study.set_user_attr("spec", spec.to_dict())
+    for slot, entry, seed in spec.slots():
+        study.enqueue_trial({"entry": entry, "seed": seed}, user_attrs={"slot": slot, "entry": entry, "seed": seed})
+    return study
+
+
+# --- one trial ------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """What a trainer needs for one trial."""
+
+    study: str
+    slot: str
+    entry: Entry
+    seed: int
+    spec: StudySpec
+    hyperparams: dict[str, Any]
+    """the entry's overrides and the sampled values of a search"""
+    directory: Path
+    """the study's folder: agents/ (shipped format) and runs/ (agents.train's run directories)"""
+
+    @property
+    def agent_name(self) -> str:
+        return self.slot.replace("/", "_")
+
+
+@dataclass
+class TrainedAgent:
+    """A trainer's result: the agent to evaluate (``predict`` and ``make_env``) and what to record of the run."""
+
+    agent: Any
+    name: str
+    files: Path | None = None
+    wall_time_s: float | None = None
+    learning_curve: dict[str, list[float]] | None = None
+    run_dir: Path | None = None
+
+
+Trainer = Callable[[TrialJob], TrainedAgent]
+Evaluate = Callable[[Any, str], Mapping[str, float]]
+
+
+def _model_class(algo: str) -> Any:
+    if algo in ("tqc", "crossq"):
+        import sb3_contrib
+
+        return {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}[algo]
+    import stable_baselines3 as sb3
+
+    return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+
+
+def train_job(job: TrialJob) -> TrainedAgent:
+    """Train with ``agents.train.train``, save the agent in the shipped format in ``<study dir>/agents/`` and load it
+    back as the agent to evaluate (so the evaluation sees exactly the shipped files)."""
+    from agents.pretrained import load_pretrained, save_pretrained
+    from agents.train import Args, train
+
+    available = {f.name for f in fields(Args)}
+    defaults = Args()
+    entry = job.entry
+    agents_dir = job.directory / "agents"
+    kwargs: dict[str, Any] = {
+        "algo": entry.algo or defaults.algo,
+        "seed": job.seed,
+        "timesteps": job.spec.timesteps if job.spec.timesteps is not None else defaults.timesteps,
+        "env": entry.env or defaults.env,
+        "env_kwargs": dict(entry.env_kwargs) if entry.env_kwargs is not None else defaults.env_kwargs,
+        "eval_freq": job.spec.eval_freq,
+        "eval_episodes": job.spec.eval_episodes,
+        "run_root": str((job.directory / "runs").resolve()),
+        "progress": False,
+        "hyperparams": dict(job.hyperparams),
+    }
+    if entry.lib is not None:
+        if "lib" in available:
+            kwargs["lib"] = entry.lib
+        elif entry.lib != "sb3":
+            raise ValueError(f"entry {entry.name}: lib={entry.lib!r} needs an agents.train with --lib")
+    saves_itself = "save_dir" in available  # agents.train writes the shipped format where it is told
+    if saves_itself:
+        kwargs.update(save_as=job.agent_name, save_dir=str(agents_dir.resolve()))
+        if "force" in available:
+            kwargs["force"] = True  # a retried trial rewrites its own agent
+    run_dir = Path(train(Args(**kwargs)))
+    meta = json.loads((run_dir / "meta.json").read_text())
+    if not saves_itself:
+        model = _model_class(kwargs["algo"]).load(run_dir / "model.zip", device="cpu")
+        save_pretrained(model, job.agent_name, meta, agents_dir)
+    agent = load_pretrained(job.agent_name, agents_dir)
+    return TrainedAgent(agent, job.agent_name, agents_dir, meta.get("wall_time_s"), meta.get("learning_curve"), run_dir)
+
+
+def _flatten(prefix: str, value: Any) -> dict[str, float]:
+    """``(mean, lo, hi, n)`` as ``prefix``, ``prefix_lo``, ``prefix_hi``, ``prefix_n``."""
+    mean, lo, hi, n = value
+    return {prefix: float(mean), f"{prefix}_lo": float(lo), f"{prefix}_hi": float(hi), f"{prefix}_n": float(n)}
+
+
+def score_metrics(agent: Any, suite: str) -> dict[str, float]:
+    """``agents.scoring.score`` as a flat dict of floats: its ``metrics``, the paired comparisons with the paper's
+    controller (``acc_vs_paper``, ``friction_vs_paper`` with ``_lo``, ``_hi``, ``_n``), ``jolts`` and
+    ``beats_paper`` (1 or 0)."""
+    try:
+        from agents.scoring import score
+    except ImportError as exc:  # pragma: no cover - until the evaluation issue lands
+        raise ValueError("agents.scoring (the evaluation suites) is not available in this checkout") from exc
+    result = score(agent, suite=suite)
+    out = {k: float(v) for k, v in dict(result.metrics).items()}
+    out.update(_flatten("acc_vs_paper", result.acc_vs_paper))
+    out.update(_flatten("friction_vs_paper", result.friction_vs_paper))
+    out["jolts"] = float(result.jolts)
+    out["beats_paper"] = float(bool(result.beats_paper))
+    return out
+
+
+# --- workers --------------------------------------------------------------------------------------------------------
+
+
+def _quiet_optuna() -> None:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # keep Optuna's warnings (a failed trial's traceback)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+
+def work(
+    name: str,
+    storage_url: str | None = None,
+    *,
+    heartbeat: int = DEFAULT_HEARTBEAT_S,
+    directory: Path | None = None,
+    trainer: Trainer = train_job,
+    evaluate: Evaluate = score_metrics,
+    log: Callable[[str], None] = print,
+) -> dict[str, int]:
+    """Pull the study's trials until its queue is empty and no other worker's trial is running (a running trial may
+    still die and come back to the queue).  Returns how many trials this worker completed and failed."""
+    import optuna
+    from optuna.trial import TrialState
+
+    _quiet_optuna()
+    url = storage_url or default_storage_url()
+    storage = open_storage(url, heartbeat=heartbeat)
+    with storage_errors(url):
+        study = open_study(name, storage)
+    spec = spec_of(study)
+    entry_names = [e.name for e in spec.entries]
+    directory = Path(directory) if directory is not None else Path.cwd() / "runs" / "studies" / name
+    host = socket.gethostname()
+    counts = {"complete": 0, "failed": 0}
+
+    def objective(trial: optuna.Trial) -> float:
+        slot = trial.user_attrs.get("slot")
+        if slot is None:  # another worker took the last queued trial between our look and our ask
+            raise optuna.TrialPruned("no queued trial was left (a spare trial, ignored by status and report)")
+        entry = spec.entry(trial.suggest_categorical("entry", entry_names))
+        seed = trial.suggest_categorical("seed", list(spec.seeds))
+        sampled = entry.search.suggest(trial, entry.name) if entry.search is not None else {}
+        trial.set_user_attr("host", host)
+        trial.set_user_attr("pid", os.getpid())
+        job = TrialJob(name, slot, entry, seed, spec, {**entry.hyperparams, **sampled}, directory)
+        log(f"trial {trial.number} {slot}: training on {host} (pid {os.getpid()})")
+        t0 = time.perf_counter()
+        try:
+            trained = trainer(job)
+            t1 = time.perf_counter()
+            metrics = dict(evaluate(trained.agent, spec.suite))
+        except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
+            again = {"slot": slot, "entry": entry.name, "seed": seed, "requeued_from": trial.number}
+            study.enqueue_trial(dict(trial.params), user_attrs=again)
+            raise
+        t2 = time.perf_counter()
+        if PRIMARY not in metrics:
+            raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(metrics)})")
+        trial.set_user_attr("metrics", {k: float(v) for k, v in metrics.items()})
+        for key, value in metrics.items():
+            trial.set_user_attr(key, float(value))
+        trial.set_user_attr("agent", trained.name)
+        trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
+        trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
+        trial.set_user_attr("hyperparams", job.hyperparams)
+        trial.set_user_attr("learning_curve", trained.learning_curve)
+        trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(t1 - t0, 2))
+        trial.set_user_attr("eval_wall_time_s", round(t2 - t1, 2))
+        value = float(metrics[PRIMARY])
+        log(f"trial {trial.number} {slot}: {PRIMARY} {value:.4f} (train {t1 - t0:.0f} s, evaluate {t2 - t1:.0f} s)")
+        return value
+
+    def tally(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        if trial.user_attrs.get("slot") is None:
+            return
+        if trial.state == TrialState.COMPLETE:
+            counts["complete"] += 1
+        elif trial.state == TrialState.FAIL:
+            counts["failed"] += 1
+
+    with storage_errors(url):
+        while True:
+            optuna.storages.fail_stale_trials(study)  # a dead worker's trial: FAIL, and a copy back in the queue
+            states = [t.state for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))]
+            if TrialState.WAITING in states:
+                # catch: a trial that raises is recorded FAIL (with Optuna's traceback warning) and the worker goes on
+                study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[tally], gc_after_trial=True)
+            elif TrialState.RUNNING in states:
+                time.sleep(heartbeat)  # another worker's trial: wait until it completes or goes stale
+            else:
+                break
+    log(f"worker done: {counts['complete']} trials completed, {counts['failed']} failed")
+    return counts
+
+
+# --- status ---------------------------------------------------------------------------------------------------------
+
+
+def _duration_s(trial: Any) -> float | None:
+    if trial.datetime_start is None or trial.datetime_complete is None:
+        return None
+    return (trial.datetime_complete - trial.datetime_start).total_seconds()
+
+
+def _hours(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def projection(n_trials: int, per_trial_s: float, machines: int, workers_per_machine: int = 1) -> float:
+    """Wall time of ``n_trials`` trials of ``per_trial_s`` each on ``machines`` x ``workers_per_machine`` workers
+    (whole trials: the last round waits for its slowest)."""
+    return math.ceil(n_trials / (machines * workers_per_machine)) * per_trial_s
+
+
+def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ...] = (1, 4, 32)) -> str:
+    """Trials by state and by entry, the mean time per trial, the time left at the current rate and the projected
+    wall time of the whole study on 1, 4 and 32 machines."""
+    from optuna.trial import TrialState
+
+    _quiet_optuna()
+    url = storage_url or default_storage_url()
+    storage = open_storage(url)
+    with storage_errors(url):
+        study = open_study(name, storage)
+        trials = study.get_trials(deepcopy=False)
+    spec = spec_of(study)
+    planned = spec.slots()
+    queued = [t for t in trials if t.user_attrs.get("slot") is not None]
+    spare = len(trials) - len(queued)
+    done = {t.user_attrs["slot"] for t in queued if t.state == TrialState.COMPLETE}
+    lines = [f"study {name} on {_safe_url(url)}: {len(planned)} planned trials, {len(done)} complete"]
+    by_state: dict[str, int] = {}
+    for t in queued:
+        by_state[t.state.name] = by_state.get(t.state.name, 0) + 1
+    retried = sum(1 for t in queued if "failed_trial" in t.system_attrs)
+    state_text = ", ".join(f"{k} {v}" for k, v in sorted(by_state.items()))
+    lines.append(f"trials by state: {state_text}" + (f" ({retried} retries of dead workers' trials)" if retried else ""))
+    if spare:
+        lines.append(f"spare trials (no queued trial was left when a worker asked; ignored): {spare}")
+    header = f"{'entry':<24} {'complete':>8} {'running':>8} {'waiting':>8} {'failed':>8} {'of':>4}"
+    lines += ["", header]
+    for e in spec.entries:
+        mine = [t for t in queued if t.user_attrs.get("entry") == e.name]
+        slots = {s for s, en, _ in planned if en == e.name}
+        done_e = {t.user_attrs["slot"] for t in mine if t.state == TrialState.COMPLETE}
+        running = sum(t.state == TrialState.RUNNING for t in mine)
+        waiting = sum(t.state == TrialState.WAITING for t in mine)
+        # a slot failed when its every attempt ended FAIL and none is left in the queue
+        live = {t.user_attrs["slot"] for t in mine if t.state in (TrialState.RUNNING, TrialState.WAITING)}
+        failed = len(slots - done_e - live)
+        lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4}")
+    durations = [d for t in queued if t.state == TrialState.COMPLETE and (d := _duration_s(t)) is not None]
+    lines.append("")
+    if not durations:
+        lines.append("mean time per trial: no trial has completed yet")
+        return "\n".join(lines)
+    mean = sum(durations) / len(durations)
+    lines.append(f"mean time per trial: {mean:.0f} s over {len(durations)} complete trials (training + evaluation)")
+    running = by_state.get("RUNNING", 0)
+    left = sum(1 for s, _, _ in planned if s not in done)
+    if left == 0:
+        lines.append("time left: none, the study is complete")
+    elif running:
+        eta = _hours(projection(left, mean, running))
+        lines.append(f"time left at the current rate ({running} workers running): about {eta}")
+    else:
+        lines.append(f"time left: {left} trials and no worker running (start one with: python -m agents.study work {name})")
+    lines.append(
+        f"the whole study ({len(planned)} trials), one worker per machine: "
+        + ", ".join(f"{m} machine{'s' if m > 1 else ''} {_hours(projection(len(planned), mean, m))}" for m in machines)
+    )
+    return "\n".join(lines)
+
+
+# --- command line ---------------------------------------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m agents.study", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    storage_help = "database URL (default: sqlite:///runs/studies.db under the current directory)"
+
+    p = sub.add_parser("create", help="create a study from a YAML spec and queue its trials")
+    p.add_argument("name", help="study name (letters, digits, _ and -)")
+    p.add_argument("--spec", type=Path, required=True, help="the study's YAML spec (e.g. agents/studies/algorithms.yml)")
+    p.add_argument("--storage", default=None, help=storage_help)
+
+    p = sub.add_parser("work", help="pull and run the study's trials until none is left")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+    p.add_argument(
+        "--heartbeat",
+        type=int,
+        default=DEFAULT_HEARTBEAT_S,
+        help=f"seconds between heartbeats; a trial silent for twice as long is retried (default {DEFAULT_HEARTBEAT_S})",
+    )
+    p.add_argument("--dir", type=Path, default=None, help="the study's folder for agents and runs (default runs/studies/NAME)")
+
+    p = sub.add_parser("status", help="trials by state and entry, time per trial and time left")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+
+    p = sub.add_parser("report", help="results.csv, report.md and figures, aggregated over seeds (rliable)")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "create":
+        if not args.spec.is_file():
+            raise ValueError(f"no such spec file: {str(args.spec)!r}")
+        spec = load_spec(args.spec)
+        url = args.storage or default_storage_url()
+        storage = open_storage(url)
+        with storage_errors(url):
+            create(args.name, spec, storage)
+        print(
+            f"created study {args.name} in {_safe_url(url)}: {len(spec.slots())} trials queued "
+            f"({len(spec.entries)} entries, seeds {list(spec.seeds)}, suite {spec.suite}); "
+            f"run workers with: python -m agents.study work {args.name}"
+            + (f" --storage '{_safe_url(url)}'" if args.storage else "")
+        )
+        return 0
+    if args.command == "work":
+        if args.heartbeat < 1:
+            raise ValueError(f"--heartbeat {args.heartbeat} must be at least 1 s")
+        counts = work(args.name, args.storage, heartbeat=args.heartbeat, directory=args.dir)
+        return 1 if counts["failed"] else 0
+    if args.command == "status":
+        print(status(args.name, args.storage))
+        return 0
+    from agents.study_report import report
+
+    url = args.storage or default_storage_url()
+    for path in report(args.name, open_storage(url), args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    from experiments.cli import run_cli
+
+    sys.exit(run_cli(main))
