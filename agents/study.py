@@ -27,20 +27,19 @@ import socket
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from agents.config import ALGOS, BASE_ENV_ID, RESIDUAL_ENV_ID, load_hyperparams
+from agents.study_spec import SUITES, Entry, Search, StudySpec, load_spec, parse_spec
 
 __all__ = [
     "PRIMARY",
     "SUITES",
     "Entry",
+    "Evaluation",
     "Search",
     "StudySpec",
     "TrainedAgent",
@@ -52,7 +51,7 @@ __all__ = [
     "open_storage",
     "open_study",
     "parse_spec",
-    "score_metrics",
+    "score_agent",
     "status",
     "train_job",
     "work",
@@ -60,216 +59,9 @@ __all__ = [
 
 #: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
 PRIMARY = "acc_reduction"
-SUITES = ("validation", "test", "quick")
 #: trials a dead worker's trial is retried before it stays FAIL
 MAX_RETRY = 3
 DEFAULT_HEARTBEAT_S = 60
-
-
-# --- the spec -----------------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Search:
-    """A hyperparameter search of one entry: ``n_trials`` trials whose ``params`` Optuna's sampler draws.
-
-    Each range is ``{low: L, high: H}`` (an integer range if both are integers; ``log: true`` for a log scale) or
-    ``{choices: [...]}``."""
-
-    n_trials: int
-    params: dict[str, dict[str, Any]]
-
-    def suggest(self, trial: Any, entry: str) -> dict[str, Any]:
-        """The sampled hyperparameters (Optuna's parameter names carry the entry: ``<entry>.<name>``)."""
-        out: dict[str, Any] = {}
-        for key, rng in self.params.items():
-            name = f"{entry}.{key}"
-            if "choices" in rng:
-                out[key] = trial.suggest_categorical(name, list(rng["choices"]))
-            elif isinstance(rng["low"], int) and isinstance(rng["high"], int):
-                out[key] = trial.suggest_int(name, rng["low"], rng["high"], log=bool(rng.get("log", False)))
-            else:
-                out[key] = trial.suggest_float(name, float(rng["low"]), float(rng["high"]), log=bool(rng.get("log", False)))
-        return out
-
-
-@dataclass(frozen=True)
-class Entry:
-    """One configuration of the study; ``None`` fields take ``agents.train.Args``'s defaults (an entry with only a
-    name trains the recommended configuration)."""
-
-    name: str
-    algo: str | None = None
-    lib: str | None = None
-    env: str | None = None
-    env_kwargs: dict[str, Any] | None = None
-    hyperparams: dict[str, Any] = field(default_factory=dict)
-    search: Search | None = None
-
-
-@dataclass(frozen=True)
-class StudySpec:
-    """A study: every entry trained with every seed for ``timesteps`` env steps, evaluated on ``suite``."""
-
-    seeds: tuple[int, ...]
-    entries: tuple[Entry, ...]
-    suite: str = "validation"
-    timesteps: int | None = None
-    """env steps per trial (None: each algorithm's n_timesteps)"""
-    eval_freq: int = 5000
-    """env steps between the learning curve's evaluations"""
-    eval_episodes: int = 5
-
-    def slots(self) -> list[tuple[str, str, int]]:
-        """``(slot, entry, seed)`` of every planned trial, seed-major (early results cover every entry)."""
-        out = [(f"{e.name}/s{s}", e.name, s) for s in self.seeds for e in self.entries if e.search is None]
-        for e in self.entries:
-            if e.search is not None:
-                out += [(f"{e.name}/t{k}", e.name, self.seeds[k % len(self.seeds)]) for k in range(e.search.n_trials)]
-        return out
-
-    def entry(self, name: str) -> Entry:
-        return next(e for e in self.entries if e.name == name)
-
-    def to_dict(self) -> dict[str, Any]:
-        entries = []
-        for e in self.entries:
-            d: dict[str, Any] = {"name": e.name}
-            optional = (("algo", e.algo), ("lib", e.lib), ("env", e.env), ("env_kwargs", e.env_kwargs))
-            d.update({k: v for k, v in optional if v is not None})
-            if e.hyperparams:
-                d["hyperparams"] = e.hyperparams
-            if e.search is not None:
-                d["search"] = {"n_trials": e.search.n_trials, "params": e.search.params}
-            entries.append(d)
-        return {
-            "timesteps": self.timesteps,
-            "seeds": list(self.seeds),
-            "suite": self.suite,
-            "eval_freq": self.eval_freq,
-            "eval_episodes": self.eval_episodes,
-            "entries": entries,
-        }
-
-
-_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes"}
-_ENTRY_KEYS = {"name", "algo", "lib", "env", "env_kwargs", "hyperparams", "search"}
-
-
-def _int(value: Any, where: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{where} must be an integer >= {minimum}, got {value!r}")
-    return value
-
-
-def _mapping(value: Any, where: str) -> dict[str, Any]:
-    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
-        raise ValueError(f"{where} must be a mapping with string keys, got {value!r}")
-    return dict(value)
-
-
-def _parse_search(data: Any, where: str) -> Search:
-    data = _mapping(data, where)
-    unknown = set(data) - {"n_trials", "params"}
-    if unknown:
-        raise ValueError(f"{where} has unknown keys {sorted(unknown)} (allowed: n_trials, params)")
-    n_trials = _int(data.get("n_trials"), f"{where}.n_trials", 1)
-    params = _mapping(data.get("params"), f"{where}.params")
-    if not params:
-        raise ValueError(f"{where}.params is empty")
-    for key, rng in params.items():
-        rng = _mapping(rng, f"{where}.params.{key}")
-        if "choices" in rng:
-            if set(rng) != {"choices"} or not isinstance(rng["choices"], list) or not rng["choices"]:
-                raise ValueError(f"{where}.params.{key} must be {{choices: [a non-empty list]}}, got {rng!r}")
-            continue
-        if set(rng) - {"low", "high", "log"} or not {"low", "high"} <= set(rng):
-            raise ValueError(f"{where}.params.{key} must be {{low: L, high: H[, log: true]}} or {{choices: [...]}}, got {rng!r}")
-        low, high = rng["low"], rng["high"]
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (low, high)) or not low < high:
-            raise ValueError(f"{where}.params.{key}: low and high must be numbers with low < high, got {rng!r}")
-        if rng.get("log") and low <= 0:
-            raise ValueError(f"{where}.params.{key}: a log range needs low > 0, got {low!r}")
-        params[key] = rng
-    return Search(n_trials, params)
-
-
-def _parse_entry(data: Any, k: int) -> Entry:
-    where = f"entries[{k}]"
-    data = _mapping(data, where)
-    unknown = set(data) - _ENTRY_KEYS
-    if unknown:
-        raise ValueError(f"{where} has unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(_ENTRY_KEYS))})")
-    name = data.get("name")
-    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-" for c in name):
-        raise ValueError(f"{where}.name must be a plain word (letters, digits, _ and -), got {name!r}")
-    algo = data.get("algo")
-    if algo is not None and algo not in ALGOS:
-        raise ValueError(f"{where} ({name}): algo {algo!r} is not one of {list(ALGOS)}")
-    lib = data.get("lib")
-    if lib is not None and lib not in ("sb3", "sbx"):
-        raise ValueError(f"{where} ({name}): lib {lib!r} is not sb3 or sbx")
-    env = data.get("env")
-    if env is not None and env not in (RESIDUAL_ENV_ID, BASE_ENV_ID):
-        raise ValueError(f"{where} ({name}): env {env!r} is not {RESIDUAL_ENV_ID} or {BASE_ENV_ID}")
-    env_kwargs = None if data.get("env_kwargs") is None else _mapping(data["env_kwargs"], f"{where}.env_kwargs")
-    hyperparams = _mapping(data.get("hyperparams") or {}, f"{where}.hyperparams")
-    search = None if data.get("search") is None else _parse_search(data["search"], f"{where}.search")
-    if algo is not None:  # the algorithm's hyperparameter file must exist and know the env
-        load_hyperparams(algo, env or RESIDUAL_ENV_ID)
-    return Entry(name, algo, lib, env, env_kwargs, hyperparams, search)
-
-
-def parse_spec(data: Any) -> StudySpec:
-    """A :class:`StudySpec` from the YAML's mapping; ``ValueError`` naming the key for anything malformed."""
-    data = _mapping(data, "the spec")
-    unknown = set(data) - _SPEC_KEYS
-    if unknown:
-        raise ValueError(f"the spec has unknown keys {sorted(unknown)} (allowed: {', '.join(sorted(_SPEC_KEYS))})")
-    for key in ("seeds", "entries"):
-        if key not in data:
-            raise ValueError(f"the spec has no {key!r}")
-    seeds = data["seeds"]
-    if not isinstance(seeds, list) or not seeds:
-        raise ValueError(f"seeds must be a non-empty list of integers, got {seeds!r}")
-    seeds = tuple(_int(s, "every seed", 0) for s in seeds)
-    if len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds repeat: {list(seeds)}")
-    entries = data["entries"]
-    if not isinstance(entries, list) or not entries:
-        raise ValueError("entries must be a non-empty list")
-    parsed = tuple(_parse_entry(e, k) for k, e in enumerate(entries))
-    names = [e.name for e in parsed]
-    if len(set(names)) != len(names):
-        raise ValueError(f"entry names repeat: {names}")
-    suite = data.get("suite", "validation")
-    if suite not in SUITES:
-        raise ValueError(f"suite {suite!r} is not one of {list(SUITES)}")
-    timesteps = data.get("timesteps")
-    if timesteps is not None:
-        if isinstance(timesteps, float) and timesteps.is_integer():  # YAML's 3e4 is a float
-            timesteps = int(timesteps)
-        timesteps = _int(timesteps, "timesteps", 1)
-    return StudySpec(
-        seeds=seeds,
-        entries=parsed,
-        suite=suite,
-        timesteps=timesteps,
-        eval_freq=_int(data.get("eval_freq", 5000), "eval_freq", 1),
-        eval_episodes=_int(data.get("eval_episodes", 5), "eval_episodes", 1),
-    )
-
-
-def load_spec(path: Path) -> StudySpec:
-    """Read and check a study spec (YAML)."""
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path} is not valid YAML: {exc}") from exc
-    try:
-        return parse_spec(data)
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from exc
 
 
 # --- the storage --------------------------------------------------------------------------------------------------
@@ -409,7 +201,6 @@ class TrainedAgent:
 
 
 Trainer = Callable[[TrialJob], TrainedAgent]
-Evaluate = Callable[[Any, str], Mapping[str, float]]
 
 
 def _model_class(algo: str) -> Any:
@@ -463,27 +254,38 @@ def train_job(job: TrialJob) -> TrainedAgent:
     return TrainedAgent(agent, job.agent_name, agents_dir, meta.get("wall_time_s"), meta.get("learning_curve"), run_dir)
 
 
-def _flatten(prefix: str, value: Any) -> dict[str, float]:
-    """``(mean, lo, hi, n)`` as ``prefix``, ``prefix_lo``, ``prefix_hi``, ``prefix_n``."""
-    mean, lo, hi, n = value
-    return {prefix: float(mean), f"{prefix}_lo": float(lo), f"{prefix}_hi": float(hi), f"{prefix}_n": float(n)}
+@dataclass
+class Evaluation:
+    """An agent scored on a suite: ``metrics``, flat floats (the primary :data:`PRIMARY` among them), and per case
+    (``"<plant> | <case>"``) the agent's and the paper controller's reductions, the tasks of the report's
+    aggregates (``acc_reduction`` on the acceleration cases, ``friction_reduction`` on the ramps)."""
+
+    metrics: dict[str, float]
+    cases: dict[str, dict[str, float]] = field(default_factory=dict)
+    paper_cases: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
-def score_metrics(agent: Any, suite: str) -> dict[str, float]:
-    """``agents.scoring.score`` as a flat dict of floats: its ``metrics``, the paired comparisons with the paper's
-    controller (``acc_vs_paper``, ``friction_vs_paper`` with ``_lo``, ``_hi``, ``_n``), ``jolts`` and
-    ``beats_paper`` (1 or 0)."""
-    try:
-        from agents.scoring import score
-    except ImportError as exc:  # pragma: no cover - until the evaluation issue lands
-        raise ValueError("agents.scoring (the evaluation suites) is not available in this checkout") from exc
-    result = score(agent, suite=suite)
-    out = {k: float(v) for k, v in dict(result.metrics).items()}
-    out.update(_flatten("acc_vs_paper", result.acc_vs_paper))
-    out.update(_flatten("friction_vs_paper", result.friction_vs_paper))
-    out["jolts"] = float(result.jolts)
-    out["beats_paper"] = float(bool(result.beats_paper))
+Evaluate = Callable[[Any, str], Evaluation]
+
+
+def _case_scores(rows: list[dict[str, Any]], controller: str) -> dict[str, dict[str, float]]:
+    out: dict[str, dict[str, float]] = {}
+    for r in rows:
+        if r["controller"] != controller:
+            continue
+        values = {k: float(r[k]) for k in ("acc_reduction", "friction_reduction") if r.get(k) is not None and math.isfinite(r[k])}
+        if values:
+            out[f"{r['plant']} | {r['case']}"] = values
     return out
+
+
+def score_agent(agent: Any, suite: str) -> Evaluation:
+    """``agents.scoring.score``: its flat ``metrics`` (every one becomes a user attribute of the trial) and the
+    per-case reductions of the agent and of the paper's controller."""
+    from agents.scoring import PAPER, score
+
+    result = score(agent, suite=suite, name="agent")
+    return Evaluation(dict(result.metrics), _case_scores(result.rows, "agent"), _case_scores(result.rows, PAPER))
 
 
 # --- workers --------------------------------------------------------------------------------------------------------
@@ -503,7 +305,7 @@ def work(
     heartbeat: int = DEFAULT_HEARTBEAT_S,
     directory: Path | None = None,
     trainer: Trainer = train_job,
-    evaluate: Evaluate = score_metrics,
+    evaluate: Evaluate = score_agent,
     log: Callable[[str], None] = print,
 ) -> dict[str, int]:
     """Pull the study's trials until its queue is empty and no other worker's trial is running (a running trial may
@@ -537,17 +339,20 @@ def work(
         try:
             trained = trainer(job)
             t1 = time.perf_counter()
-            metrics = dict(evaluate(trained.agent, spec.suite))
+            evaluation = evaluate(trained.agent, spec.suite)
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
             again = {"slot": slot, "entry": entry.name, "seed": seed, "requeued_from": trial.number}
             study.enqueue_trial(dict(trial.params), user_attrs=again)
             raise
         t2 = time.perf_counter()
+        metrics = evaluation.metrics
         if PRIMARY not in metrics:
             raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(metrics)})")
         trial.set_user_attr("metrics", {k: float(v) for k, v in metrics.items()})
         for key, value in metrics.items():
             trial.set_user_attr(key, float(value))
+        trial.set_user_attr("cases", evaluation.cases)
+        trial.set_user_attr("paper_cases", evaluation.paper_cases)
         trial.set_user_attr("agent", trained.name)
         trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
         trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)

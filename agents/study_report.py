@@ -1,43 +1,55 @@
 """The report of an agent study (``python -m agents.study report NAME --out DIR``): ``results.csv`` (one row per
 trial), ``report.md`` and figures, aggregated over seeds with :mod:`agents.stats` (rliable's estimators).
 
-Each (entry, seed) counts once: its COMPLETE trial (a dead worker's FAIL trial and its retry are one slot).  A slot
-with no COMPLETE trial counts as the worst outcome of every metric, never as a gap: the worst run of the study for
-the aggregates, and a loss to the paper's controller for the probability of improvement.
+The tasks are the cases of the spec's suite: each run (seed) has an RMS acceleration error reduction vs passive on
+every acceleration case and an apparent static friction reduction on every ramp, and so does the paper's controller
+(one deterministic run).  Each (entry, seed) counts once: its COMPLETE trial (a dead worker's FAIL trial and its
+retry are one slot).  A slot with no COMPLETE trial counts as the worst outcome, never as a gap: no reduction on
+any case (or the study's worst where that is worse).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.stats import interval_estimates, performance_profile, probability_of_improvement_ci, stratified_bootstrap_ci
+from agents.stats import (
+    aggregate_iqm,
+    aggregate_mean,
+    aggregate_median,
+    interval_estimates,
+    performance_profile,
+    probability_of_improvement_ci,
+    stratified_bootstrap_ci,
+)
 from agents.study import PRIMARY, StudySpec, open_study, spec_of, storage_errors
 
-__all__ = ["final_by_slot", "report", "trial_rows"]
+__all__ = ["EntryScores", "entry_scores", "final_by_slot", "report", "trial_rows"]
 
-#: paired comparisons with the paper's controller (lower is better: a negative change is an improvement)
-PAIRED = (("acc_vs_paper", "RMS acc. error"), ("friction_vs_paper", "static friction"))
+#: the per-case scores (tasks): key, label
+TASKS = (("acc_reduction", "RMS acc. error reduction vs passive"), ("friction_reduction", "static friction reduction"))
 
 
 def _queued(trials: list[Any]) -> list[Any]:
     return [t for t in trials if t.user_attrs.get("slot") is not None]
 
 
+def _complete(t: Any) -> bool:
+    return t is not None and t.state.name == "COMPLETE"
+
+
 def final_by_slot(trials: list[Any]) -> dict[str, Any]:
     """The trial that counts for each slot: the first COMPLETE one, else the latest attempt."""
-    from optuna.trial import TrialState
-
     out: dict[str, Any] = {}
     for t in sorted(_queued(trials), key=lambda t: t.number):
-        slot = t.user_attrs["slot"]
-        kept = out.get(slot)
-        if kept is None or (kept.state != TrialState.COMPLETE):
-            out[slot] = t
+        kept = out.get(t.user_attrs["slot"])
+        if kept is None or not _complete(kept):
+            out[t.user_attrs["slot"]] = t
     return out
 
 
@@ -48,14 +60,13 @@ def trial_rows(trials: list[Any]) -> list[dict[str, Any]]:
         duration = None
         if t.datetime_start is not None and t.datetime_complete is not None:
             duration = round((t.datetime_complete - t.datetime_start).total_seconds(), 1)
-        retried = t.system_attrs.get("failed_trial", t.user_attrs.get("requeued_from"))
         row: dict[str, Any] = {
             "trial": t.number,
             "state": t.state.name,
             "slot": t.user_attrs["slot"],
             "entry": t.user_attrs.get("entry"),
             "seed": t.user_attrs.get("seed"),
-            "retry_of": retried,
+            "retry_of": t.system_attrs.get("failed_trial", t.user_attrs.get("requeued_from")),
             "host": t.user_attrs.get("host"),
             "duration_s": duration,
             "train_wall_time_s": t.user_attrs.get("train_wall_time_s"),
@@ -78,24 +89,71 @@ def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
         writer.writerows(rows)
 
 
-def _grid_slots(spec: StudySpec) -> dict[str, list[str]]:
-    return {e.name: [f"{e.name}/s{s}" for s in spec.seeds] for e in spec.entries if e.search is None}
+@dataclass
+class EntryScores:
+    """One entry's runs: per task key, a ``(runs, cases)`` matrix (failed runs filled with the worst outcome)."""
+
+    name: str
+    algo: str
+    slots: list[str]
+    complete: int
+    tasks: dict[str, np.ndarray] = field(default_factory=dict)
+    suite_means: list[float | None] = field(default_factory=list)
+    metrics: list[dict[str, float]] = field(default_factory=list)
+    train_s: list[float] = field(default_factory=list)
+    curves: list[dict[str, list[float]]] = field(default_factory=list)
 
 
-def _metric(final: dict[str, Any], slots: list[str], key: str) -> list[float | None]:
-    """The metric of each slot's counted trial (None where it did not complete or lacks the metric)."""
-    from optuna.trial import TrialState
-
-    out: list[float | None] = []
-    for s in slots:
-        t = final.get(s)
-        value = None if t is None or t.state != TrialState.COMPLETE else (t.user_attrs.get("metrics") or {}).get(key)
-        out.append(None if value is None or not np.isfinite(value) else float(value))
-    return out
+def _case_names(trials: list[Any], attr: str, key: str) -> list[str]:
+    names: set[str] = set()
+    for t in trials:
+        names |= {c for c, v in (t.user_attrs.get(attr) or {}).items() if key in v}
+    return sorted(names)
 
 
-def _fill_worst(values: list[float | None], worst: float) -> np.ndarray:
-    return np.array([worst if v is None else v for v in values])
+def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, EntryScores], dict[str, np.ndarray]]:
+    """The grid entries' scores and the paper controller's ``(1, cases)`` row per task key."""
+    done = [t for t in final.values() if _complete(t)]
+    paper: dict[str, np.ndarray] = {}
+    cases: dict[str, list[str]] = {}
+    for key, _ in TASKS:
+        cases[key] = _case_names(done, "cases", key)
+        ref = next((t.user_attrs["paper_cases"] for t in done if t.user_attrs.get("paper_cases")), {})
+        if cases[key] and all(key in ref.get(c, {}) for c in cases[key]):
+            paper[key] = np.array([[ref[c][key] for c in cases[key]]])
+    raw: dict[str, dict[str, list[list[float] | None]]] = {}
+    out: dict[str, EntryScores] = {}
+    for e in spec.entries:
+        if e.search is not None:
+            continue
+        slots = [f"{e.name}/s{s}" for s in spec.seeds]
+        trials = [final.get(s) for s in slots]
+        es = EntryScores(e.name, e.algo or "recommended", slots, sum(_complete(t) for t in trials))
+        raw[e.name] = {}
+        for key, _ in TASKS:
+            raw[e.name][key] = [
+                [(t.user_attrs.get("cases") or {}).get(c, {}).get(key, np.nan) for c in cases[key]] if _complete(t) else None
+                for t in trials
+            ]
+        for t in trials:
+            metrics = (t.user_attrs.get("metrics") or {}) if _complete(t) else {}
+            es.metrics.append(metrics)
+            es.suite_means.append(metrics.get(PRIMARY))
+            if _complete(t):
+                es.train_s.append(float(t.user_attrs.get("train_wall_time_s") or 0.0))
+                if (t.user_attrs.get("learning_curve") or {}).get("timesteps"):
+                    es.curves.append(t.user_attrs["learning_curve"])
+        out[e.name] = es
+    for key, _ in TASKS:
+        if not cases[key]:
+            continue
+        observed = np.array([r for rows in raw.values() for r in rows[key] if r is not None], dtype=float)
+        # no reduction at all, or the study's worst where that is worse
+        worst = np.minimum(np.where(np.isnan(observed), np.inf, observed).min(axis=0), 0.0) if observed.size else 0.0
+        for name, es in out.items():
+            m = np.array([worst if r is None else r for r in raw[name][key]], dtype=float)
+            es.tasks[key] = np.where(np.isnan(m), worst, m)  # a case a run lacks: its worst outcome too
+    return out, paper
 
 
 def _fmt(est: tuple[float, float, float], scale: float = 100.0, unit: str = "%", digits: int = 1) -> str:
@@ -103,42 +161,26 @@ def _fmt(est: tuple[float, float, float], scale: float = 100.0, unit: str = "%",
     return f"{scale * point:.{digits}f}{unit} [{scale * lo:.{digits}f}, {scale * hi:.{digits}f}]"
 
 
-def _entry_label(spec: StudySpec, name: str) -> str:
-    e = spec.entry(name)
-    return f"{name} ({e.algo.upper() if e.algo else 'recommended'})"
-
-
-def _learning_curves(final: dict[str, Any], slots: list[str]) -> list[dict[str, list[float]]]:
-    from optuna.trial import TrialState
-
-    out = []
-    for s in slots:
-        t = final.get(s)
-        curve = t.user_attrs.get("learning_curve") if t is not None and t.state == TrialState.COMPLETE else None
-        if curve and curve.get("timesteps"):
-            out.append(curve)
-    return out
+def _label(es: EntryScores) -> str:
+    return es.name if es.name == es.algo else f"{es.name} ({es.algo})"
 
 
 def _band(curves: list[dict[str, list[float]]], axis: str, points: int = 40) -> tuple[np.ndarray, ...]:
-    """Mean and 95% bootstrap interval over seeds of the mean return, on a grid of ``axis`` that every seed covers."""
+    """Mean and 95% bootstrap interval over seeds of the evaluation return, on a grid of ``axis`` every seed covers."""
     usable = [c for c in curves if c.get(axis) and len(c[axis]) == len(c["mean_reward"])]
     if not usable:
         return (np.array([]),) * 4
-    end = min(max(c[axis]) for c in usable)
-    start = max(min(c[axis]) for c in usable)
+    start, end = max(min(c[axis]) for c in usable), min(max(c[axis]) for c in usable)
     grid = np.linspace(start, end, points) if end > start else np.array([end])
     ys = np.array([np.interp(grid, c[axis], c["mean_reward"]) for c in usable])  # (seeds, points)
-    mean = ys.mean(axis=0)
-    if len(usable) < 2:
-        return grid, mean, mean, mean
-    lo, hi = np.empty_like(mean), np.empty_like(mean)
-    for k in range(len(grid)):
-        _, lo[k], hi[k] = stratified_bootstrap_ci(ys[:, k], lambda a: a.mean(axis=(-2, -1)), reps=2000)
-    return grid, mean, lo, hi
+    lo, hi = ys.mean(axis=0).copy(), ys.mean(axis=0).copy()
+    if len(usable) >= 2:
+        for k in range(len(grid)):
+            _, lo[k], hi[k] = stratified_bootstrap_ci(ys[:, k], aggregate_mean, reps=2000)
+    return grid, ys.mean(axis=0), lo, hi
 
 
-def _figures(spec: StudySpec, final: dict[str, Any], scores: dict[str, np.ndarray], out: Path) -> list[Path]:
+def _figures(scores: dict[str, EntryScores], paper: dict[str, np.ndarray], suite: str, out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,50 +189,60 @@ def _figures(spec: StudySpec, final: dict[str, Any], scores: dict[str, np.ndarra
     paths: list[Path] = []
     names = list(scores)
     colors = {n: plt.cm.tab10(k % 10) for k, n in enumerate(names)}
+    key, label = TASKS[0]
+    stats = (("IQM", aggregate_iqm), ("median", aggregate_median), ("mean", aggregate_mean))
 
-    # aggregate intervals, as rliable's plot_interval_estimates
-    fig, axes = plt.subplots(1, 3, figsize=(11, 0.6 * len(names) + 1.5), sharey=True)
-    for ax, stat in zip(axes, ("iqm", "median", "mean"), strict=True):
+    fig, axes = plt.subplots(1, 3, figsize=(11, 0.6 * len(names) + 1.6), sharey=True)
+    for ax, (title, fn) in zip(axes, stats, strict=True):
         for k, n in enumerate(names):
-            point, lo, hi = interval_estimates(scores[n])[stat]
+            point, lo, hi = stratified_bootstrap_ci(scores[n].tasks[key], fn)
             ax.barh(k, 100 * (hi - lo), left=100 * lo, height=0.6, color=colors[n], alpha=0.75)
             ax.plot([100 * point] * 2, [k - 0.3, k + 0.3], color="k", lw=1.5)
-        ax.set_title(stat.upper() if stat == "iqm" else stat)
-        ax.set_xlabel("RMS acc. error reduction vs passive (%)")
+        if key in paper:
+            ax.axvline(100 * float(fn(paper[key])), color="k", ls="--", lw=1, label="paper's controller")
+        ax.set_title(title)
+        ax.set_xlabel(f"{label} (%)")
         ax.grid(axis="x", alpha=0.3)
-    axes[0].set_yticks(range(len(names)), [_entry_label(spec, n) for n in names])
-    fig.suptitle(f"{spec.suite} suite: point estimate and 95% stratified-bootstrap interval over seeds")
+    axes[0].set_yticks(range(len(names)), [_label(scores[n]) for n in names])
+    if key in paper:
+        axes[0].legend(fontsize=8, loc="lower left")
+    fig.suptitle(f"{suite} suite, runs x cases: point estimate and 95% stratified-bootstrap interval")
     fig.tight_layout()
     paths.append(out / "aggregates.png")
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    # performance profile: the fraction of runs above each reduction
-    pooled = np.concatenate(list(scores.values()))
-    taus = np.linspace(pooled.min() - 0.01, pooled.max() + 0.01, 101)
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    for n in names:
-        frac, lo, hi = performance_profile(scores[n], taus)
-        ax.plot(100 * taus, frac, color=colors[n], label=_entry_label(spec, n))
-        ax.fill_between(100 * taus, lo, hi, color=colors[n], alpha=0.2)
-    ax.set_xlabel(r"RMS acc. error reduction vs passive $\tau$ (%)")
-    ax.set_ylabel(r"fraction of runs with reduction $> \tau$")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(11, 4))
+    for ax, (key, label) in zip(axes, TASKS, strict=True):
+        if not all(key in scores[n].tasks for n in names):
+            ax.set_visible(False)
+            continue
+        pooled = np.concatenate([scores[n].tasks[key].ravel() for n in names] + [paper.get(key, np.zeros((1, 0))).ravel()])
+        taus = np.linspace(pooled.min() - 0.01, min(pooled.max() + 0.01, 1.0), 101)
+        for n in names:
+            frac, lo, hi = performance_profile(scores[n].tasks[key], taus)
+            ax.plot(100 * taus, frac, color=colors[n], label=_label(scores[n]))
+            ax.fill_between(100 * taus, lo, hi, color=colors[n], alpha=0.2)
+        if key in paper:
+            ax.plot(100 * taus, performance_profile(paper[key], taus, reps=1)[0], "k--", label="paper's controller")
+        ax.set_xlabel(rf"{label} $\tau$ (%)")
+        ax.set_ylabel(r"fraction of runs x cases $> \tau$")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("performance profiles (score distributions), 95% stratified-bootstrap bands")
     fig.tight_layout()
     paths.append(out / "performance_profile.png")
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    # learning curves against env steps and wall time
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for ax, axis, label in zip(axes, ("timesteps", "wall_time_s"), ("env steps", "wall time (s)"), strict=True):
+    for ax, axis, xlabel in zip(axes, ("timesteps", "wall_time_s"), ("env steps", "wall time of training (s)"), strict=True):
         for n in names:
-            grid, mean, lo, hi = _band(_learning_curves(final, _grid_slots(spec)[n]), axis)
+            grid, mean, lo, hi = _band(scores[n].curves, axis)
             if grid.size:
-                ax.plot(grid, mean, color=colors[n], label=_entry_label(spec, n))
+                ax.plot(grid, mean, color=colors[n], label=_label(scores[n]))
                 ax.fill_between(grid, lo, hi, color=colors[n], alpha=0.2)
-        ax.set_xlabel(label)
+        ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (mean over seeds, 95% interval)")
     axes[0].legend(fontsize=8)
@@ -199,6 +251,34 @@ def _figures(spec: StudySpec, final: dict[str, Any], scores: dict[str, np.ndarra
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
     return paths
+
+
+def _aggregate_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray]) -> list[str]:
+    key = TASKS[0][0]
+    cols = ["entry", "algo", "runs", "IQM", "median", "mean", "P(acc. better than paper)", "P(friction better than paper)",
+            "acc. error vs paper, paired (mean of runs)", "runs beating the paper", "jolts", "training time"]  # fmt: skip
+    lines = ["| " + " | ".join(cols) + " |", "|---" * len(cols) + "|"]
+    if key in paper:
+        est = [f"{100 * float(fn(paper[key])):.1f}%" for fn in (aggregate_iqm, aggregate_median, aggregate_mean)]
+        lines.append("| paper's controller | PI + fuzzy | 1 (deterministic) | " + " | ".join(est) + " | | | | | | |")
+    for es in scores.values():
+        cells = [es.name, es.algo, f"{es.complete}/{len(es.slots)}"]
+        if key in es.tasks:
+            est = interval_estimates(es.tasks[key])
+            cells += [_fmt(est[s]) for s in ("iqm", "median", "mean")]
+        else:
+            cells += ["-"] * 3
+        for k, _ in TASKS:
+            cells.append(_fmt(probability_of_improvement_ci(es.tasks[k], paper[k]), 1.0, "", 2) if k in paper else "-")
+        paired = [m["acc_vs_paper"] for m in es.metrics if "acc_vs_paper" in m]
+        cells.append(f"{100 * np.mean(paired):+.1f}%" if paired else "-")
+        beats = [m["beats_paper"] for m in es.metrics if "beats_paper" in m]
+        jolts = [m["jolts"] for m in es.metrics if "jolts" in m]
+        cells.append(f"{int(sum(beats))}/{len(es.slots)}" if beats else "-")
+        cells.append(f"{int(sum(jolts))}" if jolts else "-")
+        cells.append(f"{np.mean(es.train_s):.0f} s" if es.train_s else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 def report(name: str, storage: Any, out: Path) -> list[Path]:
@@ -211,79 +291,48 @@ def report(name: str, storage: Any, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     rows = trial_rows(trials)
     _write_csv(rows, out / "results.csv")
-    paths = [out / "results.csv"]
+    paths = [out / "results.csv", out / "report.md"]
     final = final_by_slot(trials)
-    grid = _grid_slots(spec)
-
-    complete = {n: [v for v in _metric(final, slots, PRIMARY) if v is not None] for n, slots in grid.items()}
-    observed = [v for vs in complete.values() for v in vs]
+    scores, paper = entry_scores(spec, final)
     budget = f"{spec.timesteps}" if spec.timesteps is not None else "each algorithm's default number of"
+    n_done = sum(_complete(t) for t in final.values())
     lines = [
         f"# Study `{name}`",
         "",
-        f"{spec.suite} suite; {budget} env steps per "
-        f"trial; seeds {list(spec.seeds)}; {sum(1 for t in final.values() if t.state.name == 'COMPLETE')} of "
-        f"{len(spec.slots())} planned trials complete ({len(rows)} trials run, retries of dead workers' trials "
-        "included). Written by `python -m agents.study report " + name + " --out " + str(out) + "`.",
+        f"Written by `python -m agents.study report {name} --out {out}`. {spec.suite} suite; {budget} env steps per "
+        f"trial; seeds {list(spec.seeds)}; {n_done} of {len(spec.slots())} planned trials complete ({len(rows)} trials "
+        "run, retries of dead workers' trials included; every trial is a row of results.csv).",
         "",
     ]
-    scores: dict[str, np.ndarray] = {}
-    if observed:
-        worst = min(observed)
+    key = TASKS[0][0]
+    if any(key in es.tasks for es in scores.values()):
+        n_cases = {k: m.shape[1] for es in scores.values() for k, m in es.tasks.items()}
         lines += [
-            f"Aggregates over seeds (rliable's estimators, `agents.stats`): point estimate [95% stratified-bootstrap "
-            f"interval]. n = complete runs of planned; a run that did not complete counts as the study's worst run "
-            f"({100 * worst:.1f}%) and as a loss to the paper's controller. P(better than paper) is the probability "
-            "that a run's paired change against the paper's controller on the same cases is an improvement "
-            "(Mann-Whitney U against the paper's zero).",
+            f"RMS acceleration error reduction vs passive over runs x cases ({n_cases.get(key, 0)} acceleration cases "
+            f"per run), rliable's estimators (`agents.stats`): point estimate [95% stratified-bootstrap interval: "
+            f"runs resampled within each case]. P(... better than paper): the probability that a run beats the paper's "
+            f"controller on a case (Mann-Whitney U over runs, averaged over the cases; friction over the "
+            f"{n_cases.get('friction_reduction', 0)} ramps). runs: complete of planned; a run that did not complete "
+            "counts as no reduction on every case (or the study's worst, where worse).",
             "",
-            "| entry | algo | n | RMS acc. error reduction vs passive, IQM | median | mean | "
-            + " | ".join(f"P({label} better than paper)" for _, label in PAIRED)
-            + " | runs beating the paper | jolts | mean training time |",
-            "|---" * (9 + len(PAIRED)) + "|",
+            *_aggregate_table(scores, paper),
+            "",
         ]
-        for n, slots in grid.items():
-            values = _metric(final, slots, PRIMARY)
-            done = sum(v is not None for v in values)
-            scores[n] = _fill_worst(values, worst)
-            est = interval_estimates(scores[n])
-            cells = [n, spec.entry(n).algo or "recommended", f"{done}/{len(slots)}"]
-            cells += [_fmt(est[s]) for s in ("iqm", "median", "mean")]
-            for key, _ in PAIRED:
-                paired = _metric(final, slots, key)
-                if all(v is None for v in paired):
-                    cells.append("-")
-                    continue
-                # improvement = minus the change; a run that did not complete loses to the paper
-                gains = [(-v if v is not None else None) for v in paired]
-                loss = min([g for g in gains if g is not None] + [0.0]) - 1.0
-                p = probability_of_improvement_ci(_fill_worst(gains, loss), [0.0])
-                cells.append(_fmt(p, 1.0, "", 2))
-            beats = [v for v in _metric(final, slots, "beats_paper") if v is not None]
-            jolts = [v for v in _metric(final, slots, "jolts") if v is not None]
-            times = [v for v in _metric_attr(final, slots, "train_wall_time_s") if v is not None]
-            cells.append(f"{int(sum(beats))}/{len(slots)}" if beats else "-")
-            cells.append(f"{int(sum(jolts))}" if jolts else "-")
-            cells.append(f"{np.mean(times):.0f} s" if times else "-")
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-        kwargs = {json.dumps(spec.entry(n).env_kwargs, sort_keys=True) for n in grid}
+        kwargs = {json.dumps(spec.entry(n).env_kwargs, sort_keys=True) for n in scores}
         if len(kwargs) > 1:
             lines += ["The entries train on different env kwargs: their learning-curve returns are not comparable.", ""]
-        paths += _figures(spec, final, scores, out)
-        lines += [f"![{p.stem}]({p.name})" for p in paths[1:]] + [""]
+        figures = _figures(scores, paper, spec.suite, out)
+        paths += figures
+        lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]
     else:
-        lines += ["No (entry, seed) of the study has completed yet.", ""]
-
+        lines += ["No (entry, seed) with per-case scores has completed yet.", ""]
     for e in spec.entries:
         if e.search is None:
             continue
-        tried = sorted(
-            (t for t in final.values() if t.user_attrs.get("entry") == e.name and t.state.name == "COMPLETE"),
-            key=lambda t: -t.value,
-        )
+        mine = [t for t in final.values() if t.user_attrs.get("entry") == e.name and _complete(t)]
+        tried = sorted(mine, key=lambda t: -t.value)
         lines += [f"## Search `{e.name}` ({len(tried)} of {e.search.n_trials} trials complete, best first)", ""]
-        lines += ["| trial | seed | hyperparameters | " + PRIMARY + " |", "|---|---|---|---|"]
+        lines += [f"| trial | seed | hyperparameters | {PRIMARY} |", "|---|---|---|---|"]
         lines += [
             f"| {t.number} | {t.user_attrs['seed']} | `{json.dumps(t.user_attrs.get('hyperparams'), sort_keys=True)}` "
             f"| {100 * t.value:.1f}% |"
@@ -291,15 +340,4 @@ def report(name: str, storage: Any, out: Path) -> list[Path]:
         ]
         lines.append("")
     (out / "report.md").write_text("\n".join(lines))
-    paths.insert(1, out / "report.md")
     return paths
-
-
-def _metric_attr(final: dict[str, Any], slots: list[str], key: str) -> list[float | None]:
-    from optuna.trial import TrialState
-
-    out: list[float | None] = []
-    for s in slots:
-        t = final.get(s)
-        out.append(t.user_attrs.get(key) if t is not None and t.state == TrialState.COMPLETE else None)
-    return out

@@ -1,0 +1,66 @@
+"""A study worker whose training and evaluation are fakes, for the engine's reliability tests (tests/test_study.py):
+
+    python tests/study_worker.py NAME STORAGE_URL HEARTBEAT_S
+
+It runs the real ``agents.study.work`` loop.  Environment:
+
+- ``STUDY_MARKS``: a folder; each trial writes ``<slot>.<pid>`` there when it starts;
+- ``STUDY_HANG=1``: each trial then blocks (the test kills the worker with SIGKILL);
+- ``STUDY_BARRIER=N``: each trial waits until trials of N different workers have started (so the workers provably
+  run trials at the same time);
+- ``STUDY_FAIL=<slot>``: that slot's training raises.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from agents.study import Evaluation, TrainedAgent, TrialJob, work
+
+
+@dataclass
+class FakeAgent:
+    seed: int
+
+
+def trainer(job: TrialJob) -> TrainedAgent:
+    marks = Path(os.environ["STUDY_MARKS"])
+    (marks / f"{job.agent_name}.{os.getpid()}").touch()
+    if os.environ.get("STUDY_HANG"):
+        while True:
+            time.sleep(0.05)
+    barrier = int(os.environ.get("STUDY_BARRIER", "0"))
+    deadline = time.monotonic() + 120
+    while len({p.suffix for p in marks.iterdir()}) < barrier:
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the other workers never started a trial ({sorted(p.name for p in marks.iterdir())})")
+        time.sleep(0.05)
+    if os.environ.get("STUDY_FAIL") == job.slot:
+        raise RuntimeError(f"training {job.slot} fails on purpose")
+    curve = {"timesteps": [100, 200, 300], "mean_reward": [-3.0, -2.0, -1.0 + 0.1 * job.seed], "wall_time_s": [1.0, 2.0, 3.0]}
+    return TrainedAgent(FakeAgent(job.seed), job.agent_name, learning_curve=curve, wall_time_s=3.0)
+
+
+def evaluate(agent: FakeAgent, suite: str) -> Evaluation:
+    metrics = {
+        "acc_reduction": 0.6 + 0.01 * agent.seed,
+        "acc_vs_paper": -0.1 + 0.05 * agent.seed,
+        "friction_vs_paper": -0.002,
+        "jolts": 0.0,
+        "beats_paper": 1.0,
+    }
+    cases = {f"nominal | step {k}": {"acc_reduction": 0.6 + 0.01 * (agent.seed + k)} for k in range(3)}
+    cases["nominal | ramp"] = {"friction_reduction": 0.95}
+    paper = {f"nominal | step {k}": {"acc_reduction": 0.6} for k in range(3)}
+    paper["nominal | ramp"] = {"friction_reduction": 0.93}
+    return Evaluation(metrics, cases, paper)
+
+
+if __name__ == "__main__":
+    name, url, heartbeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    counts = work(name, url, heartbeat=heartbeat, trainer=trainer, evaluate=evaluate)
+    sys.exit(1 if counts["failed"] else 0)

@@ -1,0 +1,358 @@
+"""Agent studies (agents.study): the spec, the command line's errors, and the engine's reliability on SQLite and on a
+real PostgreSQL server.  The engine tests run real workers (subprocesses of tests/study_worker.py, the real
+``agents.study.work`` loop) with a fake training and evaluation: the point is the queue, the heartbeat and the retry,
+not the learning.  One smoke test trains and scores for real."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections import Counter
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import yaml
+
+from agents.study import create, load_spec, open_storage, open_study, parse_spec, status
+from agents.study_report import final_by_slot, report
+
+ROOT = Path(__file__).resolve().parent.parent
+WORKER = Path(__file__).with_name("study_worker.py")
+PG_BINS = sorted(Path("/usr/lib/postgresql").glob("*/bin/pg_ctl"))
+#: generous bounds on waits for subprocesses (never asserted as timings: a slow machine only waits longer)
+WAIT_S = 180
+
+FAKE_SPEC = {
+    "timesteps": 300,
+    "seeds": [0, 1],
+    "suite": "quick",
+    "entries": [{"name": "alpha", "algo": "sac"}, {"name": "beta", "algo": "td3", "hyperparams": {"noise_std": 0.2}}],
+}
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("STUDY_HANG", None)
+    env.pop("STUDY_BARRIER", None)
+    env.pop("STUDY_FAIL", None)
+    return env
+
+
+# --- storages -------------------------------------------------------------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def postgres_url() -> Iterator[str]:
+    """A throwaway PostgreSQL server on 127.0.0.1, run as the ``postgres`` user when the tests run as root (the
+    server refuses root), in a temporary folder; stopped and removed afterwards."""
+    if not PG_BINS:
+        pytest.skip("no PostgreSQL server binaries under /usr/lib/postgresql/*/bin")
+    bin_dir = PG_BINS[-1].parent
+    prefix: list[str] = []
+    folder = Path(tempfile.mkdtemp(prefix="gc_env_pg_"))
+    if os.geteuid() == 0:
+        import pwd
+
+        try:
+            pg_user = pwd.getpwnam("postgres")
+        except KeyError:
+            pytest.skip("running as root and there is no postgres user to run the server as")
+        os.chown(folder, pg_user.pw_uid, pg_user.pw_gid)
+        prefix = ["runuser", "-u", "postgres", "--"]
+    data, port = folder / "data", _free_port()
+    subprocess.run(
+        [*prefix, str(bin_dir / "initdb"), "-D", str(data), "-A", "trust", "-U", "postgres", "--no-sync"],
+        check=True,
+        capture_output=True,
+    )
+    options = f"-p {port} -k {folder} -c listen_addresses=127.0.0.1 -c fsync=off"
+    pg_ctl = [*prefix, str(bin_dir / "pg_ctl"), "-D", str(data)]
+    subprocess.run([*pg_ctl, "-o", options, "-l", str(folder / "server.log"), "-w", "start"], check=True, capture_output=True)
+    try:
+        yield f"postgresql+psycopg2://postgres@127.0.0.1:{port}/postgres"
+    finally:
+        subprocess.run([*pg_ctl, "-m", "immediate", "-w", "stop"], capture_output=True)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def storage_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'runs' / 'studies.db'}"
+    return request.getfixturevalue("postgres_url")
+
+
+def _new_study(url: str, spec: dict | None = None) -> str:
+    name = f"t{uuid.uuid4().hex[:10]}"
+    create(name, parse_spec(spec or FAKE_SPEC), open_storage(url))
+    return name
+
+
+def _worker(name: str, url: str, marks: Path, heartbeat: int = 1, **env: str) -> subprocess.Popen:
+    e = _env()
+    e.update(env, STUDY_MARKS=str(marks))
+    return subprocess.Popen(
+        [sys.executable, str(WORKER), name, url, str(heartbeat)],
+        env=e,
+        cwd=marks.parent,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _finish(proc: subprocess.Popen) -> tuple[int, str]:
+    out, _ = proc.communicate(timeout=WAIT_S)
+    return proc.returncode, out
+
+
+def _trials(name: str, url: str) -> list:
+    return open_study(name, open_storage(url)).get_trials(deepcopy=False)
+
+
+def _complete_slots(trials: list) -> Counter:
+    return Counter(t.user_attrs["slot"] for t in trials if t.state.name == "COMPLETE" and "slot" in t.user_attrs)
+
+
+# --- the spec -------------------------------------------------------------------------------------------------------
+
+
+def test_shipped_study_compares_five_algorithms_on_one_env_and_budget() -> None:
+    spec = load_spec(ROOT / "agents" / "studies" / "algorithms.yml")
+    algos = {e.algo for e in spec.entries if e.algo}
+    assert {"sac", "td3", "tqc", "crossq", "ppo"} <= algos
+    assert len(spec.seeds) >= 5 and spec.suite == "validation"
+    same = [e for e in spec.entries if e.algo]
+    assert len({yaml.safe_dump(e.env_kwargs) for e in same}) == 1, "every algorithm trains on the same env"
+    assert spec.timesteps is not None
+    assert len(spec.slots()) == len(spec.entries) * len(spec.seeds)
+    assert parse_spec(spec.to_dict()) == spec
+    load_spec(ROOT / "agents" / "studies" / "smoke.yml")
+
+
+def test_create_queues_one_trial_per_entry_and_seed_plus_the_search_trials(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    spec = dict(FAKE_SPEC)
+    spec["entries"] = [
+        *FAKE_SPEC["entries"],
+        {"name": "tuned", "algo": "sac", "search": {"n_trials": 3, "params": {"learning_rate": {"low": 1e-4, "high": 1e-3}}}},
+    ]
+    name = _new_study(url, spec)
+    trials = _trials(name, url)
+    assert all(t.state.name == "WAITING" for t in trials)
+    slots = [t.user_attrs["slot"] for t in trials]
+    assert sorted(slots) == sorted(["alpha/s0", "alpha/s1", "beta/s0", "beta/s1", "tuned/t0", "tuned/t1", "tuned/t2"])
+    with pytest.raises(ValueError, match="exists"):
+        create(name, parse_spec(FAKE_SPEC), open_storage(url))
+
+
+# --- the command line's errors: one line, exit code 2 ----------------------------------------------------------------
+
+BAD_SPECS = {
+    "not YAML": "entries: [name: sac\n  - {",
+    "not a mapping": "- 1\n- 2\n",
+    "no entries": "seeds: [0]\n",
+    "unknown key": "seeds: [0]\nentries: [{name: sac}]\nbudget: 3\n",
+    "unknown algo": "seeds: [0]\nentries: [{name: x, algo: dqn}]\n",
+    "negative seed": "seeds: [-1]\nentries: [{name: sac}]\n",
+    "bad entry name": "seeds: [0]\nentries: [{name: 'a/b'}]\n",
+    "repeated entry": "seeds: [0]\nentries: [{name: a}, {name: a}]\n",
+    "bad suite": "seeds: [0]\nsuite: holdout\nentries: [{name: a}]\n",
+    "bad search range": "seeds: [0]\nentries: [{name: a, search: {n_trials: 2, params: {lr: {low: 1, high: 0}}}}]\n",
+}
+
+
+def _cli(argv: list[str], cwd: Path) -> tuple[int, str]:
+    from agents.study import main
+    from experiments.cli import run_cli
+
+    err = io.StringIO()
+    old = Path.cwd()
+    os.chdir(cwd)
+    try:
+        code = run_cli(main, argv, prog="python -m agents.study", stderr=err)
+    finally:
+        os.chdir(old)
+    return code, err.getvalue()
+
+
+def _assert_one_error_line(code: int, err: str) -> None:
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("python -m agents.study: error: "), err
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SPECS))
+def test_malformed_spec_is_one_error_line(case: str, tmp_path: Path) -> None:
+    (tmp_path / "spec.yml").write_text(BAD_SPECS[case])
+    _assert_one_error_line(*_cli(["create", "s", "--spec", "spec.yml"], tmp_path))
+    assert not (tmp_path / "runs" / "studies.db").exists()  # refused before the storage is touched
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        "this is not a url",
+        "nosuchdb://x/y",
+        "postgresql+psycopg2://postgres@127.0.0.1:1/nowhere",  # nothing listens on port 1
+        "CORRUPT",
+    ],
+)
+@pytest.mark.parametrize("command", ["create", "work", "status", "report"])
+def test_corrupt_or_unreachable_storage_is_one_error_line(url: str, command: str, tmp_path: Path) -> None:
+    if url == "CORRUPT":
+        (tmp_path / "junk.db").write_bytes(b"this is not a sqlite database, " * 100)
+        url = f"sqlite:///{tmp_path / 'junk.db'}"
+    (tmp_path / "spec.yml").write_text(yaml.safe_dump(FAKE_SPEC))
+    extra = {"create": ["--spec", "spec.yml"], "report": ["--out", "out"]}.get(command, [])
+    _assert_one_error_line(*_cli([command, "s", "--storage", url, *extra], tmp_path))
+
+
+@pytest.mark.parametrize("command", ["work", "status", "report"])
+def test_missing_study_is_one_error_line(command: str, tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    _new_study(url)
+    extra = ["--out", "out"] if command == "report" else []
+    code, err = _cli([command, "nosuchstudy", "--storage", url, *extra], tmp_path)
+    _assert_one_error_line(code, err)
+    assert "no study 'nosuchstudy'" in err
+
+
+def test_module_entry_point_prints_one_error_line(tmp_path: Path) -> None:
+    (tmp_path / "spec.yml").write_text("seeds: [0]\nentries: [{name: a, algo: dqn}]\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "agents.study", "create", "s", "--spec", "spec.yml"],
+        cwd=tmp_path,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+    )
+    _assert_one_error_line(proc.returncode, proc.stderr)
+    assert "dqn" in proc.stderr
+
+
+# --- reliability ------------------------------------------------------------------------------------------------------
+
+
+def test_killed_worker_loses_nothing(storage_url: str, tmp_path: Path) -> None:
+    """SIGKILL a worker mid-trial; another worker fails the stale trial, runs its retry and completes the study:
+    every (entry, seed) completes exactly once, and the report counts each once."""
+    name = _new_study(storage_url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    doomed = _worker(name, storage_url, marks, STUDY_HANG="1")
+    deadline = time.monotonic() + WAIT_S
+    while not any(marks.iterdir()):
+        assert doomed.poll() is None, doomed.communicate()[0]
+        assert time.monotonic() < deadline, "the worker never started a trial"
+        time.sleep(0.05)
+    doomed.send_signal(signal.SIGKILL)
+    doomed.wait(timeout=WAIT_S)
+    killed_slot = next(marks.iterdir()).stem.replace("_s", "/s")
+
+    code, out = _finish(_worker(name, storage_url, marks))
+    assert code == 0, out
+    trials = _trials(name, storage_url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
+    failed = [t for t in trials if t.state.name == "FAIL"]
+    assert [t.user_attrs["slot"] for t in failed] == [killed_slot]
+    retry = [t for t in trials if t.system_attrs.get("failed_trial") == failed[0].number]
+    assert [t.state.name for t in retry] == ["COMPLETE"] and retry[0].params == failed[0].params
+    assert not [t for t in trials if t.state.name in ("RUNNING", "WAITING")]
+
+    final = final_by_slot(trials)
+    assert sorted(final) == ["alpha/s0", "alpha/s1", "beta/s0", "beta/s1"]
+    assert all(t.state.name == "COMPLETE" for t in final.values())
+    report(name, open_storage(storage_url), tmp_path / "report")
+    with open(tmp_path / "report" / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 5 and Counter(r["state"] for r in rows) == Counter({"COMPLETE": 4, "FAIL": 1})
+    text = (tmp_path / "report" / "report.md").read_text()
+    # each entry rests on its two seeds, the retried one counted once
+    assert "| alpha | sac | 2/2 |" in text and "| beta | td3 | 2/2 |" in text, text
+    assert "4 planned trials, 4 complete" in status(name, storage_url)
+
+
+def test_two_workers_share_a_study(storage_url: str, tmp_path: Path) -> None:
+    """Two workers at once on one storage (SQLite file or PostgreSQL): both run trials at the same time (a barrier in
+    the fake training), neither fails the other, every trial completes once."""
+    name = _new_study(storage_url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    workers = [_worker(name, storage_url, marks, STUDY_BARRIER="2") for _ in range(2)]
+    results = [_finish(w) for w in workers]
+    for code, out in results:
+        assert code == 0, out
+        assert "0 failed" in out, out
+    trials = _trials(name, storage_url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
+    assert not [t for t in trials if t.state.name == "FAIL"]
+    assert len({p.suffix for p in marks.iterdir()}) == 2, "both workers ran trials"
+
+
+def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks, STUDY_FAIL="alpha/s1"))
+    assert code == 1, out
+    trials = _trials(name, url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "beta/s0": 1, "beta/s1": 1})
+    assert [t.user_attrs["slot"] for t in trials if t.state.name == "FAIL"] == ["alpha/s1"]
+    text = status(name, url)
+    assert "3 complete" in text and "alpha" in text
+    report(name, open_storage(url), tmp_path / "report")
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "| alpha | sac | 1/2 |" in md  # the failed seed is counted as the worst run, not dropped
+
+
+# --- one real trial -----------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
+    """The real commands end to end: a 200-step SAC trial scored on the quick suite."""
+    pytest.importorskip("agents.scoring")
+    from agents.pretrained import load_pretrained
+
+    spec = {"timesteps": 200, "seeds": [0], "suite": "quick", "eval_freq": 100, "eval_episodes": 1,
+            "entries": [{"name": "sac", "algo": "sac", "hyperparams": {"learning_starts": 50}}]}  # fmt: skip
+    (tmp_path / "spec.yml").write_text(yaml.safe_dump(spec))
+
+    def run(*argv: str) -> str:
+        proc = subprocess.run(
+            [sys.executable, "-m", "agents.study", *argv], cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=600
+        )
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        return proc.stdout
+
+    run("create", "smoke", "--spec", "spec.yml")
+    run("work", "smoke", "--heartbeat", "5")
+    assert "1 complete" in run("status", "smoke")
+    run("report", "smoke", "--out", "report")
+    agent = load_pretrained("sac_s0", tmp_path / "runs" / "studies" / "smoke" / "agents")
+    assert agent.meta["timesteps"] == 200
+    (trial,) = _trials("smoke", f"sqlite:///{tmp_path / 'runs' / 'studies.db'}")
+    assert trial.state.name == "COMPLETE" and trial.user_attrs["entry"] == "sac" and trial.user_attrs["seed"] == 0
+    assert "acc_reduction" in trial.user_attrs and trial.user_attrs["learning_curve"]["wall_time_s"]
+    for f in ("results.csv", "report.md", "aggregates.png", "performance_profile.png", "learning_curves.png"):
+        assert (tmp_path / "report" / f).is_file()
