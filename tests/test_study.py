@@ -255,6 +255,16 @@ def test_module_entry_point_prints_one_error_line(tmp_path: Path) -> None:
 def test_killed_worker_loses_nothing(storage_url: str, tmp_path: Path) -> None:
     """SIGKILL a worker mid-trial; another worker fails the stale trial, runs its retry and completes the study:
     every (entry, seed) completes exactly once, and the report counts each once."""
+    _kill_mid_trial(storage_url, tmp_path, signal.SIGKILL)
+
+
+def test_interrupted_worker_puts_its_trial_back(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT): Optuna records the trial FAIL at once (no heartbeat to wait for); the worker has queued a
+    copy first, which the next worker completes."""
+    _kill_mid_trial(f"sqlite:///{tmp_path / 'runs' / 'studies.db'}", tmp_path, signal.SIGINT)
+
+
+def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> None:
     name = _new_study(storage_url)
     marks = tmp_path / "marks"
     marks.mkdir()
@@ -264,7 +274,7 @@ def test_killed_worker_loses_nothing(storage_url: str, tmp_path: Path) -> None:
         assert doomed.poll() is None, doomed.communicate()[0]
         assert time.monotonic() < deadline, "the worker never started a trial"
         time.sleep(0.05)
-    doomed.send_signal(signal.SIGKILL)
+    doomed.send_signal(sig)
     doomed.wait(timeout=WAIT_S)
     killed_slot = next(marks.iterdir()).stem.replace("_s", "/s")
 
@@ -274,7 +284,8 @@ def test_killed_worker_loses_nothing(storage_url: str, tmp_path: Path) -> None:
     assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
     failed = [t for t in trials if t.state.name == "FAIL"]
     assert [t.user_attrs["slot"] for t in failed] == [killed_slot]
-    retry = [t for t in trials if t.system_attrs.get("failed_trial") == failed[0].number]
+    key = "failed_trial" if sig == signal.SIGKILL else "requeued_from"
+    retry = [t for t in trials if {**t.system_attrs, **t.user_attrs}.get(key) == failed[0].number]
     assert [t.state.name for t in retry] == ["COMPLETE"] and retry[0].params == failed[0].params
     assert not [t for t in trials if t.state.name in ("RUNNING", "WAITING")]
 
