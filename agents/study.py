@@ -404,15 +404,17 @@ def _hours(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def projection(n_trials: int, per_trial_s: float, machines: int, workers_per_machine: int = 1) -> float:
-    """Wall time of ``n_trials`` trials of ``per_trial_s`` each on ``machines`` x ``workers_per_machine`` workers
-    (whole trials: the last round waits for its slowest)."""
-    return math.ceil(n_trials / (machines * workers_per_machine)) * per_trial_s
+def projection(trial_s: list[float], workers: int) -> float:
+    """Wall time of trials taking ``trial_s`` each on ``workers`` workers pulling from one queue: the work shared
+    out, but never less than the longest trial (a trial runs on one worker)."""
+    if not trial_s:
+        return 0.0
+    return max(sum(trial_s) / workers, max(trial_s))
 
 
 def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ...] = (1, 4, 32)) -> str:
-    """Trials by state and by entry, the mean time per trial, the time left at the current rate and the projected
-    wall time of the whole study on 1, 4 and 32 machines."""
+    """Trials by state and by entry, the mean time per trial (per entry: algorithms differ), the time left at the
+    current rate and the projected wall time of the whole study on 1, 4 and 32 machines with one worker each."""
     from optuna.trial import TrialState
 
     _quiet_optuna()
@@ -430,13 +432,16 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
     by_state: dict[str, int] = {}
     for t in queued:
         by_state[t.state.name] = by_state.get(t.state.name, 0) + 1
-    retried = sum(1 for t in queued if "failed_trial" in t.system_attrs)
+    retried = sum(1 for t in queued if "failed_trial" in t.system_attrs or "requeued_from" in t.user_attrs)
     state_text = ", ".join(f"{k} {v}" for k, v in sorted(by_state.items()))
-    lines.append(f"trials by state: {state_text}" + (f" ({retried} retries of dead workers' trials)" if retried else ""))
+    lines.append(f"trials by state: {state_text}" + (f" ({retried} retries of stopped workers' trials)" if retried else ""))
     if spare:
         lines.append(f"spare trials (no queued trial was left when a worker asked; ignored): {spare}")
-    header = f"{'entry':<24} {'complete':>8} {'running':>8} {'waiting':>8} {'failed':>8} {'of':>4}"
+    header = f"{'entry':<24} {'complete':>8} {'running':>8} {'waiting':>8} {'failed':>8} {'of':>4} {'time/trial':>10}"
     lines += ["", header]
+    all_durations = [d for t in queued if t.state == TrialState.COMPLETE and (d := _duration_s(t)) is not None]
+    overall = sum(all_durations) / len(all_durations) if all_durations else None
+    per_entry: dict[str, float | None] = {}
     for e in spec.entries:
         mine = [t for t in queued if t.user_attrs.get("entry") == e.name]
         slots = {s for s, en, _ in planned if en == e.name}
@@ -446,26 +451,36 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
         # a slot failed when its every attempt ended FAIL and none is left in the queue
         live = {t.user_attrs["slot"] for t in mine if t.state in (TrialState.RUNNING, TrialState.WAITING)}
         failed = len(slots - done_e - live)
-        lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4}")
-    durations = [d for t in queued if t.state == TrialState.COMPLETE and (d := _duration_s(t)) is not None]
+        durations = [d for t in mine if t.state == TrialState.COMPLETE and (d := _duration_s(t)) is not None]
+        per_entry[e.name] = sum(durations) / len(durations) if durations else None
+        shown = f"{per_entry[e.name]:.0f} s" if durations else "-"
+        lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4} {shown:>10}")
     lines.append("")
-    if not durations:
+    if overall is None:
         lines.append("mean time per trial: no trial has completed yet")
         return "\n".join(lines)
-    mean = sum(durations) / len(durations)
-    lines.append(f"mean time per trial: {mean:.0f} s over {len(durations)} complete trials (training + evaluation)")
+    lines.append(f"mean time per trial: {overall:.0f} s over {len(all_durations)} complete trials (training + evaluation)")
+    guessed = [e for e, v in per_entry.items() if v is None]
+    if guessed:
+        lines.append(f"(entries with no complete trial yet, counted at the mean: {', '.join(guessed)})")
+
+    def cost(entry: str) -> float:
+        value = per_entry.get(entry)
+        return overall if value is None else value
+
     running = by_state.get("RUNNING", 0)
-    left = sum(1 for s, _, _ in planned if s not in done)
-    if left == 0:
+    left = [cost(e) for s, e, _ in planned if s not in done]
+    if not left:
         lines.append("time left: none, the study is complete")
     elif running:
-        eta = _hours(projection(left, mean, running))
-        lines.append(f"time left at the current rate ({running} workers running): about {eta}")
+        eta = _hours(projection(left, running))
+        lines.append(f"time left at the current rate ({running} running trial{'s' if running > 1 else ''}): about {eta}")
     else:
-        lines.append(f"time left: {left} trials and no worker running (start one with: python -m agents.study work {name})")
+        lines.append(f"time left: {len(left)} trials and no worker running (start one with: python -m agents.study work {name})")
+    whole = [cost(e) for _, e, _ in planned]
     lines.append(
-        f"the whole study ({len(planned)} trials), one worker per machine: "
-        + ", ".join(f"{m} machine{'s' if m > 1 else ''} {_hours(projection(len(planned), mean, m))}" for m in machines)
+        f"the whole study ({len(planned)} trials, {_hours(sum(whole))} of work), one worker per machine: "
+        + ", ".join(f"{m} machine{'s' if m > 1 else ''} {_hours(projection(whole, m))}" for m in machines)
     )
     return "\n".join(lines)
 
@@ -507,6 +522,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    _quiet_optuna()
     if args.command == "create":
         if not args.spec.is_file():
             raise ValueError(f"no such spec file: {str(args.spec)!r}")
