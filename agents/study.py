@@ -331,6 +331,7 @@ def work(
         entry = spec.entry(trial.suggest_categorical("entry", entry_names))
         seed = trial.suggest_categorical("seed", list(spec.seeds))
         sampled = entry.search.suggest(trial, entry.name) if entry.search is not None else {}
+        trial.set_user_attr("heartbeat_s", heartbeat)
         trial.set_user_attr("host", host)
         trial.set_user_attr("pid", os.getpid())
         job = TrialJob(name, slot, entry, seed, spec, {**entry.hyperparams, **sampled}, directory)
@@ -374,6 +375,11 @@ def work(
 
     with storage_errors(url):
         while True:
+            live = study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))
+            # the grace period is each worker's own setting: never judge a trial by a shorter heartbeat than its
+            # worker's (a worker started with --heartbeat 5 must not fail the trials of one beating every 60 s)
+            beats = [int(t.user_attrs.get("heartbeat_s", heartbeat)) for t in live if t.state == TrialState.RUNNING]
+            storage.grace_period = 2 * max([heartbeat, *beats])
             optuna.storages.fail_stale_trials(study)  # a dead worker's trial: FAIL, and a copy back in the queue
             states = [t.state for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))]
             if TrialState.WAITING in states:

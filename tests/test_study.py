@@ -367,3 +367,31 @@ def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
     assert "acc_reduction" in trial.user_attrs and trial.user_attrs["learning_curve"]["wall_time_s"]
     for f in ("results.csv", "report.md", "aggregates.png", "performance_profile.png", "learning_curves.png"):
         assert (tmp_path / "report" / f).is_file()
+
+
+def test_a_short_heartbeat_does_not_fail_the_trials_of_a_slower_one(tmp_path: Path) -> None:
+    """The grace period is each worker's setting: a worker beating every second must not judge the trial of a live
+    worker beating every 30 s as stale after 2 s."""
+    url = f"sqlite:///{tmp_path / 'runs' / 'studies.db'}"
+    name = _new_study(url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    slow = _worker(name, url, marks, heartbeat=30, STUDY_HANG="1")
+    fast = None
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while not any(marks.iterdir()):
+            assert slow.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        fast = _worker(name, url, marks, heartbeat=1)
+        while len(_complete_slots(_trials(name, url))) < 3:  # the fast worker ran the other three trials
+            assert fast.poll() is None and time.monotonic() < deadline, fast.communicate()[0]
+            time.sleep(0.1)
+        time.sleep(4)  # the fast worker waits for the slow one's trial, looking for stale trials every second
+        running = [t for t in _trials(name, url) if t.state.name == "RUNNING"]
+        assert len(running) == 1 and not [t for t in _trials(name, url) if t.state.name == "FAIL"]
+    finally:
+        for proc in (slow, fast):
+            if proc is not None:
+                proc.kill()
+                proc.wait(timeout=WAIT_S)
