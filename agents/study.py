@@ -108,6 +108,20 @@ def _retry_callback() -> tuple[str, Any]:
         return "failed_trial_callback", RetryFailedTrialCallback(max_retry=MAX_RETRY)
 
 
+def _with_driver(url: str) -> str:
+    """A plain ``postgresql://`` URL with the PostgreSQL driver that is installed (SQLAlchemy's default is psycopg
+    from 2.1 on, psycopg2 before)."""
+    scheme, sep, rest = url.partition("://")
+    if not sep or scheme not in ("postgresql", "postgres"):
+        return url
+    import importlib.util
+
+    for module, dialect in (("psycopg", "postgresql+psycopg"), ("psycopg2", "postgresql+psycopg2")):
+        if importlib.util.find_spec(module) is not None:
+            return f"{dialect}://{rest}"
+    return url
+
+
 def open_storage(url: str | None = None, heartbeat: int | None = None) -> Any:
     """Optuna's ``RDBStorage`` on ``url`` (default: :func:`default_storage_url`); with ``heartbeat`` (s) the trials
     of this process send heartbeats and a trial silent for twice as long goes FAIL and is retried."""
@@ -129,7 +143,7 @@ def open_storage(url: str | None = None, heartbeat: int | None = None) -> Any:
         kwargs.update(heartbeat_interval=heartbeat, grace_period=2 * heartbeat, **{key: callback})
     with storage_errors(url), warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, **kwargs)
+        return optuna.storages.RDBStorage(_with_driver(url), engine_kwargs=engine_kwargs, **kwargs)
 
 
 def open_study(name: str, storage: Any) -> Any:

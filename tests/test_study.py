@@ -5,6 +5,7 @@ not the learning.  One smoke test trains and scores for real."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import os
@@ -86,7 +87,7 @@ def postgres_url() -> Iterator[str]:
     pg_ctl = [*prefix, str(bin_dir / "pg_ctl"), "-D", str(data)]
     subprocess.run([*pg_ctl, "-o", options, "-l", str(folder / "server.log"), "-w", "start"], check=True, capture_output=True)
     try:
-        yield f"postgresql+psycopg2://postgres@127.0.0.1:{port}/postgres"
+        yield f"postgresql://postgres@127.0.0.1:{port}/postgres"  # the driver agents.study picks
     finally:
         subprocess.run([*pg_ctl, "-m", "immediate", "-w", "stop"], capture_output=True)
         shutil.rmtree(folder, ignore_errors=True)
@@ -211,7 +212,7 @@ def test_malformed_spec_is_one_error_line(case: str, tmp_path: Path) -> None:
     [
         "this is not a url",
         "nosuchdb://x/y",
-        "postgresql+psycopg2://postgres@127.0.0.1:1/nowhere",  # nothing listens on port 1
+        "postgresql://postgres@127.0.0.1:1/nowhere",  # nothing listens on port 1
         "CORRUPT",
     ],
 )
@@ -341,7 +342,8 @@ def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> N
 
 @pytest.mark.slow
 def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
-    """The real commands end to end: a 200-step SAC trial scored on the quick suite."""
+    """The commands end to end (``agents.study.main``, in this process): a 200-step SAC trial scored on the quick
+    suite."""
     pytest.importorskip("agents.scoring")
     from agents.pretrained import load_pretrained
 
@@ -350,11 +352,11 @@ def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
     (tmp_path / "spec.yml").write_text(yaml.safe_dump(spec))
 
     def run(*argv: str) -> str:
-        proc = subprocess.run(
-            [sys.executable, "-m", "agents.study", *argv], cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=600
-        )
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-        return proc.stdout
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            code, err = _cli(list(argv), tmp_path)
+        assert code == 0, err
+        return out.getvalue()
 
     run("create", "smoke", "--spec", "spec.yml")
     run("work", "smoke", "--heartbeat", "5")
