@@ -13,10 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("gc_env", "baselines", "agents", "experiments")
 #: known upward imports, each with why it is there and where it should go (a new one fails the test)
-KNOWN = {
-    ("gc_env/residual.py", "baselines"): "the residual env runs the paper's controller as its base (a lazy import); "
-    "the residual env belongs a layer above baselines",
-}
+KNOWN: dict[tuple[str, str], str] = {}
 
 
 def _is_main_block(node: ast.AST) -> bool:
