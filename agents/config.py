@@ -13,12 +13,15 @@ from gc_env.suites import SUITE_SEEDS
 __all__ = [
     "ALGOS",
     "BASE_ENV_ID",
+    "DEFAULT_ENV_KWARGS",
+    "DEFAULT_TRAINING",
     "EVAL_SEED",
     "HYPERPARAMS_DIR",
     "RESIDUAL_ENV_ID",
     "TEST_SEED",
     "TRAIN_ENV_KWARGS",
     "VALIDATION_SEED",
+    "default_env_kwargs",
     "load_hyperparams",
     "parse_policy_kwargs",
 ]
@@ -31,6 +34,31 @@ BASE_ENV_ID = "gc_env/GravityCompensation-v0"
 
 #: training draws randomised plants and random robot motion with rests (the env's default scenario)
 TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
+
+#: the recommended residual env (``python -m agents.train`` with no ``--env-kwargs``): the paper's controller with
+#: the breakaway kick as the base, a 0.03 N m residual through a 5 ms low-pass, the reward's acceleration scale at
+#: 0.25 m/s^2 and training motion rich in slow ramps (see the README's results for what each part buys)
+DEFAULT_ENV_KWARGS: dict[str, Any] = {
+    "randomize": True,
+    "base": "pi_fuzzy_kick",
+    "smoothness": 0.1,
+    "residual_torque": 0.03,
+    "residual_time_constant": 0.005,
+    "reward_weights": {"velocity": 0.1, "position": 0.02, "acceleration_scale": 0.25},
+    "scenario": {"random": {"weights": [0.3, 0.2, 0.5], "ramp_period": [0.4, 4.0]}},
+}
+
+#: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each), early stop
+#: after ``stop_after`` evaluations without a new best (0: never), and which model ``--save-as`` keeps
+DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 5000, "eval_episodes": 5, "stop_after": 0, "keep": "final"}
+
+
+def default_env_kwargs(env_id: str) -> dict[str, Any]:
+    """The env keyword arguments ``agents.train`` uses without ``--env-kwargs`` (a fresh copy)."""
+    import copy
+
+    return copy.deepcopy(DEFAULT_ENV_KWARGS if env_id == RESIDUAL_ENV_ID else TRAIN_ENV_KWARGS)
+
 
 #: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the validation suite
 #: (every choice) VALIDATION_SEED + ..., the test suite (reports only) TEST_SEED + ... (``gc_env.suites``): disjoint.
@@ -68,8 +96,9 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[s
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {list(ALGOS)}")
     path = path or HYPERPARAMS_DIR / f"{algo}.yml"
-    if not path.exists():
-        raise FileNotFoundError(f"no hyperparameter file {path}")
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml")))
+        raise FileNotFoundError(f"no hyperparameter file {path} (in {HYPERPARAMS_DIR}: {known})")
     with open(path) as fh:
         table = yaml.safe_load(fh)
     if env_id not in table:
