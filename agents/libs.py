@@ -18,7 +18,7 @@ __all__ = ["LIBS", "actor_state_dict", "model_class", "prepare"]
 
 LIBS = ("sb3", "sbx")
 #: algorithms of each library that agents.train runs
-LIB_ALGOS = {"sb3": ("sac", "td3", "ppo"), "sbx": ("sac", "td3")}
+LIB_ALGOS = {"sb3": ("sac", "td3", "ppo", "tqc", "crossq"), "sbx": ("sac", "td3")}
 #: SB3 hyperparameters that SBX does not implement (gSDE): dropped, and the run's metadata says so
 SBX_UNSUPPORTED = ("use_sde", "sde_sample_freq", "use_sde_at_warmup")
 
@@ -35,7 +35,11 @@ def model_class(lib: str, algo: str) -> type:
         raise ValueError(f"--lib {lib!r} is not one of {list(LIBS)}")
     if algo not in LIB_ALGOS[lib]:
         raise ValueError(f"--algo {algo!r} is not available with --lib {lib} (available: {list(LIB_ALGOS[lib])})")
-    if lib == "sb3":
+    if lib == "sb3":  # with sb3-contrib's TQC and CrossQ
+        if algo in ("tqc", "crossq"):
+            import sb3_contrib
+
+            return {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}[algo]
         import stable_baselines3 as sb3
 
         return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]

@@ -53,7 +53,7 @@ KEEP = ("best", "final")
 @dataclass
 class Args:
     algo: str = "sac"
-    """one of sac, td3, ppo"""
+    """one of sac, td3, ppo (Stable-Baselines3), tqc, crossq (sb3-contrib); with --lib sbx: sac, td3"""
     lib: str = "sb3"
     """sb3 (Stable-Baselines3, torch) or sbx (SBX, JAX: the extra pip install -e ".[jax]"; sac and td3)"""
     seed: int = 0
@@ -282,6 +282,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     )
     from stable_baselines3.common.env_util import make_vec_env
 
+    from .callbacks import WallClock
     from .libs import prepare
     from .vec_env import CapTerminalPenalty, make_native_vec_env
 
@@ -307,6 +308,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     callbacks = list(callbacks or [])
     eval_env = None
+    wall_clock = WallClock()
     if args.eval_freq > 0:
         eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
         eval_env = make_vec_env(
@@ -314,7 +316,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         )
         if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
             eval_env = CapTerminalPenalty(eval_env, env.cap)
-        stop = StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1) if args.stop_after > 0 else None
+        after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
+        if args.stop_after > 0:
+            after_eval.append(StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1))
         callbacks.append(
             EvalCallback(
                 eval_env,
@@ -324,7 +328,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
                 best_model_save_path=str(run_dir / "best"),
                 deterministic=True,
                 verbose=0,
-                callback_after_eval=stop,
+                callback_after_eval=CallbackList(after_eval),
             )
         )
     if args.checkpoint_freq > 0:
@@ -371,6 +375,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         meta["learning_curve"] = {
             "timesteps": data["timesteps"].tolist(),
             "mean_reward": data["results"].mean(axis=1).round(3).tolist(),
+            "wall_time_s": wall_clock.wall_time_s,
         }
     if args.save_as:
         from agents.pretrained import save_pretrained

@@ -236,7 +236,7 @@ def test_train_bench_times_to_the_first_winning_check(monkeypatch: pytest.Monkey
     result = train_bench.race("tiny", seed=0, check_freq=32, max_steps=200)
     assert calls == ["validation", "validation"]
     assert result.beaten and result.steps == 64 and [c["steps"] for c in result.checks] == [32, 64]
-    assert 0 < result.checks[0]["train_s"] <= result.checks[1]["train_s"] == result.train_s
+    assert 0 <= result.checks[0]["train_s"] <= result.checks[1]["train_s"] == result.train_s  # rounded to 0.1 s
     assert "| tiny | 0 | yes |" in train_bench.report([result])
 
 

@@ -1,0 +1,580 @@
+"""Agent studies: algorithms x seeds (and hyperparameter searches) as trials of an Optuna study on an RDB storage.
+
+    python -m agents.study create algorithms --spec agents/studies/algorithms.yml
+    python -m agents.study work algorithms        # on each machine, as many at once as there are cores to spare
+    python -m agents.study status algorithms
+    python -m agents.study report algorithms --out results/studies/algorithms
+
+The storage is a SQLite file (``runs/studies.db`` under the current directory) unless ``--storage`` gives a database
+URL (``postgresql://user:password@host/db`` for a cluster: every machine runs the same ``work`` command against it).
+``create`` puts one WAITING trial per (entry, seed) in the study's queue (``Study.enqueue_trial``), plus ``n_trials``
+for every entry with a ``search:`` section, whose hyperparameters Optuna's sampler (TPE) draws when a worker starts
+the trial.  ``work`` runs Optuna's own loop (``Study.optimize``) one trial at a time while the queue holds any: it
+trains (``agents.train.train``), saves the agent in the shipped format under ``runs/studies/<name>/agents/``,
+evaluates it on the spec's suite and stores every metric, the entry, the seed and the learning curve as the trial's
+user attributes.  A worker's heartbeat keeps its trial RUNNING; when a worker dies, the next worker to look fails the
+trial and Optuna's retry callback queues a copy with the same parameters, so nothing is lost and each (entry, seed)
+completes once.  See docs/studies.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from agents.study_spec import SUITES, Entry, Search, StudySpec, load_spec, parse_spec
+
+__all__ = [
+    "PRIMARY",
+    "SUITES",
+    "Entry",
+    "Evaluation",
+    "Search",
+    "StudySpec",
+    "TrainedAgent",
+    "TrialJob",
+    "create",
+    "default_storage_url",
+    "load_spec",
+    "main",
+    "open_storage",
+    "open_study",
+    "parse_spec",
+    "score_agent",
+    "status",
+    "train_job",
+    "work",
+]
+
+#: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
+PRIMARY = "acc_reduction"
+#: trials a dead worker's trial is retried before it stays FAIL
+MAX_RETRY = 3
+DEFAULT_HEARTBEAT_S = 60
+
+
+# --- the storage --------------------------------------------------------------------------------------------------
+
+
+def default_storage_url() -> str:
+    """``sqlite:///<current directory>/runs/studies.db``."""
+    return f"sqlite:///{Path.cwd() / 'runs' / 'studies.db'}"
+
+
+def _safe_url(url: str) -> str:
+    """The URL without its password (for messages)."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # an unparsable URL has no password we can find
+        return url
+
+
+@contextmanager
+def storage_errors(url: str) -> Iterator[None]:
+    """Database errors (unreachable server, corrupt file, bad URL, missing driver) as one ``ValueError`` line."""
+    import sqlalchemy.exc
+
+    try:
+        yield
+    except sqlalchemy.exc.SQLAlchemyError as exc:
+        reason = getattr(exc, "orig", None) or exc
+        raise ValueError(f"storage {_safe_url(url)}: {type(reason).__name__}: {reason}") from exc
+    except ImportError as exc:
+        raise ValueError(f"storage {_safe_url(url)} needs a database driver that is not installed: {exc}") from exc
+
+
+def _retry_callback() -> tuple[str, Any]:
+    """Optuna's callback that queues a copy of a heartbeat-stale trial (renamed in Optuna 5)."""
+    try:
+        from optuna.storages import RetryHeartbeatStaleTrialCallback
+
+        return "heartbeat_stale_trial_callback", RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
+    except ImportError:  # Optuna 4
+        from optuna.storages import RetryFailedTrialCallback
+
+        return "failed_trial_callback", RetryFailedTrialCallback(max_retry=MAX_RETRY)
+
+
+def _with_driver(url: str) -> str:
+    """A plain ``postgresql://`` URL with the PostgreSQL driver that is installed (SQLAlchemy's default is psycopg
+    from 2.1 on, psycopg2 before)."""
+    scheme, sep, rest = url.partition("://")
+    if not sep or scheme not in ("postgresql", "postgres"):
+        return url
+    import importlib.util
+
+    for module, dialect in (("psycopg", "postgresql+psycopg"), ("psycopg2", "postgresql+psycopg2")):
+        if importlib.util.find_spec(module) is not None:
+            return f"{dialect}://{rest}"
+    return url
+
+
+def open_storage(url: str | None = None, heartbeat: int | None = None) -> Any:
+    """Optuna's ``RDBStorage`` on ``url`` (default: :func:`default_storage_url`); with ``heartbeat`` (s) the trials
+    of this process send heartbeats and a trial silent for twice as long goes FAIL and is retried."""
+    import optuna
+
+    url = url or default_storage_url()
+    kwargs: dict[str, Any] = {}
+    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
+    if url.startswith("sqlite:///") and url != "sqlite:///:memory:":
+        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+        # wait for a writer instead of failing: several workers share the file (see docs/studies.md)
+        engine_kwargs["connect_args"] = {"timeout": 60}
+    elif url.startswith(("postgresql", "mysql")):
+        engine_kwargs["connect_args"] = {"connect_timeout": 10}
+    if heartbeat is not None:
+        if heartbeat < 1:
+            raise ValueError(f"--heartbeat {heartbeat} must be at least 1 s")
+        key, callback = _retry_callback()
+        kwargs.update(heartbeat_interval=heartbeat, grace_period=2 * heartbeat, **{key: callback})
+    with storage_errors(url), warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.storages.RDBStorage(_with_driver(url), engine_kwargs=engine_kwargs, **kwargs)
+
+
+def open_study(name: str, storage: Any) -> Any:
+    """The existing study ``name`` (``ValueError`` if the storage has none)."""
+    import optuna
+
+    try:
+        return optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        known = ", ".join(s.study_name for s in optuna.get_all_study_summaries(storage)) or "none"
+        raise ValueError(f"no study {name!r} in {_safe_url(storage.url)} (studies there: {known}); make it with create") from None
+
+
+def spec_of(study: Any) -> StudySpec:
+    return parse_spec(study.user_attrs["spec"])
+
+
+def create(name: str, spec: StudySpec, storage: Any) -> Any:
+    """A new study ``name`` with every planned trial in its queue."""
+    import optuna
+
+    if not name or not all(c.isalnum() or c in "_-" for c in name):
+        raise ValueError(f"study name {name!r} must be a plain word (letters, digits, _ and -)")
+    try:
+        study = optuna.create_study(study_name=name, storage=storage, direction="maximize")
+    except optuna.exceptions.DuplicatedStudyError:
+        raise ValueError(
+            f"study {name!r} exists in {_safe_url(storage.url)}; pick another name or delete it "
+            f"(optuna delete-study --study-name {name} --storage URL)"
+        ) from None
+    study.set_user_attr("spec", spec.to_dict())
+    for slot, entry, seed in spec.slots():
+        study.enqueue_trial({"entry": entry, "seed": seed}, user_attrs={"slot": slot, "entry": entry, "seed": seed})
+    return study
+
+
+# --- one trial ------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """What a trainer needs for one trial."""
+
+    study: str
+    slot: str
+    entry: Entry
+    seed: int
+    spec: StudySpec
+    hyperparams: dict[str, Any]
+    """the entry's overrides and the sampled values of a search"""
+    directory: Path
+    """the study's folder: agents/ (shipped format) and runs/ (agents.train's run directories)"""
+
+    @property
+    def agent_name(self) -> str:
+        return self.slot.replace("/", "_")
+
+
+@dataclass
+class TrainedAgent:
+    """A trainer's result: the agent to evaluate (``predict`` and ``make_env``) and what to record of the run."""
+
+    agent: Any
+    name: str
+    files: Path | None = None
+    wall_time_s: float | None = None
+    learning_curve: dict[str, list[float]] | None = None
+    run_dir: Path | None = None
+
+
+Trainer = Callable[[TrialJob], TrainedAgent]
+
+
+def _model_class(algo: str) -> Any:
+    if algo in ("tqc", "crossq"):
+        import sb3_contrib
+
+        return {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}[algo]
+    import stable_baselines3 as sb3
+
+    return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+
+
+def train_job(job: TrialJob) -> TrainedAgent:
+    """Train with ``agents.train.train``, save the agent in the shipped format in ``<study dir>/agents/`` and load it
+    back as the agent to evaluate (so the evaluation sees exactly the shipped files)."""
+    from agents.pretrained import load_pretrained, save_pretrained
+    from agents.train import Args, train
+
+    available = {f.name for f in fields(Args)}
+    defaults = Args()
+    entry = job.entry
+    agents_dir = job.directory / "agents"
+    kwargs: dict[str, Any] = {
+        "algo": entry.algo or defaults.algo,
+        "seed": job.seed,
+        "timesteps": job.spec.timesteps if job.spec.timesteps is not None else defaults.timesteps,
+        "env": entry.env or defaults.env,
+        "env_kwargs": dict(entry.env_kwargs) if entry.env_kwargs is not None else defaults.env_kwargs,
+        "eval_freq": job.spec.eval_freq,
+        "eval_episodes": job.spec.eval_episodes,
+        "run_root": str((job.directory / "runs").resolve()),
+        "progress": False,
+        "hyperparams": dict(job.hyperparams),
+    }
+    if entry.lib is not None:
+        if "lib" in available:
+            kwargs["lib"] = entry.lib
+        elif entry.lib != "sb3":
+            raise ValueError(f"entry {entry.name}: lib={entry.lib!r} needs an agents.train with --lib")
+    saves_itself = "save_dir" in available  # agents.train writes the shipped format where it is told
+    if saves_itself:
+        kwargs.update(save_as=job.agent_name, save_dir=str(agents_dir.resolve()))
+        if "force" in available:
+            kwargs["force"] = True  # a retried trial rewrites its own agent
+    run_dir = Path(train(Args(**kwargs)))
+    meta = json.loads((run_dir / "meta.json").read_text())
+    if not saves_itself:
+        model = _model_class(kwargs["algo"]).load(run_dir / "model.zip", device="cpu")
+        save_pretrained(model, job.agent_name, meta, agents_dir)
+    agent = load_pretrained(job.agent_name, agents_dir)
+    return TrainedAgent(agent, job.agent_name, agents_dir, meta.get("wall_time_s"), meta.get("learning_curve"), run_dir)
+
+
+@dataclass
+class Evaluation:
+    """An agent scored on a suite: ``metrics``, flat floats (the primary :data:`PRIMARY` among them), and per case
+    (``"<plant> | <case>"``) the agent's and the paper controller's reductions, the tasks of the report's
+    aggregates (``acc_reduction`` on the acceleration cases, ``friction_reduction`` on the ramps)."""
+
+    metrics: dict[str, float]
+    cases: dict[str, dict[str, float]] = field(default_factory=dict)
+    paper_cases: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+Evaluate = Callable[[Any, str], Evaluation]
+
+
+def _case_scores(rows: list[dict[str, Any]], controller: str) -> dict[str, dict[str, float]]:
+    out: dict[str, dict[str, float]] = {}
+    for r in rows:
+        if r["controller"] != controller:
+            continue
+        values = {k: float(r[k]) for k in ("acc_reduction", "friction_reduction") if r.get(k) is not None and math.isfinite(r[k])}
+        if values:
+            out[f"{r['plant']} | {r['case']}"] = values
+    return out
+
+
+def score_agent(agent: Any, suite: str) -> Evaluation:
+    """``agents.scoring.score``: its flat ``metrics`` (every one becomes a user attribute of the trial) and the
+    per-case reductions of the agent and of the paper's controller."""
+    from agents.scoring import PAPER, score
+
+    result = score(agent, suite=suite, name="agent")
+    return Evaluation(dict(result.metrics), _case_scores(result.rows, "agent"), _case_scores(result.rows, PAPER))
+
+
+# --- workers --------------------------------------------------------------------------------------------------------
+
+
+def _quiet_optuna() -> None:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # keep Optuna's warnings (a failed trial's traceback)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+
+def work(
+    name: str,
+    storage_url: str | None = None,
+    *,
+    heartbeat: int = DEFAULT_HEARTBEAT_S,
+    directory: Path | None = None,
+    trainer: Trainer = train_job,
+    evaluate: Evaluate = score_agent,
+    log: Callable[[str], None] = print,
+) -> dict[str, int]:
+    """Pull the study's trials until its queue is empty and no other worker's trial is running (a running trial may
+    still die and come back to the queue).  Returns how many trials this worker completed and failed."""
+    import optuna
+    from optuna.trial import TrialState
+
+    _quiet_optuna()
+    url = storage_url or default_storage_url()
+    storage = open_storage(url, heartbeat=heartbeat)
+    with storage_errors(url):
+        study = open_study(name, storage)
+    spec = spec_of(study)
+    entry_names = [e.name for e in spec.entries]
+    directory = Path(directory) if directory is not None else Path.cwd() / "runs" / "studies" / name
+    host = socket.gethostname()
+    counts = {"complete": 0, "failed": 0}
+
+    def objective(trial: optuna.Trial) -> float:
+        slot = trial.user_attrs.get("slot")
+        if slot is None:  # another worker took the last queued trial between our look and our ask
+            raise optuna.TrialPruned("no queued trial was left (a spare trial, ignored by status and report)")
+        entry = spec.entry(trial.suggest_categorical("entry", entry_names))
+        seed = trial.suggest_categorical("seed", list(spec.seeds))
+        sampled = entry.search.suggest(trial, entry.name) if entry.search is not None else {}
+        trial.set_user_attr("heartbeat_s", heartbeat)
+        trial.set_user_attr("host", host)
+        trial.set_user_attr("pid", os.getpid())
+        job = TrialJob(name, slot, entry, seed, spec, {**entry.hyperparams, **sampled}, directory)
+        log(f"trial {trial.number} {slot}: training on {host} (pid {os.getpid()})")
+        t0 = time.perf_counter()
+        try:
+            trained = trainer(job)
+            t1 = time.perf_counter()
+            evaluation = evaluate(trained.agent, spec.suite)
+        except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
+            again = {"slot": slot, "entry": entry.name, "seed": seed, "requeued_from": trial.number}
+            study.enqueue_trial(dict(trial.params), user_attrs=again)
+            raise
+        t2 = time.perf_counter()
+        metrics = evaluation.metrics
+        if PRIMARY not in metrics:
+            raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(metrics)})")
+        trial.set_user_attr("metrics", {k: float(v) for k, v in metrics.items()})
+        for key, value in metrics.items():
+            trial.set_user_attr(key, float(value))
+        trial.set_user_attr("cases", evaluation.cases)
+        trial.set_user_attr("paper_cases", evaluation.paper_cases)
+        trial.set_user_attr("agent", trained.name)
+        trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
+        trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
+        trial.set_user_attr("hyperparams", job.hyperparams)
+        trial.set_user_attr("learning_curve", trained.learning_curve)
+        trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(t1 - t0, 2))
+        trial.set_user_attr("eval_wall_time_s", round(t2 - t1, 2))
+        value = float(metrics[PRIMARY])
+        log(f"trial {trial.number} {slot}: {PRIMARY} {value:.4f} (train {t1 - t0:.0f} s, evaluate {t2 - t1:.0f} s)")
+        return value
+
+    def tally(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        if trial.user_attrs.get("slot") is None:
+            return
+        if trial.state == TrialState.COMPLETE:
+            counts["complete"] += 1
+        elif trial.state == TrialState.FAIL:
+            counts["failed"] += 1
+
+    with storage_errors(url):
+        while True:
+            live = study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))
+            # the grace period is each worker's own setting: never judge a trial by a shorter heartbeat than its
+            # worker's (a worker started with --heartbeat 5 must not fail the trials of one beating every 60 s)
+            beats = [int(t.user_attrs.get("heartbeat_s", heartbeat)) for t in live if t.state == TrialState.RUNNING]
+            storage.grace_period = 2 * max([heartbeat, *beats])
+            optuna.storages.fail_stale_trials(study)  # a dead worker's trial: FAIL, and a copy back in the queue
+            states = [t.state for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))]
+            if TrialState.WAITING in states:
+                # catch: a trial that raises is recorded FAIL (with Optuna's traceback warning) and the worker goes on
+                study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[tally], gc_after_trial=True)
+            elif TrialState.RUNNING in states:
+                time.sleep(heartbeat)  # another worker's trial: wait until it completes or goes stale
+            else:
+                break
+    log(f"worker done: {counts['complete']} trials completed, {counts['failed']} failed")
+    return counts
+
+
+# --- status ---------------------------------------------------------------------------------------------------------
+
+
+def _duration_s(trial: Any) -> float | None:
+    if trial.datetime_start is None or trial.datetime_complete is None:
+        return None
+    return (trial.datetime_complete - trial.datetime_start).total_seconds()
+
+
+def _hours(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def projection(trial_s: list[float], workers: int) -> float:
+    """Wall time of trials taking ``trial_s`` each on ``workers`` workers pulling from one queue: the work shared
+    out, but never less than the longest trial (a trial runs on one worker)."""
+    if not trial_s:
+        return 0.0
+    return max(sum(trial_s) / workers, max(trial_s))
+
+
+def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ...] = (1, 4, 32)) -> str:
+    """Trials by state and by entry, the mean time per trial (per entry: algorithms differ), the time left at the
+    current rate and the projected wall time of the whole study on 1, 4 and 32 machines with one worker each."""
+    from optuna.trial import TrialState
+
+    _quiet_optuna()
+    url = storage_url or default_storage_url()
+    storage = open_storage(url)
+    with storage_errors(url):
+        study = open_study(name, storage)
+        trials = study.get_trials(deepcopy=False)
+    spec = spec_of(study)
+    planned = spec.slots()
+    queued = [t for t in trials if t.user_attrs.get("slot") is not None]
+    spare = len(trials) - len(queued)
+    done = {t.user_attrs["slot"] for t in queued if t.state == TrialState.COMPLETE}
+    lines = [f"study {name} on {_safe_url(url)}: {len(planned)} planned trials, {len(done)} complete"]
+    by_state: dict[str, int] = {}
+    for t in queued:
+        by_state[t.state.name] = by_state.get(t.state.name, 0) + 1
+    retried = sum(1 for t in queued if "failed_trial" in t.system_attrs or "requeued_from" in t.user_attrs)
+    state_text = ", ".join(f"{k} {v}" for k, v in sorted(by_state.items()))
+    lines.append(f"trials by state: {state_text}" + (f" ({retried} retries of stopped workers' trials)" if retried else ""))
+    if spare:
+        lines.append(f"spare trials (no queued trial was left when a worker asked; ignored): {spare}")
+    header = f"{'entry':<24} {'complete':>8} {'running':>8} {'waiting':>8} {'failed':>8} {'of':>4} {'time/trial':>10}"
+    lines += ["", header]
+    all_durations = [d for t in queued if t.state == TrialState.COMPLETE and (d := _duration_s(t)) is not None]
+    overall = sum(all_durations) / len(all_durations) if all_durations else None
+    per_entry: dict[str, float | None] = {}
+    for e in spec.entries:
+        mine = [t for t in queued if t.user_attrs.get("entry") == e.name]
+        slots = {s for s, en, _ in planned if en == e.name}
+        done_e = {t.user_attrs["slot"] for t in mine if t.state == TrialState.COMPLETE}
+        running = sum(t.state == TrialState.RUNNING for t in mine)
+        waiting = sum(t.state == TrialState.WAITING for t in mine)
+        # a slot failed when its every attempt ended FAIL and none is left in the queue
+        live = {t.user_attrs["slot"] for t in mine if t.state in (TrialState.RUNNING, TrialState.WAITING)}
+        failed = len(slots - done_e - live)
+        durations = [d for t in mine if t.state == TrialState.COMPLETE and (d := _duration_s(t)) is not None]
+        per_entry[e.name] = sum(durations) / len(durations) if durations else None
+        shown = f"{per_entry[e.name]:.0f} s" if durations else "-"
+        lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4} {shown:>10}")
+    lines.append("")
+    if overall is None:
+        lines.append("mean time per trial: no trial has completed yet")
+        return "\n".join(lines)
+    lines.append(f"mean time per trial: {overall:.0f} s over {len(all_durations)} complete trials (training + evaluation)")
+    guessed = [e for e, v in per_entry.items() if v is None]
+    if guessed:
+        lines.append(f"(entries with no complete trial yet, counted at the mean: {', '.join(guessed)})")
+
+    def cost(entry: str) -> float:
+        value = per_entry.get(entry)
+        return overall if value is None else value
+
+    running = by_state.get("RUNNING", 0)
+    left = [cost(e) for s, e, _ in planned if s not in done]
+    if not left:
+        lines.append("time left: none, the study is complete")
+    elif running:
+        eta = _hours(projection(left, running))
+        lines.append(f"time left at the current rate ({running} running trial{'s' if running > 1 else ''}): about {eta}")
+    else:
+        lines.append(f"time left: {len(left)} trials and no worker running (start one with: python -m agents.study work {name})")
+    whole = [cost(e) for _, e, _ in planned]
+    lines.append(
+        f"the whole study ({len(planned)} trials, {_hours(sum(whole))} of work), one worker per machine: "
+        + ", ".join(f"{m} machine{'s' if m > 1 else ''} {_hours(projection(whole, m))}" for m in machines)
+    )
+    return "\n".join(lines)
+
+
+# --- command line ---------------------------------------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m agents.study", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    storage_help = "database URL (default: sqlite:///runs/studies.db under the current directory)"
+
+    p = sub.add_parser("create", help="create a study from a YAML spec and queue its trials")
+    p.add_argument("name", help="study name (letters, digits, _ and -)")
+    p.add_argument("--spec", type=Path, required=True, help="the study's YAML spec (e.g. agents/studies/algorithms.yml)")
+    p.add_argument("--storage", default=None, help=storage_help)
+
+    p = sub.add_parser("work", help="pull and run the study's trials until none is left")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+    p.add_argument(
+        "--heartbeat",
+        type=int,
+        default=DEFAULT_HEARTBEAT_S,
+        help=f"seconds between heartbeats; a trial silent for twice as long is retried (default {DEFAULT_HEARTBEAT_S})",
+    )
+    p.add_argument("--dir", type=Path, default=None, help="the study's folder for agents and runs (default runs/studies/NAME)")
+
+    p = sub.add_parser("status", help="trials by state and entry, time per trial and time left")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+
+    p = sub.add_parser("report", help="results.csv, report.md and figures, aggregated over seeds (rliable)")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    _quiet_optuna()
+    if args.command == "create":
+        if not args.spec.is_file():
+            raise ValueError(f"no such spec file: {str(args.spec)!r}")
+        spec = load_spec(args.spec)
+        url = args.storage or default_storage_url()
+        storage = open_storage(url)
+        with storage_errors(url):
+            create(args.name, spec, storage)
+        print(
+            f"created study {args.name} in {_safe_url(url)}: {len(spec.slots())} trials queued "
+            f"({len(spec.entries)} entries, seeds {list(spec.seeds)}, suite {spec.suite}); "
+            f"run workers with: python -m agents.study work {args.name}"
+            + (f" --storage '{_safe_url(url)}'" if args.storage else "")
+        )
+        return 0
+    if args.command == "work":
+        if args.heartbeat < 1:
+            raise ValueError(f"--heartbeat {args.heartbeat} must be at least 1 s")
+        counts = work(args.name, args.storage, heartbeat=args.heartbeat, directory=args.dir)
+        return 1 if counts["failed"] else 0
+    if args.command == "status":
+        print(status(args.name, args.storage))
+        return 0
+    from agents.study_report import report
+
+    url = args.storage or default_storage_url()
+    for path in report(args.name, open_storage(url), args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    from experiments.cli import run_cli
+
+    sys.exit(run_cli(main))
