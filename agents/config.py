@@ -49,8 +49,9 @@ DEFAULT_ENV_KWARGS: dict[str, Any] = {
 }
 
 #: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each), early stop
-#: after ``stop_after`` evaluations without a new best (0: never), and which model ``--save-as`` keeps
-DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 5000, "eval_episodes": 5, "stop_after": 0, "keep": "final"}
+#: after ``stop_after`` evaluations without a new best (0: never; the budget is fixed and short), and which model
+#: ``--save-as`` keeps: the EvalCallback's best, chosen on its own seeds (EVAL_SEED + k), never on a suite
+DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 8000, "eval_episodes": 5, "stop_after": 0, "keep": "best"}
 
 
 def default_env_kwargs(env_id: str) -> dict[str, Any]:

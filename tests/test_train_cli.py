@@ -18,8 +18,8 @@ from agents.pretrained import PRETRAINED_DIR, available, check_agent_name, load_
 from agents.train import main, parse_args
 from experiments.cli import USAGE_ERROR, run_cli
 
-#: the smallest run: no gradient step (64 < learning_starts), no evaluation, no checkpoint
-TINY = ["--timesteps", "64", "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress"]
+#: the smallest run: no gradient step (64 < learning_starts), no evaluation (so the final model is kept), no checkpoint
+TINY = ["--timesteps", "64", "--eval-freq", "0", "--keep", "final", "--checkpoint-freq", "0", "--no-progress"]
 
 
 def run(argv: list[str]) -> tuple[int, str]:

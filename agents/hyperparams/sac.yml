@@ -2,9 +2,15 @@
 #   --env gc_env/ResidualGravityCompensation-v0 --gym-packages gc_env --conf-file agents/hyperparams/sac.yml
 #   --env-kwargs randomize:True)
 gc_env/ResidualGravityCompensation-v0:
-  # a residual starts from the base controller: gSDE exploration from a near-zero policy (also during warm-up)
-  # instead of uniform random torques, which ring the cable and fill the buffer with useless chatter
-  n_timesteps: !!float 6e4
+  # the recommended configuration (issue 16; the agents shipped before it used sac_v1.yml): four rigs on the native
+  # vector env feed one gradient step per vector step (4 transitions per update: more plants and motions for the
+  # same compute), 12 000 updates, and a terminated step's reward capped at -1/(1 - gamma) during training
+  # (agents.vec_env.CapTerminalPenalty).  A residual starts from the base controller: gSDE exploration from a
+  # near-zero policy (also during warm-up) instead of uniform random torques, which ring the cable and fill the
+  # buffer with useless chatter.
+  n_timesteps: 48000
+  n_envs: 4
+  terminal_penalty_cap: 50
   policy: 'MlpPolicy'
   learning_rate: !!float 3e-4
   buffer_size: 100000
