@@ -355,6 +355,7 @@ def work(
             trained = trainer(job)
             t1 = time.perf_counter()
             evaluation = evaluate(trained.agent, spec.suite)
+            reported = evaluate(trained.agent, spec.report_suite) if spec.report_suite else None
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
             again = {"slot": slot, "entry": entry.name, "seed": seed, "requeued_from": trial.number}
             study.enqueue_trial(dict(trial.params), user_attrs=again)
@@ -368,6 +369,11 @@ def work(
             trial.set_user_attr(key, float(value))
         trial.set_user_attr("cases", evaluation.cases)
         trial.set_user_attr("paper_cases", evaluation.paper_cases)
+        if reported is not None:  # the report suite's scores, kept apart: nothing chooses on them
+            prefix = f"{spec.report_suite}:"
+            trial.set_user_attr(prefix + "metrics", {k: float(v) for k, v in reported.metrics.items()})
+            trial.set_user_attr(prefix + "cases", reported.cases)
+            trial.set_user_attr(prefix + "paper_cases", reported.paper_cases)
         trial.set_user_attr("agent", trained.name)
         trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
         trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
@@ -537,6 +543,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("name")
     p.add_argument("--storage", default=None, help=storage_help)
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--suite", default=None, help="the spec's suite (default: where choices are made) or its report_suite (e.g. test)"
+    )
     return parser
 
 
@@ -569,7 +578,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.study_report import report
 
     url = args.storage or default_storage_url()
-    for path in report(args.name, open_storage(url), args.out):
+    for path in report(args.name, open_storage(url), args.out, suite=args.suite):
         print(f"wrote {path}")
     return 0
 

@@ -10,7 +10,9 @@ any case (or the study's worst where that is worse).
 
 from __future__ import annotations
 
+import copy
 import csv
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -281,12 +283,35 @@ def _aggregate_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray
     return lines
 
 
-def report(name: str, storage: Any, out: Path) -> list[Path]:
-    """Write ``results.csv``, ``report.md`` and the figures into ``out``; returns their paths."""
+def _on_suite(trials: list[Any], suite: str) -> list[Any]:
+    """Copies of the trials whose scores are those of the spec's report suite (user attributes ``<suite>:...``)."""
+    out = []
+    for t in trials:
+        t = copy.copy(t)
+        attrs = dict(t.user_attrs)
+        for key in ("metrics", "cases", "paper_cases"):
+            attrs[key] = attrs.get(f"{suite}:{key}")
+        if _complete(t) and attrs["metrics"] is None:
+            raise ValueError(f"trial {t.number} has no {suite} scores (the spec's report_suite)")
+        t.user_attrs = attrs
+        out.append(t)
+    return out
+
+
+def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list[Path]:
+    """Write ``results.csv``, ``report.md`` and the figures into ``out``; returns their paths.  ``suite``: the
+    spec's own suite (default; where choices are made) or its ``report_suite`` (e.g. ``"test"``: where results are
+    reported)."""
     with storage_errors(storage.url):
         study = open_study(name, storage)
         trials = study.get_trials(deepcopy=False)
     spec = spec_of(study)
+    if suite is not None and suite != spec.suite:
+        if suite != spec.report_suite:
+            scored = [x for x in (spec.suite, spec.report_suite) if x]
+            raise ValueError(f"study {name!r} was scored on {scored}, not on {suite!r}")
+        trials = _on_suite(trials, suite)
+        spec = dataclasses.replace(spec, suite=suite)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = trial_rows(trials)

@@ -68,6 +68,9 @@ class StudySpec:
     eval_freq: int = 5000
     """env steps between the learning curve's evaluations"""
     eval_episodes: int = 5
+    report_suite: str | None = None
+    """a second suite every trial is also scored on, for reporting only (``"test"``: the spec's ``suite`` chooses,
+    this one reports; ``agents.study report --suite test``)"""
 
     def slots(self) -> list[tuple[str, str, int]]:
         """``(slot, entry, seed)`` of every planned trial, seed-major (early results cover every entry)."""
@@ -97,11 +100,12 @@ class StudySpec:
             "suite": self.suite,
             "eval_freq": self.eval_freq,
             "eval_episodes": self.eval_episodes,
+            "report_suite": self.report_suite,
             "entries": entries,
         }
 
 
-_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes"}
+_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite"}
 _ENTRY_KEYS = {"name", "algo", "lib", "env", "env_kwargs", "hyperparams", "search"}
 
 
@@ -194,6 +198,9 @@ def parse_spec(data: Any) -> StudySpec:
     suite = data.get("suite", "validation")
     if suite not in SUITES:
         raise ValueError(f"suite {suite!r} is not one of {list(SUITES)}")
+    report_suite = data.get("report_suite")
+    if report_suite is not None and (report_suite not in SUITES or report_suite == suite):
+        raise ValueError(f"report_suite {report_suite!r} must be one of {list(SUITES)} other than suite {suite!r}")
     timesteps = data.get("timesteps")
     if timesteps is not None:
         if isinstance(timesteps, float) and timesteps.is_integer():  # YAML's 3e4 is a float
@@ -206,6 +213,7 @@ def parse_spec(data: Any) -> StudySpec:
         timesteps=timesteps,
         eval_freq=_int(data.get("eval_freq", 5000), "eval_freq", 1),
         eval_episodes=_int(data.get("eval_episodes", 5), "eval_episodes", 1),
+        report_suite=report_suite,
     )
 
 

@@ -8,10 +8,12 @@
 #
 # The env: sac_residual_fuzzy_fast's (a residual of 0.03 N m at most with a 5 ms low-pass on the paper's PI + fuzzy
 # controller, acceleration-scaled reward, ramp-rich random motion on randomised plants).  The hyperparameters are
-# agents/hyperparams/<algo>.yml's with the overrides below; the learning curves plateau at about 15 000 steps.
-timesteps: 30000
+# agents/hyperparams/<algo>.yml's with the overrides below; 2e4 steps each (the former agents' learning curves
+# plateau at about 15 000 steps).
+timesteps: 20000
 seeds: [0, 1, 2, 3, 4]
-suite: validation
+suite: validation      # every choice (which seed of each algorithm is shipped) is made on it
+report_suite: test     # every trial is also scored on the test suite, for the README's comparison only
 eval_freq: 3000
 eval_episodes: 5
 entries:
