@@ -47,7 +47,7 @@ def trainer(job: TrialJob) -> TrainedAgent:
 
 def evaluate(agent: FakeAgent, suite: str) -> Evaluation:
     metrics = {
-        "acc_reduction": 0.6 + 0.01 * agent.seed,
+        "acc_reduction": 0.6 + 0.01 * agent.seed + (0.2 if suite == "test" else 0.0),  # tells the suites apart
         "acc_vs_paper": -0.1 + 0.05 * agent.seed,
         "friction_vs_paper": -0.002,
         "jolts": 0.0,

@@ -337,6 +337,28 @@ def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> N
     assert "| alpha | sac | 1/2 |" in md  # the failed seed is counted as the worst run, not dropped
 
 
+def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) -> None:
+    """Trials are also scored on the spec's report_suite; report --suite test aggregates those scores, the default
+    the choosing suite's; a suite the study was not scored on is refused."""
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url, {**FAKE_SPEC, "report_suite": "test"})
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks))
+    assert code == 0, out
+    done = [t for t in _trials(name, url) if t.state.name == "COMPLETE"]
+    assert all(t.user_attrs["test:metrics"]["acc_reduction"] == pytest.approx(t.user_attrs["acc_reduction"] + 0.2) for t in done)
+    report(name, open_storage(url), tmp_path / "chosen")
+    report(name, open_storage(url), tmp_path / "reported", suite="test")
+    chosen = (tmp_path / "chosen" / "report.md").read_text()
+    reported = (tmp_path / "reported" / "report.md").read_text()
+    assert "quick suite" in chosen and "test suite" in reported and chosen != reported
+    with pytest.raises(ValueError, match="not on 'validation'"):
+        report(name, open_storage(url), tmp_path / "x", suite="validation")
+    with pytest.raises(ValueError, match="report_suite"):
+        parse_spec({**FAKE_SPEC, "report_suite": "quick"})  # the choosing suite itself
+
+
 # --- one real trial -----------------------------------------------------------------------------------------------------
 
 
