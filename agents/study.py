@@ -511,6 +511,67 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
     return "\n".join(lines)
 
 
+# --- ship ---------------------------------------------------------------------------------------------------------
+
+
+#: the choosing suite's scores a shipped agent's metadata records
+PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", "beats_paper")
+
+
+def pick(trials: list[Any], entry: str) -> Any | None:
+    """The trial of ``entry`` the spec's (choosing) suite picks: among its complete runs, those that beat the paper's
+    controller with no jolt first, then the highest mean RMS acceleration error reduction (the objective)."""
+    from agents.study_report import final_by_slot
+
+    done = [t for t in final_by_slot(trials).values() if t.user_attrs.get("entry") == entry and t.state.name == "COMPLETE"]
+    if not done:
+        return None
+    return max(done, key=lambda t: (t.user_attrs.get("beats_paper", 0.0) > 0 and not t.user_attrs.get("jolts"), t.value))
+
+
+def ship(
+    name: str, storage_url: str | None, names: dict[str, str], directory: Path, *, force: bool = False
+) -> list[tuple[str, Any]]:
+    """Copy, for each ``entry -> shipped name`` of ``names``, the agent :func:`pick` chooses into ``directory`` in the
+    shipped format, with where it came from, why, and the command that trains it again.  Returns (name, trial)."""
+    import re
+
+    from agents.pretrained import check_agent_name, load_pretrained, save_pretrained
+
+    url = storage_url or default_storage_url()
+    with storage_errors(url):
+        study = open_study(name, open_storage(url))
+        trials = study.get_trials(deepcopy=False)
+    spec = spec_of(study)
+    unknown = sorted(set(names) - {e.name for e in spec.entries})
+    if unknown:
+        raise ValueError(f"study {name!r} has no entry {unknown}; entries: {[e.name for e in spec.entries]}")
+    chosen = []
+    for entry, shipped in names.items():
+        trial = pick(trials, entry)
+        if trial is None:
+            raise ValueError(f"entry {entry!r} of study {name!r} has no complete trial to ship")
+        check_agent_name(shipped, directory, force=force)
+        chosen.append((entry, shipped, trial))
+    out = []
+    for entry, shipped, trial in chosen:
+        source = load_pretrained(trial.user_attrs["agent"], Path(trial.user_attrs["agent_dir"]))
+        meta = dict(source.meta)
+        meta["command"] = re.sub(r"--save-as \S+", f"--save-as {shipped}", meta["command"])
+        meta["study"] = {
+            "name": name,
+            "entry": entry,
+            "trial": trial.number,
+            "seed": trial.user_attrs["seed"],
+            "picked": f"on the {spec.suite} suite: of the entry's {len(spec.seeds)} seeds, one that beats the paper's "
+            "controller with no jolt if any, then the highest mean RMS acceleration error reduction",
+            "scores": {k: trial.user_attrs[k] for k in PICKED_SCORES if k in trial.user_attrs},
+        }
+        save_pretrained(source, shipped, meta, directory, force=force)
+        out.append((shipped, trial))
+    return out
+
+
 # --- command line ---------------------------------------------------------------------------------------------------
 
 
@@ -546,6 +607,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--suite", default=None, help="the spec's suite (default: where choices are made) or its report_suite (e.g. test)"
     )
+
+    p = sub.add_parser("ship", help="copy the agent the choosing suite picks for each entry into the shipped format")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+    p.add_argument("--as", dest="names", nargs="+", required=True, metavar="ENTRY=NAME",
+                   help="the entries to ship and their shipped names, e.g. sac=sac_residual td3=td3_residual")  # fmt: skip
+    p.add_argument("--dir", type=Path, default=None, help="where to write them (default: the shipped folder agents/pretrained)")
+    p.add_argument("--force", action="store_true", help="replace agents of the same name in --dir")
     return parser
 
 
@@ -574,6 +643,15 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if counts["failed"] else 0
     if args.command == "status":
         print(status(args.name, args.storage))
+        return 0
+    if args.command == "ship":
+        from agents.pretrained import PRETRAINED_DIR
+
+        pairs = [n.split("=", 1) for n in args.names]
+        if any(len(p) != 2 or not all(p) for p in pairs):
+            raise ValueError(f"--as takes ENTRY=NAME pairs, got {args.names}")
+        for shipped, trial in ship(args.name, args.storage, dict(pairs), args.dir or PRETRAINED_DIR, force=args.force):
+            print(f"shipped {shipped}: trial {trial.number} ({trial.user_attrs['slot']})")
         return 0
     from agents.study_report import report
 

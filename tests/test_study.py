@@ -357,6 +357,10 @@ def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) 
         report(name, open_storage(url), tmp_path / "x", suite="validation")
     with pytest.raises(ValueError, match="report_suite"):
         parse_spec({**FAKE_SPEC, "report_suite": "quick"})  # the choosing suite itself
+    from agents.study import pick
+
+    assert pick(_trials(name, url), "alpha").user_attrs["seed"] == 1  # the choosing suite's best, not the test suite's
+    assert pick(_trials(name, url), "nobody") is None
 
 
 # --- one real trial -----------------------------------------------------------------------------------------------------
@@ -384,6 +388,9 @@ def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
     run("work", "smoke", "--heartbeat", "5")
     assert "1 complete" in run("status", "smoke")
     run("report", "smoke", "--out", "report")
+    run("ship", "smoke", "--as", "sac=my_sac", "--dir", "shipped")
+    shipped = load_pretrained("my_sac", tmp_path / "shipped")
+    assert shipped.meta["study"]["seed"] == 0 and "--save-as my_sac" in shipped.meta["command"]
     agent = load_pretrained("sac_s0", tmp_path / "runs" / "studies" / "smoke" / "agents")
     assert agent.meta["timesteps"] == 200
     (trial,) = _trials("smoke", f"sqlite:///{tmp_path / 'runs' / 'studies.db'}")
