@@ -270,13 +270,18 @@ def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> No
     marks = tmp_path / "marks"
     marks.mkdir()
     doomed = _worker(name, storage_url, marks, STUDY_HANG="1")
-    deadline = time.monotonic() + WAIT_S
-    while not any(marks.iterdir()):
-        assert doomed.poll() is None, doomed.communicate()[0]
-        assert time.monotonic() < deadline, "the worker never started a trial"
-        time.sleep(0.05)
-    doomed.send_signal(sig)
-    doomed.wait(timeout=WAIT_S)
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while not any(marks.iterdir()):
+            assert doomed.poll() is None, doomed.communicate()[0]
+            assert time.monotonic() < deadline, "the worker never started a trial"
+            time.sleep(0.05)
+        doomed.send_signal(sig)
+        doomed.wait(timeout=WAIT_S)
+    finally:  # a failed assertion must not leave a hanging worker behind
+        if doomed.poll() is None:
+            doomed.kill()
+            doomed.wait()
     killed_slot = next(marks.iterdir()).stem.replace("_s", "/s")
 
     code, out = _finish(_worker(name, storage_url, marks))
