@@ -1,6 +1,7 @@
 # The shipped study: which residual RL algorithm, trained on top of the paper's controller, beats it, by how much and
 # how reliably.  Five algorithms (Stable-Baselines3 and sb3-contrib), the same env, residual base and budget, five
-# seeds each; agents.train's recommended configuration alongside.  Select on the validation suite; report on test.
+# seeds each.  Select on the validation suite; report on test.  (agents.train's recommended configuration is an
+# entry with only a name: `- name: recommended`; its seeds are measured by experiments.train_bench.)
 #
 #   python -m agents.study create algorithms --spec agents/studies/algorithms.yml
 #   python -m agents.study work algorithms            # on every machine (see docs/studies.md)
@@ -8,13 +9,13 @@
 #
 # The env: sac_residual_fuzzy_fast's (a residual of 0.03 N m at most with a 5 ms low-pass on the paper's PI + fuzzy
 # controller, acceleration-scaled reward, ramp-rich random motion on randomised plants).  The hyperparameters are
-# agents/hyperparams/<algo>.yml's with the overrides below; 2e4 steps each (the former agents' learning curves
+# agents/hyperparams/<algo>.yml's with the overrides below; 1.5e4 steps each (the former agents' learning curves
 # plateau at about 15 000 steps).
-timesteps: 20000
+timesteps: 15000
 seeds: [0, 1, 2, 3, 4]
 suite: validation      # every choice (which seed of each algorithm is shipped) is made on it
 report_suite: test     # every trial is also scored on the test suite, for the README's comparison only
-eval_freq: 3000
+eval_freq: 5000
 eval_episodes: 5
 entries:
   - name: sac
@@ -45,6 +46,5 @@ entries:
     algo: ppo
     lib: sb3
     env_kwargs: *residual_on_paper
-    # 3e4 steps: shorter rollouts on fewer envs, so PPO gets ~30 updates instead of 7
+    # shorter rollouts on fewer envs: PPO gets ~14 updates in 1.5e4 steps instead of 3
     hyperparams: {n_envs: 4, n_steps: 256, batch_size: 128}
-  - name: recommended  # only a name: agents.train's recommended configuration, env and all
