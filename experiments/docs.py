@@ -86,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--results", type=Path, default=Path("results/compare"), help="where compare wrote (default %(default)s)")
     parser.add_argument("--readme", type=Path, default=Path("README.md"), help="the README to update (default %(default)s)")
     parser.add_argument("--docs", type=Path, default=Path("docs"), help="the docs folder (default %(default)s)")
+    parser.add_argument(
+        "--study", default=None, help="also the study NAME: its report on its report suite, the README's agent table"
+    )
+    parser.add_argument("--study-storage", default=None, help="the study's storage URL (default sqlite:///runs/studies.db)")
     args = parser.parse_args(argv)
     test_rows = read_rows(args.results / "test" / "results.csv")
     summary_md = (args.results / "test" / "summary.md").read_text()
@@ -105,10 +109,43 @@ def main(argv: list[str] | None = None) -> int:
     if val.is_file():
         parts += ["", "## The validation suite (where every choice was made)", "", headline_table(read_rows(val))]
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
-    readme = args.readme.read_text()
-    args.readme.write_text(replace_block(readme, "headline", headline_table(test_rows)))
-    print(f"wrote {args.docs / 'results.md'}, {images}/ and the headline table of {args.readme}")
+    readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows))
+    if args.study:
+        readme = study_blocks(readme, args.study, args.study_storage, args.docs / "studies" / args.study)
+    args.readme.write_text(readme)
+    print(f"wrote {args.docs / 'results.md'}, {images}/ and the generated blocks of {args.readme}")
     return 0
+
+
+def study_blocks(readme: str, name: str, storage_url: str | None, out: Path) -> str:
+    """The study's report on its report suite into ``out`` (``docs/studies/NAME``); the README's ``agents`` block
+    (the aggregate table, which agent of each entry the choosing suite picked) and ``study-time`` block (the
+    status's projection of the whole study's wall time)."""
+    from agents.study import default_storage_url, open_storage, open_study, pick, spec_of, status
+    from agents.study_report import report
+
+    url = storage_url or default_storage_url()
+    study = open_study(name, open_storage(url))
+    spec = spec_of(study)
+    suite = spec.report_suite or spec.suite
+    report(name, open_storage(url), out, suite=suite)
+    text = (out / "report.md").read_text().splitlines()
+    table = [line for line in text if line.startswith("|")]
+    trials = study.get_trials(deepcopy=False)
+    picked = []
+    for e in spec.entries:
+        t = pick(trials, e.name)
+        if t is not None:
+            picked.append(f"{e.name} seed {t.user_attrs['seed']} ({100 * t.value:.1f}% on {spec.suite})")
+    intro = (
+        f"Study `{name}` (`agents/studies/{name}.yml`), scored on the **{suite}** suite: {spec.timesteps} env steps per "
+        f"trial, seeds {list(spec.seeds)}; runs x cases aggregated with rliable's estimators, 95% stratified-bootstrap "
+        f"intervals. The agent of each entry the {spec.suite} suite picked: {'; '.join(picked) or 'none yet'}. "
+        f"Full report and figures: [docs/studies/{name}/report.md](docs/studies/{name}/report.md)."
+    )
+    readme = replace_block(readme, "agents", intro + "\n\n" + "\n".join(table))
+    whole = next((line for line in status(name, url).splitlines() if line.startswith("the whole study")), "")
+    return replace_block(readme, "study-time", whole or "(no trial has completed yet)")
 
 
 if __name__ == "__main__":
