@@ -78,6 +78,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))
