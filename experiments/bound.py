@@ -52,10 +52,10 @@ from scipy.optimize import lsq_linear
 import baselines
 import gc_env  # noqa: F401  (registers the env ids)
 from gc_env import PlantParams, Randomization
+from gc_env.identification import identification_plant
 
 from . import compare as cmp
 from . import evaluation as ev
-from .analysis import identification_plant
 
 __all__ = ["ROBUST_PLANTS", "StepBound", "main", "robust_step_bound", "step_bound", "training_plants"]
 

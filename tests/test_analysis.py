@@ -128,3 +128,39 @@ def test_quick_command_writes_every_figure(tmp_path: Path) -> None:
                      "fig11_model_comparison.png", "fig15_fuzzy_surface.png", "summary.md"):  # fmt: skip
         assert expected in names
     assert "identified f1, f2" in (tmp_path / "summary.md").read_text()
+
+
+def test_the_tools_live_in_the_library_and_stay_importable_from_the_script() -> None:
+    from gc_env import identification as ident
+
+    for name in ident.__all__:
+        if hasattr(an, name):
+            assert getattr(an, name) is getattr(ident, name), name
+    for name in ("sine_sweep", "fit_sweep", "torque_step_test", "spectrum_peaks", "disturbance_linear", "disturbance_env"):
+        assert getattr(an, name) is getattr(ident, name)
+
+
+def test_the_library_tools_import_without_matplotlib() -> None:
+    """A user identifying their own rig needs numpy and scipy, not the figures' plotting stack."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "sys.modules['matplotlib'] = None\n"  # any import of matplotlib now raises ImportError
+        "import gc_env.identification as ident\n"
+        "assert ident.spectrum_peaks\n"
+        "print('baselines' in sys.modules, 'experiments' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False"]
+
+
+def test_the_passive_disturbance_response_is_the_passive_controller() -> None:
+    """``disturbance_env(policy=None)`` holds the mass-imbalance torque: the same rollout as baselines' passive rig."""
+    from baselines import PassiveController
+
+    own = an.disturbance_env(P, None, duration=0.4)
+    ref = an.disturbance_env(P, PassiveController, duration=0.4)
+    np.testing.assert_array_equal(own.tension, ref.tension)
+    np.testing.assert_array_equal(own.extras["trajectory"].action, ref.extras["trajectory"].action)
