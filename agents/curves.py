@@ -12,8 +12,6 @@ import json
 import sys
 from pathlib import Path
 
-from agents.pretrained import PRETRAINED_DIR
-
 __all__ = ["collect", "main"]
 
 
@@ -65,13 +63,16 @@ def collect(root: Path) -> dict[str, list[dict]]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__.split("\n")[0])
     parser.add_argument("root", type=Path, help="folder holding run directories (agents.train --run-root)")
-    parser.add_argument("--out", type=Path, default=PRETRAINED_DIR / "learning_curves.json")
+    # relative to the current directory (run from the checkout's root to update the shipped file): an installed
+    # package never writes into itself
+    parser.add_argument("--out", type=Path, default=Path("agents/pretrained/learning_curves.json"), help="(default %(default)s)")
     args = parser.parse_args(argv)
     if not args.root.is_dir():
         parser.error(f"{args.root} is not a folder")
     groups = collect(args.root)
     if not groups:
         parser.error(f"no run with a learning curve below {args.root}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(groups, indent=1) + "\n")
     print(f"wrote {args.out}: " + ", ".join(f"{k} ({len(v)} seeds)" for k, v in groups.items()))
     return 0

@@ -6,7 +6,7 @@ offset adaptation all act.  ``tests/test_baselines.py`` replays it and compares 
 
 Regenerate (only after an intended change of the controller or the plant, and say so in the commit):
 
-    python -m baselines.golden            # writes tests/data/paper_controller_golden.npz
+    python -m baselines.golden            # writes tests/data/paper_controller_golden.npz (under the current folder)
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ def golden_trajectory(steps: int = GOLDEN_STEPS, seed: int = GOLDEN_SEED) -> dic
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description="Regenerate the PaperController golden trajectory.")
-    parser.add_argument("--out", type=Path, default=GOLDEN_PATH)
+    # relative to the current directory (run from the checkout's root): an installed package never writes into itself
+    parser.add_argument("--out", type=Path, default=Path("tests/data/paper_controller_golden.npz"))
     args = parser.parse_args(argv)
     data = golden_trajectory()
     args.out.parent.mkdir(parents=True, exist_ok=True)
