@@ -23,12 +23,28 @@ __all__ = ["BatchController", "nominal_params"]
 
 def nominal_params(env: gym.Env | Any) -> PlantParams:
     """The nominal plant parameters a controller may read: ``env.unwrapped.params`` (single or native vector env),
-    or a :class:`gc_env.PlantParams` itself."""
+    ``env.get_attr("params")`` (a Stable-Baselines3 ``VecEnv`` of gc_env envs, all with the same parameters), or a
+    :class:`gc_env.PlantParams` itself."""
     if isinstance(env, PlantParams):
         return env
     params = getattr(getattr(env, "unwrapped", env), "params", None)
+    if not isinstance(params, PlantParams) and callable(getattr(env, "get_attr", None)):  # an SB3 VecEnv
+        try:
+            found = list(env.get_attr("params"))
+        except AttributeError:
+            found = []
+        if found and all(isinstance(x, PlantParams) for x in found):
+            if any(x != found[0] for x in found):
+                raise ValueError(
+                    f"the {len(found)} envs of {env!r} have different nominal params: one controller reads one plant's "
+                    "parameters; build a controller per env, or pass the PlantParams to use"
+                )
+            params = found[0]
     if not isinstance(params, PlantParams):
-        raise ValueError(f"{env!r} has no gc_env.PlantParams at .unwrapped.params")
+        raise ValueError(
+            f"{env!r} has no gc_env.PlantParams (at .unwrapped.params, or get_attr('params') of a VecEnv): pass a gc_env "
+            "env (gym.make / gym.make_vec of a gc_env id), a Stable-Baselines3 VecEnv of them, or a gc_env.PlantParams"
+        )
     return params
 
 

@@ -32,6 +32,7 @@ from gc_env import scenarios as sc
 
 P = PlantParams()
 TREF = P.payload_mass * P.gravity
+ENV_ID = "gc_env/GravityCompensation-v0"
 
 
 @pytest.fixture(scope="module")
@@ -412,3 +413,45 @@ def test_reproduce_paper_quick(tmp_path) -> None:
     sim = metrics["gain_sweep"]["simulated"]
     at_design = {key: next(r for r in rows if r["factor"] == 1.0) for key, rows in sim.items()}
     assert at_design["filtered"]["stable"] == "stable" and at_design["unfiltered"]["stable"] == "unstable"
+
+
+def test_controllers_accept_a_stable_baselines3_vec_env() -> None:
+    """Built on an SB3 ``VecEnv`` (the nominal params through ``get_attr``), a controller runs its batch of envs as it
+    runs one env: rig 0 of the batch gets the actions a controller built on a single env gives."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from baselines import PaperController
+    from baselines.base import nominal_params
+
+    p = PlantParams(payload_mass=0.3)
+    venv = DummyVecEnv([lambda: gym.make(ENV_ID, params=p, scenario="step_0.286") for _ in range(2)])
+    assert nominal_params(venv) == p
+    batch = PaperController(venv)
+    single_env = gym.make(ENV_ID, params=p, scenario="step_0.286")
+    single = PaperController(single_env)
+    venv.seed(7)
+    obs = venv.reset()
+    single_obs, _ = single_env.reset(seed=7)
+    np.testing.assert_array_equal(obs[0], single_obs)
+    for k in range(50):
+        actions, _ = batch.predict(obs, episode_start=np.full(2, k == 0))
+        action, _ = single.predict(single_obs, episode_start=np.array([k == 0]))
+        np.testing.assert_array_equal(actions[0], action)
+        obs, _, _, _ = venv.step(actions)
+        single_obs, *_ = single_env.step(action)
+    venv.close()
+
+
+def test_a_vec_env_of_different_plants_or_of_no_gc_env_is_refused_with_what_to_pass() -> None:
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from baselines import PIController
+
+    mixed = DummyVecEnv([lambda m=m: gym.make(ENV_ID, params=PlantParams(payload_mass=m)) for m in (0.3, 0.31)])
+    with pytest.raises(ValueError, match=r"the 2 envs of .* have different nominal params: .*build a controller per env"):
+        PIController(mixed)
+    other = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+    with pytest.raises(ValueError, match=r"has no gc_env.PlantParams .*: pass a gc_env env .*a Stable-Baselines3 VecEnv of them"):
+        PIController(other)
