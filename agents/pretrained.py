@@ -9,6 +9,8 @@ whoever made it (``agents.train`` writes one into each run directory for that pu
 from __future__ import annotations
 
 import json
+import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,9 +25,9 @@ __all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "load_pretrained", 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
 
-def available(directory: Path = PRETRAINED_DIR) -> tuple[str, ...]:
+def available(directory: str | os.PathLike[str] = PRETRAINED_DIR) -> tuple[str, ...]:
     """Names of the agents in ``directory`` (a ``.json`` and a ``.pt`` each)."""
-    return tuple(sorted(p.stem for p in directory.glob("*.json") if p.with_suffix(".pt").exists()))
+    return tuple(sorted(p.stem for p in Path(directory).glob("*.json") if p.with_suffix(".pt").exists()))
 
 
 def save_pretrained(model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR) -> Path:
@@ -91,10 +93,11 @@ def _policy_class(algo: str) -> type:
     raise ValueError(f"unknown algorithm {algo!r} in the agent's metadata")
 
 
-def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAgent:
-    """Load a shipped agent by name (see ``agents.PRETRAINED``)."""
+def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DIR) -> PretrainedAgent:
+    """Load a shipped agent by name (see ``agents.PRETRAINED``), or one in the shipped format from ``directory``."""
     import torch
 
+    directory = Path(directory)
     meta_path = directory / f"{name}.json"
     weights_path = directory / f"{name}.pt"
     if not meta_path.exists() or not weights_path.exists():
@@ -109,6 +112,12 @@ def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAg
     try:
         state = torch.load(weights_path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a damaged file
+        if not zipfile.is_zipfile(weights_path):  # torch.save writes a zip archive; a cut one has no central directory
+            size = weights_path.stat().st_size
+            raise ValueError(
+                f"agent weights {weights_path} ({size} bytes) are truncated or corrupt: not a complete PyTorch archive "
+                f"(copy or ship the agent again) [{exc}]"
+            ) from exc
         raise ValueError(f"agent weights {weights_path} are corrupt or not a weights-only file: {exc}") from exc
     agent = PretrainedAgent(name, meta, None)
     env = agent.make_env()

@@ -47,8 +47,13 @@ def check_true_params(params: PlantParams, true_params: PlantParams | None, rand
 
 
 def check_action(action: Any, num: int) -> np.ndarray:
-    """Validate and clip commands: shape (num, 1) or broadcastable; NaN/inf raise ``ValueError``."""
-    a = np.asarray(action, dtype=np.float64)
+    """Validate and clip commands: shape (num, 1) or broadcastable; NaN/inf, and anything but real numbers (strings,
+    complex numbers, booleans, objects), raise ``ValueError``."""
+    raw = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+    if raw is None or raw.dtype.kind not in "iuf":
+        kind = type(action).__name__ if raw is None else f"{type(action).__name__} of dtype {raw.dtype}"
+        raise ValueError(f"action must be real numbers (a float array of shape (1,) in [-1, 1]), got {kind}: {action!r}")
+    a = raw.astype(np.float64, copy=False)
     if a.size != num:
         raise ValueError(f"action has shape {np.shape(action)}; expected {num} value(s) (action space shape (1,))")
     out = np.empty(num)
@@ -93,7 +98,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Action Space
 
     ``Box(-1, 1, (1,), float32)``: the motor torque command as a fraction of ``params.max_torque``
-    (0.104 N m by default).  Out-of-range values are clipped; NaN or inf raise ``ValueError``.  The command issued
+    (0.104 N m by default).  Out-of-range values are clipped; NaN or inf, and anything but real numbers (a string,
+    a complex number, a bool, an object), raise ``ValueError``.  The command issued
     at step ``n`` reaches the motor at step ``n + 1`` (the loop's one-sample delay).
 
     ## Observation Space
@@ -126,7 +132,13 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Terminated on a slack cable (``"cable_slack"``), an end stop (``"end_stop"``, ``|z| > half_stroke``) or a
     non-finite state (``"non_finite"``), reported as ``info["termination_reason"]``.  Truncated after 5 s
-    (``max_episode_steps=1150`` at 230 Hz, set in the registration).
+    (``max_episode_steps=1150`` at 230 Hz, set in the registration).  ``step()`` after a termination raises
+    ``RuntimeError`` until ``reset()``.
+
+    ## Rendering
+
+    One frame per control step (matplotlib: the rig and the error traces); ``metadata["render_fps"]`` is the
+    control rate, ``params.sample_rate``, so a ``gymnasium.wrappers.RecordVideo`` plays in real time.
 
     ## Arguments
 
@@ -147,7 +159,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 230.0}  # per instance: params.sample_rate
 
     def __init__(
         self,
@@ -179,6 +191,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.randomize = randomize
         self.target_gravity = resolve_gravity(target_gravity)
         self.render_mode = render_mode
+        # a frame per control step: a video at the control rate plays in real time (RecordVideo reads render_fps)
+        self.metadata = {**self.metadata, "render_fps": params.sample_rate}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         low, high = observation_bounds(params)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -195,6 +209,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.reward_weights = self._plant.reward_weights  # validated (and built from a mapping) by the plant
         self._renderer: Any = None
         self._started = False
+        self._ended: str | None = None  # the termination reason, until the next reset
         self._command = np.zeros(1)  # the validated command handed to the kernel (reused: no per-step allocation)
 
     # --- the API ---
@@ -220,6 +235,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
                 scenario = as_scenario(options["scenario"])
         self._plant.reset_plant(0, self.np_random, scenario)
         self._started = True
+        self._ended = None
         if self.render_mode is not None:
             self._ensure_renderer().reset()
         if self.render_mode == "human":
@@ -229,6 +245,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        if self._ended is not None:  # the plant's state is past a cable going slack or an end stop: meaningless
+            raise RuntimeError(f"the episode has terminated ({self._ended}): call reset() before step()")
         plant = self._plant
         plant.step(self._check_action(action))
         info = plant.info(0)
@@ -236,6 +254,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         terminated = reason is not None
         if terminated:
             info["termination_reason"] = reason
+            self._ended = reason
         reward = float(plant.reward[0])
         if not math.isfinite(reward):
             reward = -1e3

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -365,7 +366,14 @@ class Randomization:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            lo, hi = getattr(self, f.name)
+            value = getattr(self, f.name)
+            try:
+                lo, hi = value
+                ok = all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in (lo, hi))
+            except (TypeError, ValueError):  # not a pair
+                ok = False
+            if not ok:
+                raise ValueError(f"Randomization.{f.name}={value!r} must be a (low, high) pair of numbers, e.g. {f.default!r}")
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"Randomization.{f.name}=({lo!r}, {hi!r}) must be a finite range with lo <= hi")
             if f.name != "servo_offset" and lo <= 0:

@@ -16,21 +16,39 @@ HISTORY = 460  # samples of error trace shown (2 s at 230 Hz)
 
 
 class Renderer:
-    """Draws one frame per call; ``"human"`` shows it in a window, ``"rgb_array"`` returns it (H, W, 3) uint8."""
+    """Draws one frame per call; ``"human"`` shows it in a window, ``"rgb_array"`` returns it (H, W, 3) uint8.
+
+    Pickling (``copy.deepcopy`` of an env, ``AsyncVectorEnv``) keeps the parameters, the mode and the error history
+    and drops the matplotlib figure and module, which do not pickle: the copy opens its own figure at its first
+    frame."""
 
     def __init__(self, params: PlantParams, mode: str) -> None:
-        try:
-            import matplotlib
-
-            if mode == "rgb_array":
-                matplotlib.use("Agg", force=False)
-            import matplotlib.pyplot as plt
-        except ImportError as exc:  # pragma: no cover
-            raise ImportError("rendering needs matplotlib: pip install 'gc-env[analysis]'") from exc
-        self._plt = plt
         self.params = params
         self.mode = mode
         self.errors: deque[tuple[float, float, float]] = deque(maxlen=HISTORY)
+        self._open()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"params": self.params, "mode": self.mode, "errors": self.errors}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.params = state["params"]
+        self.mode = state["mode"]
+        self.errors = state["errors"]
+        self._plt: Any = None  # the figure opens at the next draw
+        self.fig: Any = None
+
+    def _open(self) -> None:
+        try:
+            import matplotlib
+
+            if self.mode == "rgb_array":
+                matplotlib.use("Agg", force=False)
+            import matplotlib.pyplot as plt
+        except ImportError as exc:  # pragma: no cover
+            raise ImportError("rendering needs matplotlib: pip install 'gc-env[render]'") from exc
+        self._plt = plt
+        mode = self.mode
         self.fig = plt.figure(figsize=(8, 4.5), dpi=80)
         self.ax_rig = self.fig.add_axes((0.02, 0.05, 0.36, 0.9))
         self.ax_err = [self.fig.add_axes((0.5, 0.69 - 0.3 * k, 0.47, 0.24)) for k in range(3)]
@@ -51,6 +69,8 @@ class Renderer:
         )
 
     def draw(self, state: np.ndarray, info: dict[str, Any]) -> np.ndarray | None:
+        if self._plt is None:
+            self._open()
         p = self.params
         ax = self.ax_rig
         ax.clear()
@@ -90,4 +110,5 @@ class Renderer:
         return buf[..., :3].copy()
 
     def close(self) -> None:
-        self._plt.close(self.fig)
+        if self._plt is not None:
+            self._plt.close(self.fig)

@@ -81,6 +81,10 @@ class ResidualCore:
         from baselines import BreakawayKickController, PaperController, PIController  # baselines builds on gc_env
 
         self.params = p = env.params
+        if residual_torque > p.max_torque:
+            raise ValueError(
+                f"residual_torque={residual_torque!r} N m exceeds the motor's limit, params.max_torque={p.max_torque!r} N m"
+            )
         self.num = num
         self.base = base
         kinds = {"pi": PIController, "pi_fuzzy": PaperController, "pi_fuzzy_kick": BreakawayKickController}
@@ -302,7 +306,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 230.0}  # per instance: params.sample_rate
 
     def __init__(
         self,
@@ -334,6 +338,7 @@ class ResidualGravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
             render_mode=render_mode,
         )
         self.params = self.inner.params
+        self.metadata = self.inner.metadata  # render_fps: the control rate, as the inner env it renders
         self.core = ResidualCore(1, self.inner, base, residual_torque, residual_time_constant, smoothness)
         self.base = base
         self.controller = self.core.controller

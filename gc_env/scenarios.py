@@ -14,8 +14,10 @@ stays inside the workspace; the stiction at each start from rest is what frictio
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
+from functools import partial
 
 import numpy as np
 
@@ -59,6 +61,37 @@ def _ones(t: np.ndarray) -> np.ndarray:
     return np.ones_like(t)
 
 
+# The profiles' time functions are module-level functions bound with functools.partial, not lambdas: an env holds
+# its episode's profile, and an env must pickle (copy.deepcopy, AsyncVectorEnv, SubprocVecEnv) at any time.
+
+
+def _sum(f: TimeFn, g: TimeFn, t: np.ndarray) -> np.ndarray:
+    return f(t) + g(t)
+
+
+def _product(f: TimeFn, g: TimeFn, t: np.ndarray) -> np.ndarray:
+    return f(t) * g(t)
+
+
+def _window(level: float, t0: float, t1: float, t: np.ndarray) -> np.ndarray:
+    """``level`` on ``[t0, t1)``, 0 elsewhere."""
+    return np.where((t >= t0) & (t < t1), level, 0.0)
+
+
+def _ramp(rate: float, t0: float, limit: float, t: np.ndarray) -> np.ndarray:
+    """``rate * (t - t0)`` from ``t0``, capped at ``+/- limit``."""
+    return np.clip(rate * (t - t0), -limit, limit) * (t >= t0)
+
+
+def _take_on(mass: float, at: float, ramp: float, t: np.ndarray) -> np.ndarray:
+    """0 before ``at``, rising linearly to ``mass`` over ``ramp``."""
+    return mass * np.clip((t - at) / ramp, 0.0, 1.0)
+
+
+def _sine(mean: float, amplitude: float, omega: float, phase: float, t: np.ndarray) -> np.ndarray:
+    return mean + amplitude * np.sin(omega * t + phase)
+
+
 @dataclass(frozen=True)
 class Profile:
     """One realised scenario: vectorised functions of time (s)."""
@@ -79,17 +112,26 @@ class Profile:
         fa, fb, sa, sb, ga, gb = self.force, other.force, self.share, other.share, self.motor_gain, other.motor_gain
         ma, mb = self.extra_mass, other.extra_mass
         return Profile(
-            force=fb if fa is _zeros else fa if fb is _zeros else (lambda t: fa(t) + fb(t)),
-            share=sb if sa is _zeros else sa if sb is _zeros else (lambda t: sa(t) + sb(t)),
-            motor_gain=gb if ga is _ones else ga if gb is _ones else (lambda t: ga(t) * gb(t)),
+            force=fb if fa is _zeros else fa if fb is _zeros else partial(_sum, fa, fb),
+            share=sb if sa is _zeros else sa if sb is _zeros else partial(_sum, sa, sb),
+            motor_gain=gb if ga is _ones else ga if gb is _ones else partial(_product, ga, gb),
             initial_position=self.initial_position if self.initial_position is not None else other.initial_position,
             sensor_faults=self.sensor_faults + other.sensor_faults,
-            extra_mass=mb if ma is None else ma if mb is None else (lambda t: ma(t) + mb(t)),
+            extra_mass=mb if ma is None else ma if mb is None else partial(_sum, ma, mb),
         )
 
 
 class Scenario:
     """Base class: a description realised per episode by :meth:`realize`."""
+
+    def __post_init__(self) -> None:
+        """Every field holds the type its annotation names (a wrong one is named, with what it wants); the
+        subclasses check their ranges after this."""
+        for f in fields(self):  # type: ignore[arg-type]
+            check = _FIELD_TYPES.get(str(f.type))
+            value = getattr(self, f.name)
+            if check is not None and not check[0](value):
+                raise ValueError(f"{type(self).__name__}.{f.name}={value!r} must be {check[1]}")
 
     def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
         """The episode's profile for a plant with ``params``, drawing any randomness from ``rng``."""
@@ -114,6 +156,25 @@ class Combined(Scenario):
         return out
 
 
+def _real(x: object) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _reals(n: int) -> Callable[[object], bool]:
+    return lambda x: isinstance(x, tuple) and len(x) == n and all(_real(v) for v in x)
+
+
+#: the annotations of the scenario fields -> (check, what a wrong value is told it must be)
+_FIELD_TYPES: dict[str, tuple[Callable[[object], bool], str]] = {
+    "float": (_real, "a number"),
+    "float | None": (lambda x: x is None or _real(x), "a number or None"),
+    "tuple[float, float]": (_reals(2), "a (low, high) pair of numbers"),
+    "tuple[float, float, float]": (_reals(3), "a tuple of 3 numbers"),
+    "str": (lambda x: isinstance(x, str), "a string"),
+    "tuple[Scenario, ...]": (lambda x: isinstance(x, tuple) and all(isinstance(s, Scenario) for s in x), "a tuple of scenarios"),
+}
+
+
 def _check(name: str, value: float, lo: float = -math.inf, hi: float = math.inf, *, positive: bool = False) -> None:
     v = float(value)
     if not math.isfinite(v) or v < lo or v > hi or (positive and v <= 0):
@@ -133,6 +194,7 @@ class Step(Scenario):
     initial_position: float | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check("amplitude", self.amplitude, -100, 100)
         _check("start", self.start, 0)
         if not (self.duration > 0):
@@ -143,7 +205,7 @@ class Step(Scenario):
         z0 = self.initial_position
         if z0 is None:
             z0 = -math.copysign(0.8 * params.half_stroke, a) if a != 0 else 0.0
-        return Profile(force=lambda t: np.where((t >= t0) & (t < t1), a, 0.0), initial_position=z0)
+        return Profile(force=partial(_window, a, t0, t1), initial_position=z0)
 
 
 @dataclass(frozen=True)
@@ -157,6 +219,7 @@ class Ramp(Scenario):
     initial_position: float | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check("rate", self.rate, -100, 100)
         _check("start", self.start, 0)
         _check("limit", self.limit, positive=True, hi=100)
@@ -166,7 +229,7 @@ class Ramp(Scenario):
         z0 = self.initial_position
         if z0 is None:
             z0 = -math.copysign(0.8 * params.half_stroke, r) if r != 0 else 0.0
-        return Profile(force=lambda t: np.clip(r * (t - t0), -lim, lim) * (t >= t0), initial_position=z0)
+        return Profile(force=partial(_ramp, r, t0, lim), initial_position=z0)
 
 
 @dataclass(frozen=True)
@@ -190,6 +253,7 @@ class TrussShare(Scenario):
     phase: float | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check("mean", self.mean, 0, 0.95)
         _check("amplitude", self.amplitude, 0, 0.95)
         _check("period", self.period, positive=True, hi=1e6)
@@ -199,7 +263,7 @@ class TrussShare(Scenario):
     def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
         phase = float(rng.uniform(0, 2 * math.pi)) if self.phase is None else float(self.phase)
         m, a, w = self.mean, self.amplitude, 2 * math.pi / self.period
-        return Profile(share=lambda t: m + a * np.sin(w * t + phase))
+        return Profile(share=partial(_sine, m, a, w, phase))
 
 
 @dataclass(frozen=True)
@@ -209,11 +273,12 @@ class PowerLoss(Scenario):
     at: float = 1.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check("at", self.at, 0)
 
     def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
         at = self.at
-        return Profile(motor_gain=lambda t: (t < at).astype(float))
+        return Profile(motor_gain=partial(_window, 1.0, -math.inf, at))
 
 
 @dataclass(frozen=True)
@@ -231,6 +296,7 @@ class Overload(Scenario):
     """a load put on gradually: a sudden one would have the motor yank the counterweight cable slack"""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check("extra_mass", self.extra_mass, 0, 100)
         _check("at", self.at, 0)
         _check("ramp_time", self.ramp_time, 0, 1e6)
@@ -238,8 +304,8 @@ class Overload(Scenario):
     def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
         at, mass, ramp = self.at, float(self.extra_mass), self.ramp_time
         if ramp == 0.0:
-            return Profile(extra_mass=lambda t: np.where(t >= at, mass, 0.0))
-        return Profile(extra_mass=lambda t: mass * np.clip((t - at) / ramp, 0.0, 1.0))
+            return Profile(extra_mass=partial(_window, mass, at, math.inf))
+        return Profile(extra_mass=partial(_take_on, mass, at, ramp))
 
 
 SENSOR_FAULT_KINDS = ("gauge_stuck", "gauge_dropout", "gauge_spikes", "gauge_drift", "encoder_missed_counts")
@@ -261,6 +327,7 @@ class SensorFault(Scenario):
     rate: float = 0.05
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.kind not in SENSOR_FAULT_KINDS:
             raise ValueError(f"sensor fault kind={self.kind!r} is unknown; known: {list(SENSOR_FAULT_KINDS)}")
         _check("at", self.at, 0)
@@ -309,6 +376,7 @@ class RandomMotion(Scenario):
     initial_position: float | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check("max_force", self.max_force, positive=True, hi=100)
         _check("min_force", self.min_force, 0, self.max_force)
         _check("max_push", self.max_push, self.min_force, 100)

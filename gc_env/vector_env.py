@@ -115,7 +115,7 @@ class GravityCompensationVectorEnv(VectorEnv):
                 scenario = as_scenario(options["scenario"])
         mask = np.ones(self.num_envs, dtype=bool)
         if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"], dtype=bool)
+            mask = check_reset_mask(options["reset_mask"], self.num_envs)
         chosen = np.flatnonzero(mask)
         for i in chosen:
             if seeds[i] is not None or not self._started:
@@ -176,6 +176,16 @@ class GravityCompensationVectorEnv(VectorEnv):
             info["termination_reason"] = reasons
             info["_termination_reason"] = code != 0
         return info
+
+
+def check_reset_mask(mask: Any, num_envs: int) -> np.ndarray:
+    """``reset(options={"reset_mask": m})``: ``m`` must be a boolean array with one entry per env."""
+    m = np.asarray(mask)
+    if m.dtype != np.bool_ or m.shape != (num_envs,):
+        raise ValueError(
+            f"reset_mask must be a boolean array of shape ({num_envs},), one entry per env; got {m.dtype} of shape {m.shape}"
+        )
+    return m
 
 
 @njit()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -12,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import gc_env
 from gc_env import PlantParams
 from gc_env import scenarios as sc
-from gc_env.dynamics import INFO_KEYS
+from gc_env.dynamics import INFO_KEYS, S_TIME
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 
@@ -315,3 +316,80 @@ def test_random_motion_is_drawn_lazily_and_the_same_whatever_is_asked_first() ->
     cut = t > 12.0 + 3.0  # the last segment drawn may start before 12 s and run on a little
     np.testing.assert_array_equal(short[~cut & (t < 11.0)], whole[~cut & (t < 11.0)])
     assert np.all(short[cut] == 0.0)
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "gc_env/ResidualGravityCompensation-v0"])
+def test_pickle_and_deepcopy_after_rendering_started(env_id: str) -> None:
+    """The renderer holds a matplotlib figure and module: a copy drops them and opens its own at its next frame,
+    keeping the error history, and steps exactly as the original."""
+    import copy
+    import pickle
+
+    pytest.importorskip("matplotlib")
+    env = gym.make(env_id, render_mode="rgb_array", scenario="step_1.03")
+    env.reset(seed=3)
+    for _ in range(5):
+        env.step(np.full(1, 0.1, np.float32))
+    frame = env.render()
+    for twin in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        action = np.full(1, -0.2, np.float32)
+        a, b = env.step(action), twin.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]
+        twin_frame = twin.render()
+        assert twin_frame.shape == frame.shape and twin_frame.dtype == np.uint8 and twin_frame.std() > 0
+        twin.close()
+        env.reset(seed=3)
+        for _ in range(5):
+            env.step(np.full(1, 0.1, np.float32))
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "gc_env/ResidualGravityCompensation-v0"])
+@pytest.mark.parametrize("sample_rate", [230.0, 100.0])
+def test_video_plays_in_real_time(env_id: str, sample_rate: float) -> None:
+    """One frame per control step, and render_fps (what RecordVideo writes the video at) is the control rate: a
+    video's duration is the simulated time it shows."""
+    pytest.importorskip("matplotlib")
+    env = gym.make(env_id, render_mode="rgb_array", params=PlantParams(sample_rate=sample_rate), scenario="rest")
+    env.reset(seed=0)
+    frames = [env.render()]
+    for _ in range(9):
+        env.step(np.zeros(1, np.float32))
+        frames.append(env.render())
+    simulated = float(env.unwrapped.plant.state[0, S_TIME])  # the first frame shows t = 0, the last this
+    env.close()
+    assert env.metadata["render_fps"] == sample_rate == env.unwrapped.metadata["render_fps"]
+    assert (len(frames) - 1) / env.metadata["render_fps"] == pytest.approx(simulated, rel=1e-9)
+
+
+def test_record_video_writes_a_real_time_video(tmp_path: Path) -> None:
+    pytest.importorskip("moviepy")  # the [render] extra
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(
+        gym.make(ENV_ID, render_mode="rgb_array", scenario="rest"), str(tmp_path), episode_trigger=lambda _: True
+    )
+    assert env.frames_per_sec == env.unwrapped.params.sample_rate
+    env.reset(seed=0)
+    for _ in range(23):
+        env.step(np.zeros(1, np.float32))
+    env.close()
+    assert list(tmp_path.glob("*.mp4"))
+
+
+@pytest.mark.parametrize("name", sc.SCENARIO_NAMES)
+def test_an_env_pickles_mid_episode_in_every_named_scenario(name: str) -> None:
+    """An episode's profile (its force, share, power and load functions) pickles: the copy steps as the original."""
+    import pickle
+
+    env = gym.make(ENV_ID, scenario=name)
+    env.reset(seed=5)
+    for _ in range(3):
+        env.step(np.zeros(1, np.float32))
+    twin = pickle.loads(pickle.dumps(env))
+    for _ in range(300):  # past the start of every scenario's events (steps, ramps, power loss, load at 1 s)
+        a, b = env.step(np.zeros(1, np.float32)), twin.step(np.zeros(1, np.float32))
+        np.testing.assert_array_equal(a[0], b[0])
+        if a[2]:
+            break

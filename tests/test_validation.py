@@ -248,7 +248,15 @@ BAD_ACTIONS = [
     (np.array([np.nan], np.float32), r"action must be finite"),
     (np.array([np.inf]), r"action must be finite"),
     (np.array([-np.inf]), r"action must be finite"),
-    ([None], r"action must be finite"),
+    ([None], r"action must be real numbers .* got list of dtype object"),
+    ("0.5", r"action must be real numbers .* got str: '0.5'"),
+    (b"1", r"action must be real numbers .* got bytes"),
+    (np.array(["0.5"]), r"action must be real numbers .* got ndarray of dtype <U3"),
+    (0.5 + 0.1j, r"action must be real numbers .* got complex of dtype complex128"),
+    (np.array([0.5 + 0j]), r"action must be real numbers .* of dtype complex128"),
+    (object(), r"action must be real numbers .* got object of dtype object"),
+    (np.array([0.5], dtype=object), r"action must be real numbers .* of dtype object"),
+    (True, r"action must be real numbers .* got bool of dtype bool"),
     (np.zeros(2), r"action has shape \(2,\); expected 1 value"),
     (np.zeros((1, 2)), r"action has shape \(1, 2\); expected 1 value"),
     (np.zeros(0), r"action has shape \(0,\); expected 1 value"),
@@ -414,7 +422,7 @@ def test_missing_and_corrupt_agent_files_give_clear_errors(tmp_path: Path) -> No
     with pytest.raises(ValueError, match=r"agent metadata .*broken.json is corrupt"):
         load_pretrained("broken", directory=tmp_path)
     (tmp_path / "broken.json").write_text(json.dumps({"algo": "sac", "env_id": ENV_ID}))
-    with pytest.raises(ValueError, match=r"agent weights .*broken.pt are corrupt or not a weights-only file"):
+    with pytest.raises(ValueError, match=r"agent weights .*broken.pt \(16 bytes\) are truncated or corrupt"):
         load_pretrained("broken", directory=tmp_path)
 
     def main(argv: list[str] | None) -> int:
@@ -422,4 +430,143 @@ def test_missing_and_corrupt_agent_files_give_clear_errors(tmp_path: Path) -> No
         return 0
 
     code, lines = run(main, [])
-    assert code == USAGE_ERROR and len(lines) == 1 and "are corrupt or not a weights-only file" in lines[0]
+    assert code == USAGE_ERROR and len(lines) == 1 and "are truncated or corrupt" in lines[0]
+
+
+def test_a_truncated_weights_file_is_named_as_such_and_a_directory_may_be_a_str(tmp_path: Path) -> None:
+    pytest.importorskip("torch")
+    from agents import PRETRAINED
+    from agents.pretrained import PRETRAINED_DIR, available, load_pretrained
+
+    name = PRETRAINED[0]
+    assert load_pretrained(name, directory=str(PRETRAINED_DIR)).name == name  # a str, as a user types it
+    assert available(str(PRETRAINED_DIR)) == PRETRAINED
+    (tmp_path / f"{name}.json").write_bytes((PRETRAINED_DIR / f"{name}.json").read_bytes())
+    whole = (PRETRAINED_DIR / f"{name}.pt").read_bytes()
+    (tmp_path / f"{name}.pt").write_bytes(whole[: len(whole) // 2])  # an interrupted copy
+    with pytest.raises(ValueError, match=rf"agent weights .*{name}.pt \({len(whole) // 2} bytes\) are truncated or corrupt"):
+        load_pretrained(name, directory=str(tmp_path))
+
+
+# --- more nonsense that must not pass silently ---
+
+
+@pytest.mark.parametrize(("action", "pattern"), BAD_ACTIONS)
+def test_bad_actions_raise_value_errors_in_the_vector_and_residual_envs(action: object, pattern: str) -> None:
+    venv = gym.make_vec(ENV_ID, num_envs=1)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=pattern):
+        venv.step(action)
+    res = gym.make(RESIDUAL_ID).unwrapped
+    res.reset(seed=0)
+    with pytest.raises(ValueError, match=pattern):
+        res.step(action)
+
+
+def _run_into_the_end_stop(env: Any) -> dict:
+    env.reset(seed=0)
+    for _ in range(2000):
+        _, _, terminated, _, info = env.step(np.array([0.5], np.float32))
+        if terminated:
+            return info
+    raise AssertionError("never terminated")
+
+
+@pytest.mark.parametrize(
+    "make", [lambda: gc_env.GravityCompensationEnv(scenario="rest"), lambda: gym.make(ENV_ID, scenario="rest")]
+)
+def test_step_after_termination_without_reset_is_refused(make: Callable[[], Any]) -> None:
+    env = make()
+    info = _run_into_the_end_stop(env)
+    assert info["termination_reason"] == "end_stop"
+    with pytest.raises(RuntimeError, match=r"the episode has terminated \(end_stop\): call reset\(\) before step\(\)"):
+        env.step(np.zeros(1, np.float32))
+    env.reset(seed=1)  # a reset clears it
+    env.step(np.zeros(1, np.float32))
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, RESIDUAL_ID])
+@pytest.mark.parametrize(
+    "mask",
+    [
+        np.ones(3, dtype=bool),
+        np.ones(1, dtype=bool),
+        np.ones((2, 1), dtype=bool),
+        np.array([1, 0]),
+        [True],
+        np.array([0.0, 1.0]),
+    ],
+)
+def test_a_reset_mask_of_the_wrong_length_or_type_is_refused(env_id: str, mask: object) -> None:
+    venv = gym.make_vec(env_id, num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"reset_mask must be a boolean array of shape \(2,\), one entry per env"):
+        venv.reset(options={"reset_mask": mask})
+    venv.reset(options={"reset_mask": np.array([True, False])})  # the right one passes
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "pattern"),
+    [
+        ({"residual_torque": 0.2}, r"residual_torque=0.2 N m exceeds the motor's limit, params.max_torque=0.104 N m"),
+        ({"residual_torque": 0.025, "params": PlantParams(max_current=0.2)}, r"residual_torque=0.025 N m exceeds .*=0.0104 N m"),
+    ],
+)
+@pytest.mark.parametrize("vector", [False, True])
+def test_a_residual_torque_above_the_motor_limit_is_refused(kwargs: dict, pattern: str, vector: bool) -> None:
+    with pytest.raises(ValueError, match=pattern):
+        gym.make_vec(RESIDUAL_ID, num_envs=2, **kwargs) if vector else gym.make(RESIDUAL_ID, **kwargs)
+
+
+def test_the_residual_torque_may_reach_the_motor_limit() -> None:
+    p = PlantParams()
+    env = gym.make(RESIDUAL_ID, residual_torque=p.max_torque)
+    env.reset(seed=0)
+    env.step(np.ones(1, np.float32))
+
+
+@pytest.mark.parametrize(
+    ("value", "shown"),
+    [(1.0, "1.0"), ("ab", "'ab'"), ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"), (("a", "b"), r"\('a', 'b'\)"), (None, "None")],
+)
+def test_a_randomization_range_that_is_not_a_pair_names_the_field(value: object, shown: str) -> None:
+    pattern = rf"Randomization.friction={shown} must be a \(low, high\) pair of numbers, e.g. \(0.5, 1.6\)"
+    with pytest.raises(ValueError, match=pattern):
+        Randomization(friction=value)
+
+
+def test_a_randomization_accepts_numpy_numbers() -> None:
+    assert Randomization(friction=(np.float32(0.5), np.int64(2))).friction[1] == 2
+
+
+@pytest.mark.parametrize(
+    ("build", "pattern"),
+    [
+        (lambda: sc.step("1.0"), r"Step.amplitude='1.0' must be a number"),
+        (lambda: sc.Step(None), r"Step.amplitude=None must be a number"),
+        (lambda: sc.step(1.0, start="now"), r"Step.start='now' must be a number"),
+        (lambda: sc.rest(initial_position="top"), r"Rest.initial_position='top' must be a number or None"),
+        (lambda: sc.ramp(0.1, limit=[3.0]), r"Ramp.limit=\[3.0\] must be a number"),
+        (lambda: sc.RandomMotion(rest=0.5), r"RandomMotion.rest=0.5 must be a \(low, high\) pair of numbers"),
+        (lambda: sc.RandomMotion(weights=(1.0, 1.0)), r"RandomMotion.weights=\(1.0, 1.0\) must be a tuple of 3 numbers"),
+        (lambda: sc.SensorFault(3), r"SensorFault.kind=3 must be a string"),
+        (lambda: sc.TrussShare(phase="zero"), r"TrussShare.phase='zero' must be a number or None"),
+        (lambda: sc.Overload(extra_mass=True), r"Overload.extra_mass=True must be a number"),
+        (lambda: sc.as_scenario({"step": {"amplitude": "big"}}), r"Step.amplitude='big' must be a number"),
+        (lambda: sc.as_scenario({"random": {"rest": [0.1, "x"]}}), r"RandomMotion.rest=\(0.1, 'x'\) must be a \(low, high"),
+        (lambda: sc.Combined((sc.rest(), "step")), r"Combined.parts=.* must be a tuple of scenarios"),
+    ],
+)
+def test_a_scenario_field_of_the_wrong_type_is_named(build: Callable[[], object], pattern: str) -> None:
+    with pytest.raises(ValueError, match=pattern):
+        build()
+
+
+def test_every_scenario_field_annotation_is_checked() -> None:
+    """Each field type of every scenario class is one the type check knows (a new one must be added to it)."""
+    def subclasses(cls: type) -> list[type]:
+        return [c for s in cls.__subclasses__() for c in (s, *subclasses(s))]
+
+    for cls in subclasses(sc.Scenario):
+        for f in dataclasses.fields(cls):
+            assert str(f.type) in sc._FIELD_TYPES, f"{cls.__name__}.{f.name}: {f.type}"
