@@ -363,19 +363,26 @@ def test_video_plays_in_real_time(env_id: str, sample_rate: float) -> None:
     assert (len(frames) - 1) / env.metadata["render_fps"] == pytest.approx(simulated, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_record_video_writes_a_real_time_video(tmp_path: Path) -> None:
     pytest.importorskip("moviepy")  # the [render] extra
     from gymnasium.wrappers import RecordVideo
+    from moviepy import VideoFileClip
 
+    folder = tmp_path / "videos"
     env = RecordVideo(
-        gym.make(ENV_ID, render_mode="rgb_array", scenario="rest"), str(tmp_path), episode_trigger=lambda _: True
-    )
+        gym.make(ENV_ID, render_mode="rgb_array", scenario="rest"), str(folder), episode_trigger=lambda _: True,
+        disable_logger=True,
+    )  # fmt: skip
     assert env.frames_per_sec == env.unwrapped.params.sample_rate
     env.reset(seed=0)
-    for _ in range(23):
+    for _ in range(46):  # 0.2 s
         env.step(np.zeros(1, np.float32))
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    (video,) = folder.glob("*.mp4")
+    clip = VideoFileClip(str(video))
+    assert clip.duration == pytest.approx(47 / 230, abs=1.5 / 230)  # the reset's frame and one per step
+    clip.close()
 
 
 @pytest.mark.parametrize("name", sc.SCENARIO_NAMES)
