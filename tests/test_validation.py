@@ -570,3 +570,12 @@ def test_every_scenario_field_annotation_is_checked() -> None:
     for cls in subclasses(sc.Scenario):
         for f in dataclasses.fields(cls):
             assert str(f.type) in sc._FIELD_TYPES, f"{cls.__name__}.{f.name}: {f.type}"
+
+
+def test_the_residual_env_refuses_a_step_after_termination_too() -> None:
+    env = gym.make(RESIDUAL_ID, scenario=sc.step(8.0, start=0.0, initial_position=0.0))  # the cable goes slack
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.ones(1, np.float32))
+    assert terminated and info["termination_reason"] == "cable_slack"
+    with pytest.raises(RuntimeError, match=r"the episode has terminated \(cable_slack\): call reset\(\) before step\(\)"):
+        env.step(np.zeros(1, np.float32))
