@@ -1,8 +1,9 @@
 """The layers run one way: ``gc_env`` <- ``baselines`` <- ``agents`` <- ``experiments``.
 
-Every module of the four packages is parsed with ``ast`` and each import (at module level or inside a function,
-``import x`` and ``from x import y``, relative ones resolved) is checked against the layer order: a module may import
-its own layer and the layers below it, never one above.
+Every module of the four packages is parsed with ``ast`` and each import (at module level, inside a function or a
+``__main__`` block: the command-line helpers live in the lowest layer, ``gc_env.cli``, so no runner needs to reach
+up; ``import x`` and ``from x import y``, relative ones resolved) is checked against the layer order: a module may
+import its own layer and the layers below it, never one above.
 """
 
 from __future__ import annotations
@@ -18,12 +19,9 @@ ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("gc_env", "baselines", "agents", "experiments")
 
 #: known upward imports, each a (module, imported package) pair with the reason it is still there.  Remove an entry
-#: with the import it excuses; the test fails on a stale entry too, so the list cannot outlive its reason.
-ALLOWED: dict[tuple[str, str], str] = {
-    # the residual env builds its base controller (baselines.PaperController, ...) in its constructor; to be moved to
-    # the agents layer or handed the controller as an argument (issue 19, the lead's part)
-    ("gc_env.residual", "baselines"): "residual env constructs its base controller",
-}
+#: with the import it excuses; the test fails on a stale entry too, so the list cannot outlive its reason.  (Empty
+#: since the residual env gets its base controller registered by baselines, gc_env.residual.register_base.)
+ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def module_name(path: Path) -> str:
