@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -367,13 +366,9 @@ class Randomization:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            try:
-                lo, hi = value
-                ok = all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in (lo, hi))
-            except (TypeError, ValueError):  # not a pair
-                ok = False
-            if not ok:
-                raise ValueError(f"Randomization.{f.name}={value!r} must be a (low, high) pair of numbers, e.g. {f.default!r}")
+            if not (isinstance(value, tuple) and len(value) == 2 and all(_is_real(v) for v in value)):
+                raise ValueError(f"Randomization.{f.name}={value!r} must be a pair of numbers (lo, hi)")
+            lo, hi = value
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"Randomization.{f.name}=({lo!r}, {hi!r}) must be a finite range with lo <= hi")
             if f.name != "servo_offset" and lo <= 0:
@@ -400,6 +395,10 @@ class Randomization:
             gauge_noise=nominal.gauge_noise * u["gauge_noise"],
             servo_offset=min(max(nominal.servo_offset + u["servo_offset"], -0.05), 0.05),
         )
+
+
+def _is_real(v: object) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating))
 
 
 #: the Randomization fields in the order sample() draws them

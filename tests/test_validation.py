@@ -527,10 +527,13 @@ def test_the_residual_torque_may_reach_the_motor_limit() -> None:
 
 @pytest.mark.parametrize(
     ("value", "shown"),
-    [(1.0, "1.0"), ("ab", "'ab'"), ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"), (("a", "b"), r"\('a', 'b'\)"), (None, "None")],
+    [
+        (1.0, "1.0"), ("ab", "'ab'"), ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"), (("a", "b"), r"\('a', 'b'\)"), (None, "None"),
+        ((True, 2.0), r"\(True, 2.0\)"),
+    ],
 )
 def test_a_randomization_range_that_is_not_a_pair_names_the_field(value: object, shown: str) -> None:
-    pattern = rf"Randomization.friction={shown} must be a \(low, high\) pair of numbers, e.g. \(0.5, 1.6\)"
+    pattern = rf"Randomization.friction={shown} must be a pair of numbers \(lo, hi\)"
     with pytest.raises(ValueError, match=pattern):
         Randomization(friction=value)
 

@@ -82,7 +82,9 @@ def test_the_wheel_carries_every_shipped_agent(installed: Path) -> None:
     assert sorted(p.name for p in (installed / "agents" / "pretrained").iterdir() if p.suffix in (".pt", ".json")) == shipped
     for pkg in PACKAGES:
         assert (installed / pkg / "py.typed").is_file(), pkg
-    assert sorted(p.name for p in (installed / "agents" / "hyperparams").glob("*.yml"))
+    for folder in ("hyperparams", "studies"):  # the training configurations and the study specs
+        expected = sorted(p.name for p in (ROOT / "agents" / folder).glob("*.yml"))
+        assert expected and sorted(p.name for p in (installed / "agents" / folder).glob("*.yml")) == expected, folder
 
 
 def test_installed_agents_load_and_predict_and_the_envs_register(installed: Path, tmp_path: Path) -> None:
