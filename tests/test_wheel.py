@@ -1,5 +1,5 @@
 """The built wheel, installed somewhere else, is a working project: it carries the shipped agents, registers the
-envs, and its tools write under the current directory, never into the installed package.
+envs, and its tools (the comparison, training) write under the current directory, never into the installed package.
 
 The wheel is built from a copy of the sources (setuptools' ``build/`` folder in a checkout can hold modules that no
 longer exist), with the installed setuptools when it can build wheels by itself (70.1 and newer) and in pip's
@@ -22,7 +22,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("gc_env", "baselines", "agents", "experiments")
 
-pytestmark = pytest.mark.slow  # about 50 s: a build, an install, numba compiling afresh in a new folder
+pytestmark = pytest.mark.slow  # about a minute: a build, an install, numba compiling afresh in a new folder
 
 pytest.importorskip("stable_baselines3")  # the agents need the [rl] extra
 
@@ -70,10 +70,14 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return target
 
 
-def _run(target: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
+def _env(target: Path) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env.update(PYTHONPATH=str(target), MPLBACKEND="Agg", PYTHONDONTWRITEBYTECODE="1")
-    return subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+    return env
+
+
+def _run(target: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, *args], cwd=cwd, env=_env(target), capture_output=True, text=True, timeout=300)
 
 
 def test_the_wheel_carries_every_shipped_agent(installed: Path) -> None:
@@ -112,11 +116,29 @@ print(json.dumps({"files": [gc_env.__file__, agents.__file__], "pretrained": lis
     assert out["action_ok"]
 
 
-def test_an_installed_tool_writes_under_the_current_directory(installed: Path, tmp_path: Path) -> None:
+def test_installed_tools_write_under_the_current_directory(installed: Path, tmp_path: Path) -> None:
+    """The main job (compare) writes results/, training writes runs/, each below its current directory, and
+    nothing is written into the installed package.  The two run at once (their wall times overlap)."""
     before = _package_files(installed)
-    run = _run(installed, tmp_path, "-m", "experiments.compare", "--quick", "--no-agents", "--no-plots", "--jobs", "1",
-               "--no-progress")  # fmt: skip
-    assert run.returncode == 0, run.stderr[-3000:]
-    assert (tmp_path / "results" / "compare" / "quick" / "results.csv").is_file()
-    assert (tmp_path / "results" / "compare" / "quick" / "summary.md").is_file()
-    assert _package_files(installed) == before, "the tool wrote into the installed package"
+    commands = {
+        "compare": ["-m", "experiments.compare", "--quick", "--no-agents", "--no-plots", "--jobs", "1", "--no-progress"],
+        "train": ["-m", "agents.train", "--timesteps", "64", "--no-progress"],
+    }
+    procs = {}
+    for name, args in commands.items():
+        (tmp_path / name).mkdir()
+        procs[name] = subprocess.Popen(
+            [sys.executable, *args], cwd=tmp_path / name, env=_env(installed), stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True,
+        )  # fmt: skip
+    for name, proc in procs.items():
+        try:
+            out, _ = proc.communicate(timeout=300)
+        finally:
+            proc.kill()
+        assert proc.returncode == 0, f"{name}:\n{out[-3000:]}"
+    assert (tmp_path / "compare" / "results" / "compare" / "quick" / "results.csv").is_file()
+    assert (tmp_path / "compare" / "results" / "compare" / "quick" / "summary.md").is_file()
+    (run_dir,) = (tmp_path / "train" / "runs").iterdir()
+    assert (run_dir / "meta.json").is_file() and (run_dir / "model.zip").is_file()
+    assert _package_files(installed) == before, "a tool wrote into the installed package"
