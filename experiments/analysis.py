@@ -1,7 +1,7 @@
 """Sections II-IV of the paper, reproducible: the model, the PI design by root loci, the step-disturbance simulations,
 and the identification of the cable dynamics on the simulated rig.
 
-    python -m experiments.analysis                  # every figure into results/analysis/ (about 30 s)
+    python -m experiments.analysis                  # every figure into results/analysis/
     python -m experiments.analysis --quick          # coarser sweep, fewer positions (a smoke run)
 
 Each figure is also a function returning a ``matplotlib`` figure (``figure_5(params)``, ...).  The experiments,

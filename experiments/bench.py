@@ -1,6 +1,6 @@
 """Speed of the simulation against Gymnasium's own envs, measured side by side in one run (issue 4).
 
-    python -m experiments.bench            # about 5 min on 2 cores
+    python -m experiments.bench            # results/bench/bench.md (minutes: the median of repeated runs)
     python -m experiments.bench --quick    # smoke run, about a minute
     python -m experiments.bench --train    # also section 6, training to a validation win (experiments.train_bench)
 

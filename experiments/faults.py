@@ -1,6 +1,6 @@
 """Faults: what each one does to the rig and how the paper's controller copes (the table of docs/safety.md).
 
-    python -m experiments.faults              # 10 episodes per case, about 30 s
+    python -m experiments.faults              # 10 episodes per case
     python -m experiments.faults --quick      # 2 episodes per case (smoke run)
 
 Every case runs the paper's controller (filter + PI + fuzzy + offset buffer) and, for reference, the passive

@@ -1,6 +1,6 @@
 """Reproduce the results section (VII) of White and Xu in simulation, and the gain story of section IV.
 
-    python -m experiments.reproduce_paper            # about 20 s
+    python -m experiments.reproduce_paper            # figures and summary.md into results/reproduce_paper/
     python -m experiments.reproduce_paper --quick    # smoke run (coarser gain sweep, fewer plants)
 
 Writes into ``results/reproduce_paper/`` (``--out``):

@@ -61,3 +61,19 @@ def test_no_measured_figure_is_typed(page: str) -> None:
 )
 def test_the_typed_figure_check_sees_them(text: str) -> None:
     assert MEASURED.search(text)
+
+
+WALL_TIME = re.compile(r"(\babout|~)\s*\d+(\.\d+)?\s*(s|min|minutes|seconds)\b")
+
+
+@pytest.mark.parametrize("package", ["gc_env", "baselines", "agents", "experiments"])
+def test_module_docstrings_type_no_wall_time(package: str) -> None:
+    """A script's usage line says what it writes, not how long it took once (that drifts: it is measured, by
+    ``experiments.bench`` or the run's own meta.json)."""
+    import ast
+
+    hits = []
+    for path in sorted((DOCS.parent / package).glob("*.py")):
+        doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+        hits += [f"{path.name}: {m.group(0)}" for m in WALL_TIME.finditer(doc)]
+    assert not hits, hits
