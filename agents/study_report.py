@@ -106,6 +106,10 @@ class EntryScores:
     curves: list[dict[str, list[float]]] = field(default_factory=list)
 
 
+def _pending(trial: Any) -> bool:
+    return trial.state.name in ("WAITING", "RUNNING")
+
+
 def _case_names(trials: list[Any], attr: str, key: str) -> list[str]:
     names: set[str] = set()
     for t in trials:
@@ -129,7 +133,9 @@ def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, Entr
         if e.search is not None:
             continue
         slots = [f"{e.name}/s{s}" for s in spec.seeds]
-        trials = [final.get(s) for s in slots]
+        # a trial not run yet (a study still under way) is left out, not scored: only an (entry, seed) that ran and
+        # never completed counts as its worst outcome
+        trials = [t for t in (final.get(s) for s in slots) if t is not None and not _pending(t)]
         es = EntryScores(e.name, e.algo or "recommended", slots, sum(_complete(t) for t in trials))
         raw[e.name] = {}
         for key, _ in TASKS:
@@ -321,6 +327,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
     scores, paper = entry_scores(spec, final)
     budget = f"{spec.timesteps}" if spec.timesteps is not None else "each algorithm's default number of"
     n_done = sum(_complete(t) for t in final.values())
+    n_pending = len(spec.slots()) - sum(1 for t in final.values() if not _pending(t))
     lines = [
         f"# Study `{name}`",
         "",
@@ -329,6 +336,9 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
         "run, retries of dead workers' trials included; every trial is a row of results.csv).",
         "",
     ]
+    if n_pending:
+        lines += [f"**Partial: {n_pending} planned trials have not run yet** and are left out of every aggregate below "
+                  "(a trial that ran and never completed counts as its worst outcome).", ""]  # fmt: skip
     key = TASKS[0][0]
     if any(key in es.tasks for es in scores.values()):
         n_cases = {k: m.shape[1] for es in scores.values() for k, m in es.tasks.items()}

@@ -368,6 +368,14 @@ def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) 
     assert pick(_trials(name, url), "nobody") is None
 
 
+def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url)
+    report(name, open_storage(url), tmp_path / "report")
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "Partial: 4 planned trials have not run yet" in md
+
+
 # --- one real trial -----------------------------------------------------------------------------------------------------
 
 
