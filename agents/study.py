@@ -20,6 +20,7 @@ completes once.  See docs/studies.md.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import math
 import os
@@ -59,8 +60,13 @@ __all__ = [
 
 #: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
 PRIMARY = "acc_reduction"
-#: trials a dead worker's trial is retried before it stays FAIL
+#: attempts of one (entry, seed) after the first, when its worker died or its training raised
 MAX_RETRY = 3
+#: a worker whose trials fail this many times in a row stops
+MAX_FAILURES_IN_A_ROW = 3
+#: a RUNNING trial that never started (no heartbeat) is orphaned this long after the grace period (s): clocks of
+#: different machines may differ a little, and a loaded machine may take a while from taking a trial to starting it
+ORPHAN_MARGIN_S = 30
 DEFAULT_HEARTBEAT_S = 60
 
 
@@ -312,6 +318,67 @@ def _quiet_optuna() -> None:
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
 
+def _requeue(study: Any, trial: Any, slot: str, entry: str, seed: int) -> None:
+    """Queue a copy of ``trial`` (same parameters, a search's sampled ones included) before it is recorded FAIL."""
+    again = {"slot": slot, "entry": entry, "seed": seed, "requeued_from": trial.number}
+    study.enqueue_trial(dict(trial.params), user_attrs=again)
+
+
+def _record(trial: Any, job: TrialJob, trained: TrainedAgent, evaluation: Evaluation, train_s: float, eval_s: float) -> None:
+    """Everything a trial leaves in the storage: the metrics (also one user attribute each), the per-case scores,
+    where its agent and run are, its hyperparameters, learning curve and times."""
+    metrics = {k: float(v) for k, v in evaluation.metrics.items()}
+    trial.set_user_attr("metrics", metrics)
+    for key, value in metrics.items():
+        trial.set_user_attr(key, value)
+    trial.set_user_attr("cases", evaluation.cases)
+    trial.set_user_attr("paper_cases", evaluation.paper_cases)
+    trial.set_user_attr("agent", trained.name)
+    trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
+    trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
+    trial.set_user_attr("hyperparams", job.hyperparams)
+    trial.set_user_attr("learning_curve", trained.learning_curve)
+    trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(train_s, 2))
+    trial.set_user_attr("eval_wall_time_s", round(eval_s, 2))
+
+
+def _await_first_heartbeat(storage: Any, trial_id: int, timeout_s: float = 120.0) -> None:
+    """Return once Optuna's heartbeat thread has written the trial's first heartbeat.  (Read from Optuna's
+    ``trial_heartbeats`` table: the storage has no public read of it.)"""
+    import sqlalchemy
+
+    query = sqlalchemy.text("SELECT COUNT(*) FROM trial_heartbeats WHERE trial_id = :trial_id")
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with storage.engine.connect() as connection:
+            if connection.execute(query, {"trial_id": trial_id}).scalar():
+                return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"no heartbeat of trial {trial_id} reached the storage in {timeout_s:.0f} s")
+        time.sleep(0.05)  # and let the heartbeat thread run
+
+
+def _orphaned(trial: Any, after_s: float) -> bool:
+    """A RUNNING trial whose worker died before its first heartbeat (between taking the trial and starting its
+    objective, or in the objective's first moments): Optuna's stale check skips trials without a heartbeat, so it
+    would stay RUNNING for ever.  Its objective had not marked it started."""
+    if trial.state.name != "RUNNING" or trial.user_attrs.get("worker_started") == trial.number or trial.datetime_start is None:
+        return False
+    return (datetime.datetime.now() - trial.datetime_start).total_seconds() > after_s
+
+
+def _fail_and_retry(study: Any, storage: Any, trial_id: int, retry: Callable[[Any, Any], None]) -> None:
+    """What Optuna does with a stale trial: FAIL (if no other worker did first) and the retry callback's copy."""
+    import optuna
+    from optuna.trial import TrialState
+
+    try:
+        if storage.set_trial_state_values(trial_id, state=TrialState.FAIL):
+            retry(study, storage.get_trial(trial_id))
+    except optuna.exceptions.UpdateFinishedTrialError:
+        pass
+
+
 def work(
     name: str,
     storage_url: str | None = None,
@@ -321,9 +388,14 @@ def work(
     trainer: Trainer = train_job,
     evaluate: Evaluate = score_agent,
     log: Callable[[str], None] = print,
+    orphan_after_s: float | None = None,
 ) -> dict[str, int]:
     """Pull the study's trials until its queue is empty and no other worker's trial is running (a running trial may
-    still die and come back to the queue).  Returns how many trials this worker completed and failed."""
+    still die and come back to the queue).  A trial that raises is recorded FAIL and queued again, up to
+    :data:`MAX_RETRY` times per (entry, seed); after :data:`MAX_FAILURES_IN_A_ROW` failures in a row the worker stops
+    (its machine is likely broken: it should not burn the queue).  Returns how many trials this worker completed and
+    failed, whether it stopped for failures, and how many of the study's (entry, seed) have not completed when it
+    leaves (only those whose every attempt failed, unless it stopped)."""
     import optuna
     from optuna.trial import TrialState
 
@@ -333,10 +405,12 @@ def work(
     with storage_errors(url):
         study = open_study(name, storage)
     spec = spec_of(study)
+    study_id = storage.get_study_id_from_name(name)
     entry_names = [e.name for e in spec.entries]
     directory = Path(directory) if directory is not None else Path.cwd() / "runs" / "studies" / name
     host = socket.gethostname()
-    counts = {"complete": 0, "failed": 0}
+    retry = _retry_callback()[1]
+    counts = {"complete": 0, "failed": 0, "in_a_row": 0, "stopped": 0, "missing": 0}
 
     def objective(trial: optuna.Trial) -> float:
         slot = trial.user_attrs.get("slot")
@@ -345,9 +419,12 @@ def work(
         entry = spec.entry(trial.suggest_categorical("entry", entry_names))
         seed = trial.suggest_categorical("seed", list(spec.seeds))
         sampled = entry.search.suggest(trial, entry.name) if entry.search is not None else {}
-        trial.set_user_attr("heartbeat_s", heartbeat)
-        trial.set_user_attr("host", host)
-        trial.set_user_attr("pid", os.getpid())
+        # wait for the heartbeat thread's first write (a busy main thread can delay it past a kill), then mark the
+        # attempt started: from here Optuna's stale check covers it, before it the orphan check does
+        _await_first_heartbeat(storage, storage.get_trial_id_from_study_id_trial_number(study_id, trial.number))
+        attrs = (("worker_started", trial.number), ("heartbeat_s", heartbeat), ("host", host), ("pid", os.getpid()))
+        for key, value in attrs:
+            trial.set_user_attr(key, value)
         job = TrialJob(name, slot, entry, seed, spec, {**entry.hyperparams, **sampled}, directory)
         log(f"trial {trial.number} {slot}: training on {host} (pid {os.getpid()})")
         t0 = time.perf_counter()
@@ -355,27 +432,21 @@ def work(
             trained = trainer(job)
             t1 = time.perf_counter()
             evaluation = evaluate(trained.agent, spec.suite)
+            if PRIMARY not in evaluation.metrics:
+                raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(evaluation.metrics)})")
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
-            again = {"slot": slot, "entry": entry.name, "seed": seed, "requeued_from": trial.number}
-            study.enqueue_trial(dict(trial.params), user_attrs=again)
+            _requeue(study, trial, slot, entry.name, seed)
+            raise
+        except Exception as exc:
+            trial.set_user_attr("error", f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500])
+            failed = study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+            # perhaps this machine's trouble: another attempt, maybe elsewhere
+            if sum(t.user_attrs.get("slot") == slot for t in failed) < MAX_RETRY:
+                _requeue(study, trial, slot, entry.name, seed)
             raise
         t2 = time.perf_counter()
-        metrics = evaluation.metrics
-        if PRIMARY not in metrics:
-            raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(metrics)})")
-        trial.set_user_attr("metrics", {k: float(v) for k, v in metrics.items()})
-        for key, value in metrics.items():
-            trial.set_user_attr(key, float(value))
-        trial.set_user_attr("cases", evaluation.cases)
-        trial.set_user_attr("paper_cases", evaluation.paper_cases)
-        trial.set_user_attr("agent", trained.name)
-        trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
-        trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
-        trial.set_user_attr("hyperparams", job.hyperparams)
-        trial.set_user_attr("learning_curve", trained.learning_curve)
-        trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(t1 - t0, 2))
-        trial.set_user_attr("eval_wall_time_s", round(t2 - t1, 2))
-        value = float(metrics[PRIMARY])
+        _record(trial, job, trained, evaluation, t1 - t0, t2 - t1)
+        value = float(evaluation.metrics[PRIMARY])
         log(f"trial {trial.number} {slot}: {PRIMARY} {value:.4f} (train {t1 - t0:.0f} s, evaluate {t2 - t1:.0f} s)")
         return value
 
@@ -384,16 +455,22 @@ def work(
             return
         if trial.state == TrialState.COMPLETE:
             counts["complete"] += 1
+            counts["in_a_row"] = 0
         elif trial.state == TrialState.FAIL:
             counts["failed"] += 1
+            counts["in_a_row"] += 1
 
     with storage_errors(url):
-        while True:
+        while counts["in_a_row"] < MAX_FAILURES_IN_A_ROW:
             live = study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))
             # the grace period is each worker's own setting: never judge a trial by a shorter heartbeat than its
             # worker's (a worker started with --heartbeat 5 must not fail the trials of one beating every 60 s)
             beats = [int(t.user_attrs.get("heartbeat_s", heartbeat)) for t in live if t.state == TrialState.RUNNING]
             storage.grace_period = 2 * max([heartbeat, *beats])
+            orphan_s = storage.grace_period + ORPHAN_MARGIN_S if orphan_after_s is None else orphan_after_s
+            for t in live:
+                if _orphaned(t, orphan_s):
+                    _fail_and_retry(study, storage, storage.get_trial_id_from_study_id_trial_number(study_id, t.number), retry)
             optuna.storages.fail_stale_trials(study)  # a dead worker's trial: FAIL, and a copy back in the queue
             states = [t.state for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))]
             if TrialState.WAITING in states:
@@ -403,7 +480,15 @@ def work(
                 time.sleep(heartbeat)  # another worker's trial: wait until it completes or goes stale
             else:
                 break
-    log(f"worker done: {counts['complete']} trials completed, {counts['failed']} failed")
+        else:
+            counts["stopped"] = 1
+            log(f"worker stops: its last {MAX_FAILURES_IN_A_ROW} trials failed (see the errors above)")
+        done = {t.user_attrs.get("slot") for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))}
+    counts["missing"] = sum(slot not in done for slot, _, _ in spec.slots())
+    log(
+        f"worker done: {counts['complete']} trials completed, {counts['failed']} failed; "
+        + (f"{counts['missing']} of the study's trials have not completed" if counts["missing"] else "the study is complete")
+    )
     return counts
 
 
@@ -562,7 +647,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.heartbeat < 1:
             raise ValueError(f"--heartbeat {args.heartbeat} must be at least 1 s")
         counts = work(args.name, args.storage, heartbeat=args.heartbeat, directory=args.dir)
-        return 1 if counts["failed"] else 0
+        return 1 if counts["stopped"] or counts["missing"] else 0
     if args.command == "status":
         print(status(args.name, args.storage))
         return 0

@@ -73,6 +73,7 @@ def trial_rows(trials: list[Any]) -> list[dict[str, Any]]:
             "eval_wall_time_s": t.user_attrs.get("eval_wall_time_s"),
             "agent": t.user_attrs.get("agent"),
             "hyperparams": json.dumps(t.user_attrs.get("hyperparams") or {}, sort_keys=True),
+            "error": t.user_attrs.get("error"),
         }
         row.update(t.user_attrs.get("metrics") or {})
         rows.append(row)

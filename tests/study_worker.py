@@ -8,7 +8,9 @@ It runs the real ``agents.study.work`` loop.  Environment:
 - ``STUDY_HANG=1``: each trial then blocks (the test kills the worker with SIGKILL);
 - ``STUDY_BARRIER=N``: each trial waits until trials of N different workers have started (so the workers provably
   run trials at the same time);
-- ``STUDY_FAIL=<slot>``: that slot's training raises.
+- ``STUDY_FAIL=<slot>``: that slot's training raises (``all``: every training);
+- ``STUDY_FAIL_ONCE=<slot>``: that slot's first training raises, its next ones succeed;
+- ``STUDY_ORPHAN_AFTER=S``: a RUNNING trial that never started counts as orphaned after S seconds.
 """
 
 from __future__ import annotations
@@ -35,12 +37,15 @@ def trainer(job: TrialJob) -> TrainedAgent:
             time.sleep(0.05)
     barrier = int(os.environ.get("STUDY_BARRIER", "0"))
     deadline = time.monotonic() + 120
-    while len({p.suffix for p in marks.iterdir()}) < barrier:
+    while len({p.suffix for p in marks.iterdir() if p.suffix}) < barrier:
         if time.monotonic() > deadline:
             raise RuntimeError(f"the other workers never started a trial ({sorted(p.name for p in marks.iterdir())})")
         time.sleep(0.05)
-    if os.environ.get("STUDY_FAIL") == job.slot:
+    if os.environ.get("STUDY_FAIL") in (job.slot, "all"):
         raise RuntimeError(f"training {job.slot} fails on purpose")
+    if os.environ.get("STUDY_FAIL_ONCE") == job.slot and not (marks / "failed-once").exists():
+        (marks / "failed-once").touch()
+        raise RuntimeError(f"training {job.slot} fails once on purpose")
     curve = {"timesteps": [100, 200, 300], "mean_reward": [-3.0, -2.0, -1.0 + 0.1 * job.seed], "wall_time_s": [1.0, 2.0, 3.0]}
     return TrainedAgent(FakeAgent(job.seed), job.agent_name, learning_curve=curve, wall_time_s=3.0)
 
@@ -62,5 +67,7 @@ def evaluate(agent: FakeAgent, suite: str) -> Evaluation:
 
 if __name__ == "__main__":
     name, url, heartbeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
-    counts = work(name, url, heartbeat=heartbeat, trainer=trainer, evaluate=evaluate)
-    sys.exit(1 if counts["failed"] else 0)
+    orphan = os.environ.get("STUDY_ORPHAN_AFTER")
+    orphan_after_s = None if orphan is None else float(orphan)
+    counts = work(name, url, heartbeat=heartbeat, trainer=trainer, evaluate=evaluate, orphan_after_s=orphan_after_s)
+    sys.exit(1 if counts["stopped"] or counts["missing"] else 0)

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from agents.study import create, load_spec, open_storage, open_study, parse_spec, status
+from agents.study import MAX_FAILURES_IN_A_ROW, MAX_RETRY, create, load_spec, open_storage, open_study, parse_spec, status
 from agents.study_report import final_by_slot, report
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -303,6 +303,27 @@ def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> No
     assert "4 planned trials, 4 complete" in status(name, storage_url)
 
 
+def test_a_trial_whose_worker_died_before_its_first_heartbeat_is_retried(tmp_path: Path) -> None:
+    """A worker killed between taking a trial (RUNNING) and its first heartbeat: Optuna's stale check never sees
+    such a trial; the next worker finds it orphaned, fails it and runs its retry."""
+    from optuna.trial import TrialState
+
+    url = f"sqlite:///{tmp_path / 'runs' / 'studies.db'}"
+    name = _new_study(url)
+    storage = open_storage(url)
+    study = open_study(name, storage)
+    taken = study.get_trials(deepcopy=False)[0]
+    trial_id = storage.get_trial_id_from_study_id_trial_number(storage.get_study_id_from_name(name), taken.number)
+    assert storage.set_trial_state_values(trial_id, TrialState.RUNNING)  # taken, and its worker gone
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks, STUDY_ORPHAN_AFTER="1"))
+    assert code == 0, out
+    trials = _trials(name, url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
+    assert [t.number for t in trials if t.state.name == "FAIL"] == [taken.number]
+
+
 def test_two_workers_share_a_study(storage_url: str, tmp_path: Path) -> None:
     """Two workers at once on one storage (SQLite file or PostgreSQL): both run trials at the same time (a barrier in
     the fake training), neither fails the other, every trial completes once."""
@@ -320,7 +341,9 @@ def test_two_workers_share_a_study(storage_url: str, tmp_path: Path) -> None:
     assert len({p.suffix for p in marks.iterdir()}) == 2, "both workers ran trials"
 
 
-def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> None:
+def test_a_failing_trial_is_retried_then_recorded_and_the_worker_goes_on(tmp_path: Path) -> None:
+    """A training that always raises: its (entry, seed) is tried 1 + MAX_RETRY times, then stays failed; the other
+    trials complete; the worker exits 1; status and the report count the failure."""
     url = f"sqlite:///{tmp_path / 's.db'}"
     name = _new_study(url)
     marks = tmp_path / "marks"
@@ -329,12 +352,45 @@ def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> N
     assert code == 1, out
     trials = _trials(name, url)
     assert _complete_slots(trials) == Counter({"alpha/s0": 1, "beta/s0": 1, "beta/s1": 1})
-    assert [t.user_attrs["slot"] for t in trials if t.state.name == "FAIL"] == ["alpha/s1"]
+    failed = [t for t in trials if t.state.name == "FAIL"]
+    assert [t.user_attrs["slot"] for t in failed] == ["alpha/s1"] * (1 + MAX_RETRY)
+    assert all("fails on purpose" in t.user_attrs["error"] for t in failed)
     text = status(name, url)
-    assert "3 complete" in text and "alpha" in text
+    assert "3 complete" in text
+    assert [line.split()[4] for line in text.splitlines() if line.startswith("alpha ")] == ["1"]  # the failed column
     report(name, open_storage(url), tmp_path / "report")
     md = (tmp_path / "report" / "report.md").read_text()
     assert "| alpha | sac | 1/2 |" in md  # the failed seed is counted as the worst run, not dropped
+
+
+def test_a_trial_that_fails_once_is_retried_and_completes(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks, STUDY_FAIL_ONCE="beta/s0"))
+    assert code == 0, out
+    trials = _trials(name, url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
+    assert [t.user_attrs["slot"] for t in trials if t.state.name == "FAIL"] == ["beta/s0"]
+
+
+def test_a_worker_on_a_broken_machine_stops_instead_of_burning_the_queue(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    spec = dict(FAKE_SPEC, seeds=[0, 1, 2, 3])
+    name = _new_study(url, spec)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    e = {"STUDY_MARKS": str(marks)}
+    proc = subprocess.run(  # every training raises: an import error on this "machine"
+        [sys.executable, str(WORKER), name, url, "1"], env={**_env(), **e, "STUDY_FAIL": "all"},
+        capture_output=True, text=True, timeout=WAIT_S,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "worker stops" in proc.stdout
+    trials = _trials(name, url)
+    assert len([t for t in trials if t.state.name == "FAIL"]) == MAX_FAILURES_IN_A_ROW
+    assert len([t for t in trials if t.state.name == "WAITING"]) == 8  # all of them queued again or untouched
 
 
 # --- one real trial -----------------------------------------------------------------------------------------------------
