@@ -78,7 +78,7 @@ def default_storage_url() -> str:
     return f"sqlite:///{Path.cwd() / 'runs' / 'studies.db'}"
 
 
-def _safe_url(url: str) -> str:
+def display_url(url: str) -> str:
     """The URL without its password (for messages)."""
     try:
         from sqlalchemy.engine import make_url
@@ -97,9 +97,9 @@ def storage_errors(url: str) -> Iterator[None]:
         yield
     except sqlalchemy.exc.SQLAlchemyError as exc:
         reason = getattr(exc, "orig", None) or exc
-        raise ValueError(f"storage {_safe_url(url)}: {type(reason).__name__}: {reason}") from exc
+        raise ValueError(f"storage {display_url(url)}: {type(reason).__name__}: {reason}") from exc
     except ImportError as exc:
-        raise ValueError(f"storage {_safe_url(url)} needs a database driver that is not installed: {exc}") from exc
+        raise ValueError(f"storage {display_url(url)} needs a database driver that is not installed: {exc}") from exc
 
 
 def _retry_callback() -> tuple[str, Any]:
@@ -160,7 +160,7 @@ def open_study(name: str, storage: Any) -> Any:
         return optuna.load_study(study_name=name, storage=storage)
     except KeyError:
         known = ", ".join(s.study_name for s in optuna.get_all_study_summaries(storage)) or "none"
-        raise ValueError(f"no study {name!r} in {_safe_url(storage.url)} (studies there: {known}); make it with create") from None
+        raise ValueError(f"no study {name!r} in {display_url(storage.url)} (studies there: {known}); create it first") from None
 
 
 def spec_of(study: Any) -> StudySpec:
@@ -177,7 +177,7 @@ def create(name: str, spec: StudySpec, storage: Any) -> Any:
         study = optuna.create_study(study_name=name, storage=storage, direction="maximize")
     except optuna.exceptions.DuplicatedStudyError:
         raise ValueError(
-            f"study {name!r} exists in {_safe_url(storage.url)}; pick another name or delete it "
+            f"study {name!r} exists in {display_url(storage.url)}; pick another name or delete it "
             f"(optuna delete-study --study-name {name} --storage URL)"
         ) from None
     study.set_user_attr("spec", spec.to_dict())
@@ -533,7 +533,7 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
     queued = [t for t in trials if t.user_attrs.get("slot") is not None]
     spare = len(trials) - len(queued)
     done = {t.user_attrs["slot"] for t in queued if t.state == TrialState.COMPLETE}
-    lines = [f"study {name} on {_safe_url(url)}: {len(planned)} planned trials, {len(done)} complete"]
+    lines = [f"study {name} on {display_url(url)}: {len(planned)} planned trials, {len(done)} complete"]
     by_state: dict[str, int] = {}
     for t in queued:
         by_state[t.state.name] = by_state.get(t.state.name, 0) + 1
@@ -637,10 +637,10 @@ def main(argv: list[str] | None = None) -> int:
         with storage_errors(url):
             create(args.name, spec, storage)
         print(
-            f"created study {args.name} in {_safe_url(url)}: {len(spec.slots())} trials queued "
+            f"created study {args.name} in {display_url(url)}: {len(spec.slots())} trials queued "
             f"({len(spec.entries)} entries, seeds {list(spec.seeds)}, suite {spec.suite}); "
             f"run workers with: python -m agents.study work {args.name}"
-            + (f" --storage '{_safe_url(url)}'" if args.storage else "")
+            + (f" --storage '{display_url(url)}'" if args.storage else "")
         )
         return 0
     if args.command == "work":

@@ -27,7 +27,7 @@ from agents.stats import (
     probability_of_improvement_ci,
     stratified_bootstrap_ci,
 )
-from agents.study import PRIMARY, StudySpec, open_study, spec_of, storage_errors
+from agents.study import PRIMARY, StudySpec, default_storage_url, display_url, open_study, spec_of, storage_errors
 
 __all__ = ["EntryScores", "entry_scores", "final_by_slot", "report", "trial_rows"]
 
@@ -297,12 +297,13 @@ def report(name: str, storage: Any, out: Path) -> list[Path]:
     scores, paper = entry_scores(spec, final)
     budget = f"{spec.timesteps}" if spec.timesteps is not None else "each algorithm's default number of"
     n_done = sum(_complete(t) for t in final.values())
+    where = "" if storage.url == default_storage_url() else f" --storage '{display_url(storage.url)}'"
     lines = [
         f"# Study `{name}`",
         "",
-        f"Written by `python -m agents.study report {name} --out {out}`. {spec.suite} suite; {budget} env steps per "
-        f"trial; seeds {list(spec.seeds)}; {n_done} of {len(spec.slots())} planned trials complete ({len(rows)} trials "
-        "run, retries of dead workers' trials included; every trial is a row of results.csv).",
+        f"Written by `python -m agents.study report {name}{where} --out {out}`. {spec.suite} suite; {budget} env steps "
+        f"per trial; seeds {list(spec.seeds)}; {n_done} of {len(spec.slots())} planned trials complete ({len(rows)} "
+        "trials in the storage, retries included: each is a row of results.csv).",
         "",
     ]
     key = TASKS[0][0]

@@ -8,7 +8,9 @@
 #
 # The env: sac_residual_fuzzy_fast's (a residual of 0.03 N m at most with a 5 ms low-pass on the paper's PI + fuzzy
 # controller, acceleration-scaled reward, ramp-rich random motion on randomised plants).  The hyperparameters are
-# agents/hyperparams/<algo>.yml's with the overrides below; the learning curves plateau at about 15 000 steps.
+# agents/hyperparams/<algo>.yml's with the overrides below; the learning curves plateau at about 15 000 steps.  Every
+# entry explores around the base controller from the first step (gSDE at warm-up for SAC, TQC and CrossQ; TD3 starts
+# learning after 100 steps): uniform random residual torques during a long warm-up ring the cable.
 timesteps: 30000
 seeds: [0, 1, 2, 3, 4]
 suite: validation
@@ -30,7 +32,6 @@ entries:
     algo: td3
     lib: sb3
     env_kwargs: *residual_on_paper
-    hyperparams: {learning_starts: 1000, noise_std: 0.1}
   - name: tqc
     algo: tqc
     lib: sb3
