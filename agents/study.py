@@ -358,6 +358,26 @@ def _await_first_heartbeat(storage: Any, trial_id: int, timeout_s: float = 120.0
         time.sleep(0.05)  # and let the heartbeat thread run
 
 
+def _heartbeat_ages(storage: Any) -> dict[int, float]:
+    """Seconds since each trial's last heartbeat, by trial id, in the database's clock (Optuna's
+    ``trial_heartbeats`` table: the storage has no public read of it)."""
+    import sqlalchemy
+
+    beats = sqlalchemy.table("trial_heartbeats", sqlalchemy.column("trial_id"), sqlalchemy.column("heartbeat"))
+    with storage.engine.connect() as connection:
+        now = connection.execute(sqlalchemy.select(sqlalchemy.func.now())).scalar()
+        rows = connection.execute(sqlalchemy.select(beats.c.trial_id, beats.c.heartbeat)).all()
+    now = _as_datetime(now)
+    return {int(trial_id): (now - _as_datetime(beat)).total_seconds() for trial_id, beat in rows}
+
+
+def _as_datetime(value: Any) -> datetime.datetime:
+    """SQLite returns its timestamps as text."""
+    if isinstance(value, str):
+        value = datetime.datetime.fromisoformat(value)
+    return value.replace(tzinfo=None)
+
+
 def _orphaned(trial: Any, after_s: float) -> bool:
     """A RUNNING trial whose worker died before its first heartbeat (between taking the trial and starting its
     objective, or in the objective's first moments): Optuna's stale check skips trials without a heartbeat, so it
@@ -560,6 +580,20 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
         per_entry[e.name] = sum(durations) / len(durations) if durations else None
         shown = f"{per_entry[e.name]:.0f} s" if durations else "-"
         lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4} {shown:>10}")
+    running_now = [t for t in queued if t.state == TrialState.RUNNING]
+    if running_now:
+        with storage_errors(url):
+            ages = _heartbeat_ages(storage)
+            study_id = storage.get_study_id_from_name(name)
+            lines += ["", "running trials (last heartbeat; a worker's trial is retried after twice its heartbeat):"]
+            for t in running_now:
+                age = ages.get(storage.get_trial_id_from_study_id_trial_number(study_id, t.number))
+                beat = "no heartbeat yet" if age is None else f"last heartbeat {age:.0f} s ago"
+                every = t.user_attrs.get("heartbeat_s")
+                late = age is not None and every is not None and age > 2 * every
+                where = f"{t.user_attrs.get('host', '?')} (pid {t.user_attrs.get('pid', '?')})"
+                text = f"  trial {t.number} {t.user_attrs['slot']} on {where}: {beat}" + (f", every {every} s" if every else "")
+                lines.append(text + (" - its worker is gone; the next worker retries it" if late else ""))
     lines.append("")
     if overall is None:
         lines.append("mean time per trial: no trial has completed yet")

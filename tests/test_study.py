@@ -278,6 +278,8 @@ def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> No
     doomed.send_signal(sig)
     doomed.wait(timeout=WAIT_S)
     killed_slot = next(marks.iterdir()).stem.replace("_s", "/s")
+    if sig == signal.SIGKILL:  # status shows the dead worker's trial, still RUNNING, with its heartbeat
+        assert f"{killed_slot} on " in status(name, storage_url) and "last heartbeat" in status(name, storage_url)
 
     code, out = _finish(_worker(name, storage_url, marks))
     assert code == 0, out
