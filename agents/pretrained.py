@@ -9,6 +9,8 @@ whoever made it (``agents.train`` writes one into each run directory for that pu
 from __future__ import annotations
 
 import json
+import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,25 +20,46 @@ import numpy as np
 
 from agents.config import parse_policy_kwargs
 
-__all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "load_pretrained", "save_pretrained"]
+__all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "check_agent_name", "load_pretrained", "save_pretrained"]
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
 
-def available(directory: Path = PRETRAINED_DIR) -> tuple[str, ...]:
+def available(directory: str | os.PathLike[str] = PRETRAINED_DIR) -> tuple[str, ...]:
     """Names of the agents in ``directory`` (a ``.json`` and a ``.pt`` each)."""
-    return tuple(sorted(p.stem for p in directory.glob("*.json") if p.with_suffix(".pt").exists()))
+    return tuple(sorted(p.stem for p in Path(directory).glob("*.json") if p.with_suffix(".pt").exists()))
 
 
-def save_pretrained(model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR) -> Path:
-    """Write ``model``'s policy weights and ``meta`` as a shipped agent."""
+def check_agent_name(name: str, directory: Path = PRETRAINED_DIR, force: bool = False) -> None:
+    """``name`` must be a plain word; in the shipped folder an existing agent is replaced only with ``force``."""
+    if not name or any(c in name for c in "/\\. ") or name.startswith("-"):
+        raise ValueError(f"agent name {name!r} must be a plain word (letters, digits, _ and -)")
+    shipped = directory.resolve() == PRETRAINED_DIR.resolve()
+    if shipped and not force and ((directory / f"{name}.json").exists() or (directory / f"{name}.pt").exists()):
+        raise ValueError(
+            f"a shipped agent {name!r} exists in {directory}: choose another name, another folder (--save-dir / "
+            f"--dir), or replace it with --force"
+        )
+
+
+def save_pretrained(
+    model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR, force: bool = False
+) -> Path:
+    """Write ``model``'s policy weights and ``meta`` as a shipped agent.  In the shipped folder an existing name is
+    refused unless ``force`` (elsewhere it is replaced)."""
     import torch
 
-    if not name or any(c in name for c in "/\\. "):
-        raise ValueError(f"agent name {name!r} must be a plain word (letters, digits, _ and -)")
+    from agents.libs import actor_state_dict, is_sbx
+
+    check_agent_name(name, directory, force)
     directory.mkdir(parents=True, exist_ok=True)
     weights = directory / f"{name}.pt"
-    torch.save({k: v.detach().cpu() for k, v in model.policy.state_dict().items()}, weights)
+    if is_sbx(model):  # flax parameters, copied into the SB3 actor's layout: loads with torch alone
+        state = actor_state_dict(model, meta["algo"])
+        meta = dict(meta, lib="sbx", weights_of="actor")
+    else:
+        state = {k: v.detach().cpu() for k, v in model.policy.state_dict().items()}
+    torch.save(state, weights)
     meta = dict(meta, name=name, weights=weights.name)
     (directory / f"{name}.json").write_text(json.dumps(meta, indent=2) + "\n")
     return weights
@@ -99,10 +122,11 @@ def _policy_class(algo: str) -> type:
     raise ValueError(f"unknown algorithm {algo!r} in the agent's metadata")
 
 
-def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAgent:
-    """Load a shipped agent by name (see ``agents.PRETRAINED``)."""
+def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DIR) -> PretrainedAgent:
+    """Load a shipped agent by name (see ``agents.PRETRAINED``), or one in the shipped format from ``directory``."""
     import torch
 
+    directory = Path(directory)
     meta_path = directory / f"{name}.json"
     weights_path = directory / f"{name}.pt"
     if not meta_path.exists() or not weights_path.exists():
@@ -117,6 +141,12 @@ def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAg
     try:
         state = torch.load(weights_path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a damaged file
+        if not zipfile.is_zipfile(weights_path):  # torch.save writes a zip archive; a cut one has no central directory
+            size = weights_path.stat().st_size
+            raise ValueError(
+                f"agent weights {weights_path} ({size} bytes) are truncated or corrupt: not a complete PyTorch archive "
+                f"(copy or ship the agent again) [{exc}]"
+            ) from exc
         raise ValueError(f"agent weights {weights_path} are corrupt or not a weights-only file: {exc}") from exc
     agent = PretrainedAgent(name, meta, None)
     env = agent.make_env()
@@ -124,7 +154,10 @@ def load_pretrained(name: str, directory: Path = PRETRAINED_DIR) -> PretrainedAg
         policy_kwargs["use_sde"] = True  # a model argument in SB3, but it shapes the policy network
     policy = _policy_class(algo)(env.observation_space, env.action_space, lambda _: 0.0, **policy_kwargs)
     try:
-        policy.load_state_dict(state)
+        if meta.get("weights_of") == "actor":  # an SBX agent: the actor only (all that predict uses)
+            policy.actor.load_state_dict({k.removeprefix("actor."): v for k, v in state.items()})
+        else:
+            policy.load_state_dict(state)
     except RuntimeError as exc:
         raise ValueError(f"agent weights {weights_path} do not fit its metadata: {exc}") from exc
     policy.set_training_mode(False)

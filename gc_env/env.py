@@ -2,21 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from . import dynamics as dyn
 from ._jit import nan_max, nan_min, njit
 from .params import PlantParams, Randomization, resolve_gravity
 from .plant import PlantBatch
 from .reward import RewardWeights
-from .scenarios import Scenario, as_scenario
+from .scenarios import Scenario, as_scenario, scenario_config
 
-__all__ = ["OBS_NAMES", "GravityCompensationEnv", "check_action", "observation_bounds"]
+__all__ = ["OBS_NAMES", "GravityCompensationEnv", "JsonSpec", "check_action", "observation_bounds"]
 
 #: names of the observation entries, in order
 OBS_NAMES = ("tension", "tension_reference", "encoder_position", "velocity_estimate", "last_command")
@@ -34,12 +37,51 @@ def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+class JsonSpec:
+    """Mixin of the envs: ``env.spec`` keeps a scenario object in ``spec.kwargs`` in its JSON form
+    (:func:`gc_env.scenarios.scenario_config`), so ``EnvSpec.from_json(env.spec.to_json())`` makes the same env.
+
+    The dataclass arguments need nothing: ``to_json`` writes ``params``, ``true_params``, ``randomization`` and
+    ``reward_weights`` as mappings of their fields, which the envs accept.  A scenario, though, would become the
+    fields without the kind."""
+
+    _spec: EnvSpec | None = None
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        scenario = None if value is None else value.kwargs.get("scenario")
+        if isinstance(scenario, Scenario):
+            try:
+                config = scenario_config(scenario)
+            except ValueError:  # a user's own Scenario class: kept as the object (its spec does not round-trip)
+                config = scenario
+            value = dataclasses.replace(value, kwargs={**value.kwargs, "scenario": config})
+        self._spec = value
+
+
+def coerce_plant_args(
+    params: PlantParams | Mapping[str, Any] | None,
+    true_params: PlantParams | Mapping[str, Any] | None,
+    randomization: Randomization | Mapping[str, Any] | None,
+) -> tuple[PlantParams, PlantParams | None, Randomization | None]:
+    """The plant arguments of the envs as dataclasses: each may also be a mapping of its fields (the form of
+    JSON env kwargs and of ``env.spec.to_json()``), e.g. ``params={"static_friction": 0.008}`` or
+    ``randomization={"friction": [0.5, 2.0]}``; the fields not named keep their defaults."""
+    return (
+        PlantParams.coerce(params) or PlantParams(),
+        PlantParams.coerce(true_params, "true_params"),
+        Randomization.coerce(randomization),
+    )
+
+
 def check_true_params(params: PlantParams, true_params: PlantParams | None, randomize: bool) -> None:
     """Validate the ``true_params`` kwarg against the nominal ``params``."""
     if true_params is None:
         return
-    if not isinstance(true_params, PlantParams):
-        raise ValueError(f"true_params={true_params!r} must be a gc_env.PlantParams or None")
     if randomize:
         raise ValueError("true_params fixes the simulated plant: it cannot be combined with randomize=True")
     if true_params.substeps != params.substeps or true_params.sample_rate != params.sample_rate:
@@ -47,8 +89,13 @@ def check_true_params(params: PlantParams, true_params: PlantParams | None, rand
 
 
 def check_action(action: Any, num: int) -> np.ndarray:
-    """Validate and clip commands: shape (num, 1) or broadcastable; NaN/inf raise ``ValueError``."""
-    a = np.asarray(action, dtype=np.float64)
+    """Validate and clip commands: shape (num, 1) or broadcastable; NaN/inf, and anything but real numbers (strings,
+    complex numbers, booleans, objects), raise ``ValueError``."""
+    raw = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+    if raw is None or raw.dtype.kind not in "iuf":
+        kind = type(action).__name__ if raw is None else f"{type(action).__name__} of dtype {raw.dtype}"
+        raise ValueError(f"action must be real numbers (a float array of shape (1,) in [-1, 1]), got {kind}: {action!r}")
+    a = raw.astype(np.float64, copy=False)
     if a.size != num:
         raise ValueError(f"action has shape {np.shape(action)}; expected {num} value(s) (action space shape (1,))")
     out = np.empty(num)
@@ -76,7 +123,7 @@ def clip_observations(obs: np.ndarray, low: np.ndarray, high: np.ndarray, out: n
             out[b, k] = nan_min(nan_max(obs[b, k], low[k]), high[k])
 
 
-class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
+class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
 
@@ -93,7 +140,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Action Space
 
     ``Box(-1, 1, (1,), float32)``: the motor torque command as a fraction of ``params.max_torque``
-    (0.104 N m by default).  Out-of-range values are clipped; NaN or inf raise ``ValueError``.  The command issued
+    (0.104 N m by default).  Out-of-range values are clipped; NaN or inf, and anything but real numbers (a string,
+    a complex number, a bool, an object), raise ``ValueError``.  The command issued
     at step ``n`` reaches the motor at step ``n + 1`` (the loop's one-sample delay).
 
     ## Observation Space
@@ -126,20 +174,31 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Terminated on a slack cable (``"cable_slack"``), an end stop (``"end_stop"``, ``|z| > half_stroke``) or a
     non-finite state (``"non_finite"``), reported as ``info["termination_reason"]``.  Truncated after 5 s
-    (``max_episode_steps=1150`` at 230 Hz, set in the registration).
+    (``max_episode_steps=1150`` at 230 Hz, set in the registration).  ``step()`` after a termination raises
+    ``RuntimeError`` until ``reset()``.
+
+    ## Rendering
+
+    One frame per control step (matplotlib: the rig and the error traces); ``metadata["render_fps"]`` is the
+    control rate, ``params.sample_rate``, so a ``gymnasium.wrappers.RecordVideo`` plays in real time.
 
     ## Arguments
 
-    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig).
-    * ``scenario``: a :class:`gc_env.scenarios.Scenario` or a name in ``gc_env.scenarios.SCENARIO_NAMES``
-      (default ``"random"``: random robot motion with rests); per episode also ``reset(options={"scenario": ...})``.
-    * ``randomize``: draw a plant around ``params`` at every reset (``randomization`` sets the ranges).
+    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig), or a mapping of its
+      fields (``{"static_friction": 0.008}``; the others keep their defaults).
+    * ``scenario``: a :class:`gc_env.scenarios.Scenario`, a name in ``gc_env.scenarios.SCENARIO_NAMES``
+      (default ``"random"``: random robot motion with rests) or a mapping ``{kind: keyword arguments}``
+      (``gc_env.scenarios.as_scenario``); per episode also ``reset(options={"scenario": ...})``.
+    * ``randomize``: draw a plant around ``params`` at every reset (``randomization``, a
+      :class:`gc_env.Randomization` or a mapping of its ranges such as ``{"friction": [0.5, 2.0]}``, sets them).
     * ``target_gravity``: m/s^2 or ``"lunar"`` / ``"mars"``; the static support carries the target weight.
     * ``reward_weights``: :class:`gc_env.RewardWeights`, or a mapping of its fields (``{"velocity": 0.2}``, as
       JSON env kwargs give it; the others keep their defaults).
     * ``initial_position``: payload height at reset, m (overrides the scenario's).
     * ``true_params``: the plant actually simulated, when it should differ from the nominal ``params`` the
-      controller reads (held-out plants; an alternative to ``randomize``).
+      controller reads (held-out plants; an alternative to ``randomize``); a PlantParams or a mapping, as ``params``.
+
+    Every argument has a JSON form, so ``EnvSpec.from_json(env.spec.to_json())`` makes the same env.
     * ``render_mode``: ``"rgb_array"`` or ``"human"``.
 
     ## Version History
@@ -147,30 +206,25 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 230.0}  # per instance: params.sample_rate
 
     def __init__(
         self,
-        params: PlantParams | None = None,
-        scenario: Scenario | str = "random",
+        params: PlantParams | Mapping[str, Any] | None = None,
+        scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
-        randomization: Randomization | None = None,
+        randomization: Randomization | Mapping[str, Any] | None = None,
         target_gravity: float | str = 0.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | None = None,
+        true_params: PlantParams | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
-        if params is None:
-            params = PlantParams()
-        if not isinstance(params, PlantParams):
-            raise ValueError(f"params={params!r} must be a gc_env.PlantParams")
+        params, true_params, randomization = coerce_plant_args(params, true_params, randomization)
         check_true_params(params, true_params, randomize)
         if not isinstance(randomize, bool):
             raise ValueError(f"randomize={randomize!r} must be True or False")
-        if randomization is not None and not isinstance(randomization, Randomization):
-            raise ValueError(f"randomization={randomization!r} must be a gc_env.Randomization or None")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} must be None or one of {self.metadata['render_modes']}")
         # initial_position and target_gravity against the plant are checked by PlantBatch (shared with the vector env)
@@ -179,6 +233,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.randomize = randomize
         self.target_gravity = resolve_gravity(target_gravity)
         self.render_mode = render_mode
+        # a frame per control step: a video at the control rate plays in real time (RecordVideo reads render_fps)
+        self.metadata = {**self.metadata, "render_fps": params.sample_rate}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         low, high = observation_bounds(params)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -195,6 +251,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         self.reward_weights = self._plant.reward_weights  # validated (and built from a mapping) by the plant
         self._renderer: Any = None
         self._started = False
+        self._ended: str | None = None  # the termination reason, until the next reset
         self._command = np.zeros(1)  # the validated command handed to the kernel (reused: no per-step allocation)
 
     # --- the API ---
@@ -220,6 +277,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
                 scenario = as_scenario(options["scenario"])
         self._plant.reset_plant(0, self.np_random, scenario)
         self._started = True
+        self._ended = None
         if self.render_mode is not None:
             self._ensure_renderer().reset()
         if self.render_mode == "human":
@@ -229,6 +287,8 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        if self._ended is not None:  # the plant's state is past a cable going slack or an end stop: meaningless
+            raise RuntimeError(f"the episode has terminated ({self._ended}): call reset() before step()")
         plant = self._plant
         plant.step(self._check_action(action))
         info = plant.info(0)
@@ -236,6 +296,7 @@ class GravityCompensationEnv(gym.Env[np.ndarray, np.ndarray]):
         terminated = reason is not None
         if terminated:
             info["termination_reason"] = reason
+            self._ended = reason
         reward = float(plant.reward[0])
         if not math.isfinite(reward):
             reward = -1e3

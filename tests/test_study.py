@@ -270,13 +270,18 @@ def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> No
     marks = tmp_path / "marks"
     marks.mkdir()
     doomed = _worker(name, storage_url, marks, STUDY_HANG="1")
-    deadline = time.monotonic() + WAIT_S
-    while not any(marks.iterdir()):
-        assert doomed.poll() is None, doomed.communicate()[0]
-        assert time.monotonic() < deadline, "the worker never started a trial"
-        time.sleep(0.05)
-    doomed.send_signal(sig)
-    doomed.wait(timeout=WAIT_S)
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while not any(marks.iterdir()):
+            assert doomed.poll() is None, doomed.communicate()[0]
+            assert time.monotonic() < deadline, "the worker never started a trial"
+            time.sleep(0.05)
+        doomed.send_signal(sig)
+        doomed.wait(timeout=WAIT_S)
+    finally:  # a failed assertion must not leave a hanging worker behind
+        if doomed.poll() is None:
+            doomed.kill()
+            doomed.wait()
     killed_slot = next(marks.iterdir()).stem.replace("_s", "/s")
     if sig == signal.SIGKILL:  # status shows the dead worker's trial, still RUNNING, with its heartbeat
         assert f"{killed_slot} on " in status(name, storage_url) and "last heartbeat" in status(name, storage_url)
@@ -395,6 +400,32 @@ def test_a_worker_on_a_broken_machine_stops_instead_of_burning_the_queue(tmp_pat
     assert len([t for t in trials if t.state.name == "WAITING"]) == 8  # all of them queued again or untouched
 
 
+def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) -> None:
+    """Trials are also scored on the spec's report_suite; report --suite test aggregates those scores, the default
+    the choosing suite's; a suite the study was not scored on is refused."""
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url, {**FAKE_SPEC, "report_suite": "test"})
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks))
+    assert code == 0, out
+    done = [t for t in _trials(name, url) if t.state.name == "COMPLETE"]
+    assert all(t.user_attrs["test:metrics"]["acc_reduction"] == pytest.approx(t.user_attrs["acc_reduction"] + 0.2) for t in done)
+    report(name, open_storage(url), tmp_path / "chosen")
+    report(name, open_storage(url), tmp_path / "reported", suite="test")
+    chosen = (tmp_path / "chosen" / "report.md").read_text()
+    reported = (tmp_path / "reported" / "report.md").read_text()
+    assert "quick suite" in chosen and "test suite" in reported and chosen != reported
+    with pytest.raises(ValueError, match="not on 'validation'"):
+        report(name, open_storage(url), tmp_path / "x", suite="validation")
+    with pytest.raises(ValueError, match="report_suite"):
+        parse_spec({**FAKE_SPEC, "report_suite": "quick"})  # the choosing suite itself
+    from agents.study import pick
+
+    assert pick(_trials(name, url), "alpha").user_attrs["seed"] == 1  # the choosing suite's best, not the test suite's
+    assert pick(_trials(name, url), "nobody") is None
+
+
 # --- one real trial -----------------------------------------------------------------------------------------------------
 
 
@@ -420,6 +451,9 @@ def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
     run("work", "smoke", "--heartbeat", "5")
     assert "1 complete" in run("status", "smoke")
     run("report", "smoke", "--out", "report")
+    run("ship", "smoke", "--as", "sac=my_sac", "--dir", "shipped")
+    shipped = load_pretrained("my_sac", tmp_path / "shipped")
+    assert shipped.meta["study"]["seed"] == 0 and "--save-as my_sac" in shipped.meta["command"]
     agent = load_pretrained("sac_s0", tmp_path / "runs" / "studies" / "smoke" / "agents")
     assert agent.meta["timesteps"] == 200
     (trial,) = _trials("smoke", f"sqlite:///{tmp_path / 'runs' / 'studies.db'}")
