@@ -20,6 +20,7 @@ completes once.  See docs/studies.md.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import math
 import os
@@ -59,8 +60,13 @@ __all__ = [
 
 #: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
 PRIMARY = "acc_reduction"
-#: trials a dead worker's trial is retried before it stays FAIL
+#: attempts of one (entry, seed) after the first, when its worker died or its training raised
 MAX_RETRY = 3
+#: a worker whose trials fail this many times in a row stops
+MAX_FAILURES_IN_A_ROW = 3
+#: a RUNNING trial that never started (no heartbeat) is orphaned this long after the grace period (s): clocks of
+#: different machines may differ a little, and a loaded machine may take a while from taking a trial to starting it
+ORPHAN_MARGIN_S = 30
 DEFAULT_HEARTBEAT_S = 60
 
 
@@ -72,7 +78,7 @@ def default_storage_url() -> str:
     return f"sqlite:///{Path.cwd() / 'runs' / 'studies.db'}"
 
 
-def _safe_url(url: str) -> str:
+def display_url(url: str) -> str:
     """The URL without its password (for messages)."""
     try:
         from sqlalchemy.engine import make_url
@@ -91,9 +97,9 @@ def storage_errors(url: str) -> Iterator[None]:
         yield
     except sqlalchemy.exc.SQLAlchemyError as exc:
         reason = getattr(exc, "orig", None) or exc
-        raise ValueError(f"storage {_safe_url(url)}: {type(reason).__name__}: {reason}") from exc
+        raise ValueError(f"storage {display_url(url)}: {type(reason).__name__}: {reason}") from exc
     except ImportError as exc:
-        raise ValueError(f"storage {_safe_url(url)} needs a database driver that is not installed: {exc}") from exc
+        raise ValueError(f"storage {display_url(url)} needs a database driver that is not installed: {exc}") from exc
 
 
 def _retry_callback() -> tuple[str, Any]:
@@ -154,7 +160,7 @@ def open_study(name: str, storage: Any) -> Any:
         return optuna.load_study(study_name=name, storage=storage)
     except KeyError:
         known = ", ".join(s.study_name for s in optuna.get_all_study_summaries(storage)) or "none"
-        raise ValueError(f"no study {name!r} in {_safe_url(storage.url)} (studies there: {known}); make it with create") from None
+        raise ValueError(f"no study {name!r} in {display_url(storage.url)} (studies there: {known}); create it first") from None
 
 
 def spec_of(study: Any) -> StudySpec:
@@ -171,7 +177,7 @@ def create(name: str, spec: StudySpec, storage: Any) -> Any:
         study = optuna.create_study(study_name=name, storage=storage, direction="maximize")
     except optuna.exceptions.DuplicatedStudyError:
         raise ValueError(
-            f"study {name!r} exists in {_safe_url(storage.url)}; pick another name or delete it "
+            f"study {name!r} exists in {display_url(storage.url)}; pick another name or delete it "
             f"(optuna delete-study --study-name {name} --storage URL)"
         ) from None
     study.set_user_attr("spec", spec.to_dict())
@@ -312,6 +318,87 @@ def _quiet_optuna() -> None:
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
 
+def _requeue(study: Any, trial: Any, slot: str, entry: str, seed: int) -> None:
+    """Queue a copy of ``trial`` (same parameters, a search's sampled ones included) before it is recorded FAIL."""
+    again = {"slot": slot, "entry": entry, "seed": seed, "requeued_from": trial.number}
+    study.enqueue_trial(dict(trial.params), user_attrs=again)
+
+
+def _record(trial: Any, job: TrialJob, trained: TrainedAgent, evaluation: Evaluation, train_s: float, eval_s: float) -> None:
+    """Everything a trial leaves in the storage: the metrics (also one user attribute each), the per-case scores,
+    where its agent and run are, its hyperparameters, learning curve and times."""
+    metrics = {k: float(v) for k, v in evaluation.metrics.items()}
+    trial.set_user_attr("metrics", metrics)
+    for key, value in metrics.items():
+        trial.set_user_attr(key, value)
+    trial.set_user_attr("cases", evaluation.cases)
+    trial.set_user_attr("paper_cases", evaluation.paper_cases)
+    trial.set_user_attr("agent", trained.name)
+    trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
+    trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
+    trial.set_user_attr("hyperparams", job.hyperparams)
+    trial.set_user_attr("learning_curve", trained.learning_curve)
+    trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(train_s, 2))
+    trial.set_user_attr("eval_wall_time_s", round(eval_s, 2))
+
+
+def _await_first_heartbeat(storage: Any, trial_id: int, timeout_s: float = 120.0) -> None:
+    """Return once Optuna's heartbeat thread has written the trial's first heartbeat.  (Read from Optuna's
+    ``trial_heartbeats`` table: the storage has no public read of it.)"""
+    import sqlalchemy
+
+    query = sqlalchemy.text("SELECT COUNT(*) FROM trial_heartbeats WHERE trial_id = :trial_id")
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with storage.engine.connect() as connection:
+            if connection.execute(query, {"trial_id": trial_id}).scalar():
+                return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"no heartbeat of trial {trial_id} reached the storage in {timeout_s:.0f} s")
+        time.sleep(0.05)  # and let the heartbeat thread run
+
+
+def _heartbeat_ages(storage: Any) -> dict[int, float]:
+    """Seconds since each trial's last heartbeat, by trial id, in the database's clock (Optuna's
+    ``trial_heartbeats`` table: the storage has no public read of it)."""
+    import sqlalchemy
+
+    beats = sqlalchemy.table("trial_heartbeats", sqlalchemy.column("trial_id"), sqlalchemy.column("heartbeat"))
+    with storage.engine.connect() as connection:
+        now = connection.execute(sqlalchemy.select(sqlalchemy.func.now())).scalar()
+        rows = connection.execute(sqlalchemy.select(beats.c.trial_id, beats.c.heartbeat)).all()
+    now = _as_datetime(now)
+    return {int(trial_id): (now - _as_datetime(beat)).total_seconds() for trial_id, beat in rows}
+
+
+def _as_datetime(value: Any) -> datetime.datetime:
+    """SQLite returns its timestamps as text."""
+    if isinstance(value, str):
+        value = datetime.datetime.fromisoformat(value)
+    return value.replace(tzinfo=None)
+
+
+def _orphaned(trial: Any, after_s: float) -> bool:
+    """A RUNNING trial whose worker died before its first heartbeat (between taking the trial and starting its
+    objective, or in the objective's first moments): Optuna's stale check skips trials without a heartbeat, so it
+    would stay RUNNING for ever.  Its objective had not marked it started."""
+    if trial.state.name != "RUNNING" or trial.user_attrs.get("worker_started") == trial.number or trial.datetime_start is None:
+        return False
+    return (datetime.datetime.now() - trial.datetime_start).total_seconds() > after_s
+
+
+def _fail_and_retry(study: Any, storage: Any, trial_id: int, retry: Callable[[Any, Any], None]) -> None:
+    """What Optuna does with a stale trial: FAIL (if no other worker did first) and the retry callback's copy."""
+    import optuna
+    from optuna.trial import TrialState
+
+    try:
+        if storage.set_trial_state_values(trial_id, state=TrialState.FAIL):
+            retry(study, storage.get_trial(trial_id))
+    except optuna.exceptions.UpdateFinishedTrialError:
+        pass
+
+
 def work(
     name: str,
     storage_url: str | None = None,
@@ -321,9 +408,14 @@ def work(
     trainer: Trainer = train_job,
     evaluate: Evaluate = score_agent,
     log: Callable[[str], None] = print,
+    orphan_after_s: float | None = None,
 ) -> dict[str, int]:
     """Pull the study's trials until its queue is empty and no other worker's trial is running (a running trial may
-    still die and come back to the queue).  Returns how many trials this worker completed and failed."""
+    still die and come back to the queue).  A trial that raises is recorded FAIL and queued again, up to
+    :data:`MAX_RETRY` times per (entry, seed); after :data:`MAX_FAILURES_IN_A_ROW` failures in a row the worker stops
+    (its machine is likely broken: it should not burn the queue).  Returns how many trials this worker completed and
+    failed, whether it stopped for failures, and how many of the study's (entry, seed) have not completed when it
+    leaves (only those whose every attempt failed, unless it stopped)."""
     import optuna
     from optuna.trial import TrialState
 
@@ -333,10 +425,12 @@ def work(
     with storage_errors(url):
         study = open_study(name, storage)
     spec = spec_of(study)
+    study_id = storage.get_study_id_from_name(name)
     entry_names = [e.name for e in spec.entries]
     directory = Path(directory) if directory is not None else Path.cwd() / "runs" / "studies" / name
     host = socket.gethostname()
-    counts = {"complete": 0, "failed": 0}
+    retry = _retry_callback()[1]
+    counts = {"complete": 0, "failed": 0, "in_a_row": 0, "stopped": 0, "missing": 0}
 
     def objective(trial: optuna.Trial) -> float:
         slot = trial.user_attrs.get("slot")
@@ -345,9 +439,12 @@ def work(
         entry = spec.entry(trial.suggest_categorical("entry", entry_names))
         seed = trial.suggest_categorical("seed", list(spec.seeds))
         sampled = entry.search.suggest(trial, entry.name) if entry.search is not None else {}
-        trial.set_user_attr("heartbeat_s", heartbeat)
-        trial.set_user_attr("host", host)
-        trial.set_user_attr("pid", os.getpid())
+        # wait for the heartbeat thread's first write (a busy main thread can delay it past a kill), then mark the
+        # attempt started: from here Optuna's stale check covers it, before it the orphan check does
+        _await_first_heartbeat(storage, storage.get_trial_id_from_study_id_trial_number(study_id, trial.number))
+        attrs = (("worker_started", trial.number), ("heartbeat_s", heartbeat), ("host", host), ("pid", os.getpid()))
+        for key, value in attrs:
+            trial.set_user_attr(key, value)
         job = TrialJob(name, slot, entry, seed, spec, {**entry.hyperparams, **sampled}, directory)
         log(f"trial {trial.number} {slot}: training on {host} (pid {os.getpid()})")
         t0 = time.perf_counter()
@@ -355,27 +452,27 @@ def work(
             trained = trainer(job)
             t1 = time.perf_counter()
             evaluation = evaluate(trained.agent, spec.suite)
+            if PRIMARY not in evaluation.metrics:
+                raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(evaluation.metrics)})")
+            reported = evaluate(trained.agent, spec.report_suite) if spec.report_suite else None
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
-            again = {"slot": slot, "entry": entry.name, "seed": seed, "requeued_from": trial.number}
-            study.enqueue_trial(dict(trial.params), user_attrs=again)
+            _requeue(study, trial, slot, entry.name, seed)
+            raise
+        except Exception as exc:
+            trial.set_user_attr("error", f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500])
+            failed = study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
+            # perhaps this machine's trouble: another attempt, maybe elsewhere
+            if sum(t.user_attrs.get("slot") == slot for t in failed) < MAX_RETRY:
+                _requeue(study, trial, slot, entry.name, seed)
             raise
         t2 = time.perf_counter()
-        metrics = evaluation.metrics
-        if PRIMARY not in metrics:
-            raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(metrics)})")
-        trial.set_user_attr("metrics", {k: float(v) for k, v in metrics.items()})
-        for key, value in metrics.items():
-            trial.set_user_attr(key, float(value))
-        trial.set_user_attr("cases", evaluation.cases)
-        trial.set_user_attr("paper_cases", evaluation.paper_cases)
-        trial.set_user_attr("agent", trained.name)
-        trial.set_user_attr("agent_dir", str(trained.files) if trained.files else None)
-        trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
-        trial.set_user_attr("hyperparams", job.hyperparams)
-        trial.set_user_attr("learning_curve", trained.learning_curve)
-        trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(t1 - t0, 2))
-        trial.set_user_attr("eval_wall_time_s", round(t2 - t1, 2))
-        value = float(metrics[PRIMARY])
+        _record(trial, job, trained, evaluation, t1 - t0, t2 - t1)
+        if reported is not None:  # the report suite's scores, kept apart: nothing chooses on them
+            prefix = f"{spec.report_suite}:"
+            trial.set_user_attr(prefix + "metrics", {k: float(v) for k, v in reported.metrics.items()})
+            trial.set_user_attr(prefix + "cases", reported.cases)
+            trial.set_user_attr(prefix + "paper_cases", reported.paper_cases)
+        value = float(evaluation.metrics[PRIMARY])
         log(f"trial {trial.number} {slot}: {PRIMARY} {value:.4f} (train {t1 - t0:.0f} s, evaluate {t2 - t1:.0f} s)")
         return value
 
@@ -384,16 +481,22 @@ def work(
             return
         if trial.state == TrialState.COMPLETE:
             counts["complete"] += 1
+            counts["in_a_row"] = 0
         elif trial.state == TrialState.FAIL:
             counts["failed"] += 1
+            counts["in_a_row"] += 1
 
     with storage_errors(url):
-        while True:
+        while counts["in_a_row"] < MAX_FAILURES_IN_A_ROW:
             live = study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))
             # the grace period is each worker's own setting: never judge a trial by a shorter heartbeat than its
             # worker's (a worker started with --heartbeat 5 must not fail the trials of one beating every 60 s)
             beats = [int(t.user_attrs.get("heartbeat_s", heartbeat)) for t in live if t.state == TrialState.RUNNING]
             storage.grace_period = 2 * max([heartbeat, *beats])
+            orphan_s = storage.grace_period + ORPHAN_MARGIN_S if orphan_after_s is None else orphan_after_s
+            for t in live:
+                if _orphaned(t, orphan_s):
+                    _fail_and_retry(study, storage, storage.get_trial_id_from_study_id_trial_number(study_id, t.number), retry)
             optuna.storages.fail_stale_trials(study)  # a dead worker's trial: FAIL, and a copy back in the queue
             states = [t.state for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))]
             if TrialState.WAITING in states:
@@ -403,7 +506,15 @@ def work(
                 time.sleep(heartbeat)  # another worker's trial: wait until it completes or goes stale
             else:
                 break
-    log(f"worker done: {counts['complete']} trials completed, {counts['failed']} failed")
+        else:
+            counts["stopped"] = 1
+            log(f"worker stops: its last {MAX_FAILURES_IN_A_ROW} trials failed (see the errors above)")
+        done = {t.user_attrs.get("slot") for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))}
+    counts["missing"] = sum(slot not in done for slot, _, _ in spec.slots())
+    log(
+        f"worker done: {counts['complete']} trials completed, {counts['failed']} failed; "
+        + (f"{counts['missing']} of the study's trials have not completed" if counts["missing"] else "the study is complete")
+    )
     return counts
 
 
@@ -448,7 +559,7 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
     queued = [t for t in trials if t.user_attrs.get("slot") is not None]
     spare = len(trials) - len(queued)
     done = {t.user_attrs["slot"] for t in queued if t.state == TrialState.COMPLETE}
-    lines = [f"study {name} on {_safe_url(url)}: {len(planned)} planned trials, {len(done)} complete"]
+    lines = [f"study {name} on {display_url(url)}: {len(planned)} planned trials, {len(done)} complete"]
     by_state: dict[str, int] = {}
     for t in queued:
         by_state[t.state.name] = by_state.get(t.state.name, 0) + 1
@@ -475,6 +586,20 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
         per_entry[e.name] = sum(durations) / len(durations) if durations else None
         shown = f"{per_entry[e.name]:.0f} s" if durations else "-"
         lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4} {shown:>10}")
+    running_now = [t for t in queued if t.state == TrialState.RUNNING]
+    if running_now:
+        with storage_errors(url):
+            ages = _heartbeat_ages(storage)
+            study_id = storage.get_study_id_from_name(name)
+            lines += ["", "running trials (last heartbeat; a worker's trial is retried after twice its heartbeat):"]
+            for t in running_now:
+                age = ages.get(storage.get_trial_id_from_study_id_trial_number(study_id, t.number))
+                beat = "no heartbeat yet" if age is None else f"last heartbeat {age:.0f} s ago"
+                every = t.user_attrs.get("heartbeat_s")
+                late = age is not None and every is not None and age > 2 * every
+                where = f"{t.user_attrs.get('host', '?')} (pid {t.user_attrs.get('pid', '?')})"
+                text = f"  trial {t.number} {t.user_attrs['slot']} on {where}: {beat}" + (f", every {every} s" if every else "")
+                lines.append(text + (" - its worker is gone; the next worker retries it" if late else ""))
     lines.append("")
     if overall is None:
         lines.append("mean time per trial: no trial has completed yet")
@@ -503,6 +628,67 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
         + ", ".join(f"{m} machine{'s' if m > 1 else ''} {_hours(projection(whole, m))}" for m in machines)
     )
     return "\n".join(lines)
+
+
+# --- ship ---------------------------------------------------------------------------------------------------------
+
+
+#: the choosing suite's scores a shipped agent's metadata records
+PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", "beats_paper")
+
+
+def pick(trials: list[Any], entry: str) -> Any | None:
+    """The trial of ``entry`` the spec's (choosing) suite picks: among its complete runs, those that beat the paper's
+    controller with no jolt first, then the highest mean RMS acceleration error reduction (the objective)."""
+    from agents.study_report import final_by_slot
+
+    done = [t for t in final_by_slot(trials).values() if t.user_attrs.get("entry") == entry and t.state.name == "COMPLETE"]
+    if not done:
+        return None
+    return max(done, key=lambda t: (t.user_attrs.get("beats_paper", 0.0) > 0 and not t.user_attrs.get("jolts"), t.value))
+
+
+def ship(
+    name: str, storage_url: str | None, names: dict[str, str], directory: Path, *, force: bool = False
+) -> list[tuple[str, Any]]:
+    """Copy, for each ``entry -> shipped name`` of ``names``, the agent :func:`pick` chooses into ``directory`` in the
+    shipped format, with where it came from, why, and the command that trains it again.  Returns (name, trial)."""
+    import re
+
+    from agents.pretrained import check_agent_name, load_pretrained, save_pretrained
+
+    url = storage_url or default_storage_url()
+    with storage_errors(url):
+        study = open_study(name, open_storage(url))
+        trials = study.get_trials(deepcopy=False)
+    spec = spec_of(study)
+    unknown = sorted(set(names) - {e.name for e in spec.entries})
+    if unknown:
+        raise ValueError(f"study {name!r} has no entry {unknown}; entries: {[e.name for e in spec.entries]}")
+    chosen = []
+    for entry, shipped in names.items():
+        trial = pick(trials, entry)
+        if trial is None:
+            raise ValueError(f"entry {entry!r} of study {name!r} has no complete trial to ship")
+        check_agent_name(shipped, directory, force=force)
+        chosen.append((entry, shipped, trial))
+    out = []
+    for entry, shipped, trial in chosen:
+        source = load_pretrained(trial.user_attrs["agent"], Path(trial.user_attrs["agent_dir"]))
+        meta = dict(source.meta)
+        meta["command"] = re.sub(r"--save-as \S+", f"--save-as {shipped}", meta["command"])
+        meta["study"] = {
+            "name": name,
+            "entry": entry,
+            "trial": trial.number,
+            "seed": trial.user_attrs["seed"],
+            "picked": f"on the {spec.suite} suite: of the entry's {len(spec.seeds)} seeds, one that beats the paper's "
+            "controller with no jolt if any, then the highest mean RMS acceleration error reduction",
+            "scores": {k: trial.user_attrs[k] for k in PICKED_SCORES if k in trial.user_attrs},
+        }
+        save_pretrained(source, shipped, meta, directory, force=force)
+        out.append((shipped, trial))
+    return out
 
 
 # --- command line ---------------------------------------------------------------------------------------------------
@@ -537,6 +723,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("name")
     p.add_argument("--storage", default=None, help=storage_help)
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--suite", default=None, help="the spec's suite (default: where choices are made) or its report_suite (e.g. test)"
+    )
+
+    p = sub.add_parser("ship", help="copy the agent the choosing suite picks for each entry into the shipped format")
+    p.add_argument("name")
+    p.add_argument("--storage", default=None, help=storage_help)
+    p.add_argument("--as", dest="names", nargs="+", required=True, metavar="ENTRY=NAME",
+                   help="the entries to ship and their shipped names, e.g. sac=sac_residual td3=td3_residual")  # fmt: skip
+    p.add_argument("--dir", type=Path, default=None, help="where to write them (default: the shipped folder agents/pretrained)")
+    p.add_argument("--force", action="store_true", help="replace agents of the same name in --dir")
     return parser
 
 
@@ -552,29 +749,38 @@ def main(argv: list[str] | None = None) -> int:
         with storage_errors(url):
             create(args.name, spec, storage)
         print(
-            f"created study {args.name} in {_safe_url(url)}: {len(spec.slots())} trials queued "
+            f"created study {args.name} in {display_url(url)}: {len(spec.slots())} trials queued "
             f"({len(spec.entries)} entries, seeds {list(spec.seeds)}, suite {spec.suite}); "
             f"run workers with: python -m agents.study work {args.name}"
-            + (f" --storage '{_safe_url(url)}'" if args.storage else "")
+            + (f" --storage '{display_url(url)}'" if args.storage else "")
         )
         return 0
     if args.command == "work":
         if args.heartbeat < 1:
             raise ValueError(f"--heartbeat {args.heartbeat} must be at least 1 s")
         counts = work(args.name, args.storage, heartbeat=args.heartbeat, directory=args.dir)
-        return 1 if counts["failed"] else 0
+        return 1 if counts["stopped"] or counts["missing"] else 0
     if args.command == "status":
         print(status(args.name, args.storage))
+        return 0
+    if args.command == "ship":
+        from agents.pretrained import PRETRAINED_DIR
+
+        pairs = [n.split("=", 1) for n in args.names]
+        if any(len(p) != 2 or not all(p) for p in pairs):
+            raise ValueError(f"--as takes ENTRY=NAME pairs, got {args.names}")
+        for shipped, trial in ship(args.name, args.storage, dict(pairs), args.dir or PRETRAINED_DIR, force=args.force):
+            print(f"shipped {shipped}: trial {trial.number} ({trial.user_attrs['slot']})")
         return 0
     from agents.study_report import report
 
     url = args.storage or default_storage_url()
-    for path in report(args.name, open_storage(url), args.out):
+    for path in report(args.name, open_storage(url), args.out, suite=args.suite):
         print(f"wrote {path}")
     return 0
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))

@@ -10,7 +10,9 @@ any case (or the study's worst where that is worse).
 
 from __future__ import annotations
 
+import copy
 import csv
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +29,7 @@ from agents.stats import (
     probability_of_improvement_ci,
     stratified_bootstrap_ci,
 )
-from agents.study import PRIMARY, StudySpec, open_study, spec_of, storage_errors
+from agents.study import PRIMARY, StudySpec, default_storage_url, display_url, open_study, spec_of, storage_errors
 
 __all__ = ["EntryScores", "entry_scores", "final_by_slot", "report", "trial_rows"]
 
@@ -73,6 +75,7 @@ def trial_rows(trials: list[Any]) -> list[dict[str, Any]]:
             "eval_wall_time_s": t.user_attrs.get("eval_wall_time_s"),
             "agent": t.user_attrs.get("agent"),
             "hyperparams": json.dumps(t.user_attrs.get("hyperparams") or {}, sort_keys=True),
+            "error": t.user_attrs.get("error"),
         }
         row.update(t.user_attrs.get("metrics") or {})
         rows.append(row)
@@ -104,6 +107,10 @@ class EntryScores:
     curves: list[dict[str, list[float]]] = field(default_factory=list)
 
 
+def _pending(trial: Any) -> bool:
+    return trial.state.name in ("WAITING", "RUNNING")
+
+
 def _case_names(trials: list[Any], attr: str, key: str) -> list[str]:
     names: set[str] = set()
     for t in trials:
@@ -127,7 +134,9 @@ def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, Entr
         if e.search is not None:
             continue
         slots = [f"{e.name}/s{s}" for s in spec.seeds]
-        trials = [final.get(s) for s in slots]
+        # a trial not run yet (a study still under way) is left out, not scored: only an (entry, seed) that ran and
+        # never completed counts as its worst outcome
+        trials = [t for t in (final.get(s) for s in slots) if t is not None and not _pending(t)]
         es = EntryScores(e.name, e.algo or "recommended", slots, sum(_complete(t) for t in trials))
         raw[e.name] = {}
         for key, _ in TASKS:
@@ -281,12 +290,35 @@ def _aggregate_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray
     return lines
 
 
-def report(name: str, storage: Any, out: Path) -> list[Path]:
-    """Write ``results.csv``, ``report.md`` and the figures into ``out``; returns their paths."""
+def _on_suite(trials: list[Any], suite: str) -> list[Any]:
+    """Copies of the trials whose scores are those of the spec's report suite (user attributes ``<suite>:...``)."""
+    out = []
+    for t in trials:
+        t = copy.copy(t)
+        attrs = dict(t.user_attrs)
+        for key in ("metrics", "cases", "paper_cases"):
+            attrs[key] = attrs.get(f"{suite}:{key}")
+        if _complete(t) and attrs["metrics"] is None:
+            raise ValueError(f"trial {t.number} has no {suite} scores (the spec's report_suite)")
+        t.user_attrs = attrs
+        out.append(t)
+    return out
+
+
+def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list[Path]:
+    """Write ``results.csv``, ``report.md`` and the figures into ``out``; returns their paths.  ``suite``: the
+    spec's own suite (default; where choices are made) or its ``report_suite`` (e.g. ``"test"``: where results are
+    reported)."""
     with storage_errors(storage.url):
         study = open_study(name, storage)
         trials = study.get_trials(deepcopy=False)
     spec = spec_of(study)
+    if suite is not None and suite != spec.suite:
+        if suite != spec.report_suite:
+            scored = [x for x in (spec.suite, spec.report_suite) if x]
+            raise ValueError(f"study {name!r} was scored on {scored}, not on {suite!r}")
+        trials = _on_suite(trials, suite)
+        spec = dataclasses.replace(spec, suite=suite)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = trial_rows(trials)
@@ -296,14 +328,19 @@ def report(name: str, storage: Any, out: Path) -> list[Path]:
     scores, paper = entry_scores(spec, final)
     budget = f"{spec.timesteps}" if spec.timesteps is not None else "each algorithm's default number of"
     n_done = sum(_complete(t) for t in final.values())
+    n_pending = len(spec.slots()) - sum(1 for t in final.values() if not _pending(t))
+    where = "" if storage.url == default_storage_url() else f" --storage '{display_url(storage.url)}'"
     lines = [
         f"# Study `{name}`",
         "",
-        f"Written by `python -m agents.study report {name} --out {out}`. {spec.suite} suite; {budget} env steps per "
-        f"trial; seeds {list(spec.seeds)}; {n_done} of {len(spec.slots())} planned trials complete ({len(rows)} trials "
-        "run, retries of dead workers' trials included; every trial is a row of results.csv).",
+        f"Written by `python -m agents.study report {name}{where} --out {out}`. {spec.suite} suite; {budget} env steps "
+        f"per trial; seeds {list(spec.seeds)}; {n_done} of {len(spec.slots())} planned trials complete ({len(rows)} "
+        "trials in the storage, retries included: each is a row of results.csv).",
         "",
     ]
+    if n_pending:
+        lines += [f"**Partial: {n_pending} planned trials have not run yet** and are left out of every aggregate below "
+                  "(a trial that ran and never completed counts as its worst outcome).", ""]  # fmt: skip
     key = TASKS[0][0]
     if any(key in es.tasks for es in scores.values()):
         n_cases = {k: m.shape[1] for es in scores.values() for k, m in es.tasks.items()}

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from agents.study import create, load_spec, open_storage, open_study, parse_spec, status
+from agents.study import MAX_FAILURES_IN_A_ROW, MAX_RETRY, create, load_spec, open_storage, open_study, parse_spec, status
 from agents.study_report import final_by_slot, report
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -270,14 +270,21 @@ def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> No
     marks = tmp_path / "marks"
     marks.mkdir()
     doomed = _worker(name, storage_url, marks, STUDY_HANG="1")
-    deadline = time.monotonic() + WAIT_S
-    while not any(marks.iterdir()):
-        assert doomed.poll() is None, doomed.communicate()[0]
-        assert time.monotonic() < deadline, "the worker never started a trial"
-        time.sleep(0.05)
-    doomed.send_signal(sig)
-    doomed.wait(timeout=WAIT_S)
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while not any(marks.iterdir()):
+            assert doomed.poll() is None, doomed.communicate()[0]
+            assert time.monotonic() < deadline, "the worker never started a trial"
+            time.sleep(0.05)
+        doomed.send_signal(sig)
+        doomed.wait(timeout=WAIT_S)
+    finally:  # a failed assertion must not leave a hanging worker behind
+        if doomed.poll() is None:
+            doomed.kill()
+            doomed.wait()
     killed_slot = next(marks.iterdir()).stem.replace("_s", "/s")
+    if sig == signal.SIGKILL:  # status shows the dead worker's trial, still RUNNING, with its heartbeat
+        assert f"{killed_slot} on " in status(name, storage_url) and "last heartbeat" in status(name, storage_url)
 
     code, out = _finish(_worker(name, storage_url, marks))
     assert code == 0, out
@@ -303,6 +310,27 @@ def _kill_mid_trial(storage_url: str, tmp_path: Path, sig: signal.Signals) -> No
     assert "4 planned trials, 4 complete" in status(name, storage_url)
 
 
+def test_a_trial_whose_worker_died_before_its_first_heartbeat_is_retried(tmp_path: Path) -> None:
+    """A worker killed between taking a trial (RUNNING) and its first heartbeat: Optuna's stale check never sees
+    such a trial; the next worker finds it orphaned, fails it and runs its retry."""
+    from optuna.trial import TrialState
+
+    url = f"sqlite:///{tmp_path / 'runs' / 'studies.db'}"
+    name = _new_study(url)
+    storage = open_storage(url)
+    study = open_study(name, storage)
+    taken = study.get_trials(deepcopy=False)[0]
+    trial_id = storage.get_trial_id_from_study_id_trial_number(storage.get_study_id_from_name(name), taken.number)
+    assert storage.set_trial_state_values(trial_id, TrialState.RUNNING)  # taken, and its worker gone
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks, STUDY_ORPHAN_AFTER="1"))
+    assert code == 0, out
+    trials = _trials(name, url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
+    assert [t.number for t in trials if t.state.name == "FAIL"] == [taken.number]
+
+
 def test_two_workers_share_a_study(storage_url: str, tmp_path: Path) -> None:
     """Two workers at once on one storage (SQLite file or PostgreSQL): both run trials at the same time (a barrier in
     the fake training), neither fails the other, every trial completes once."""
@@ -320,7 +348,9 @@ def test_two_workers_share_a_study(storage_url: str, tmp_path: Path) -> None:
     assert len({p.suffix for p in marks.iterdir()}) == 2, "both workers ran trials"
 
 
-def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> None:
+def test_a_failing_trial_is_retried_then_recorded_and_the_worker_goes_on(tmp_path: Path) -> None:
+    """A training that always raises: its (entry, seed) is tried 1 + MAX_RETRY times, then stays failed; the other
+    trials complete; the worker exits 1; status and the report count the failure."""
     url = f"sqlite:///{tmp_path / 's.db'}"
     name = _new_study(url)
     marks = tmp_path / "marks"
@@ -329,12 +359,79 @@ def test_a_failing_trial_is_recorded_and_the_worker_goes_on(tmp_path: Path) -> N
     assert code == 1, out
     trials = _trials(name, url)
     assert _complete_slots(trials) == Counter({"alpha/s0": 1, "beta/s0": 1, "beta/s1": 1})
-    assert [t.user_attrs["slot"] for t in trials if t.state.name == "FAIL"] == ["alpha/s1"]
+    failed = [t for t in trials if t.state.name == "FAIL"]
+    assert [t.user_attrs["slot"] for t in failed] == ["alpha/s1"] * (1 + MAX_RETRY)
+    assert all("fails on purpose" in t.user_attrs["error"] for t in failed)
     text = status(name, url)
-    assert "3 complete" in text and "alpha" in text
+    assert "3 complete" in text
+    assert [line.split()[4] for line in text.splitlines() if line.startswith("alpha ")] == ["1"]  # the failed column
     report(name, open_storage(url), tmp_path / "report")
     md = (tmp_path / "report" / "report.md").read_text()
     assert "| alpha | sac | 1/2 |" in md  # the failed seed is counted as the worst run, not dropped
+
+
+def test_a_trial_that_fails_once_is_retried_and_completes(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks, STUDY_FAIL_ONCE="beta/s0"))
+    assert code == 0, out
+    trials = _trials(name, url)
+    assert _complete_slots(trials) == Counter({"alpha/s0": 1, "alpha/s1": 1, "beta/s0": 1, "beta/s1": 1})
+    assert [t.user_attrs["slot"] for t in trials if t.state.name == "FAIL"] == ["beta/s0"]
+
+
+def test_a_worker_on_a_broken_machine_stops_instead_of_burning_the_queue(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    spec = dict(FAKE_SPEC, seeds=[0, 1, 2, 3])
+    name = _new_study(url, spec)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    e = {"STUDY_MARKS": str(marks)}
+    proc = subprocess.run(  # every training raises: an import error on this "machine"
+        [sys.executable, str(WORKER), name, url, "1"], env={**_env(), **e, "STUDY_FAIL": "all"},
+        capture_output=True, text=True, timeout=WAIT_S,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "worker stops" in proc.stdout
+    trials = _trials(name, url)
+    assert len([t for t in trials if t.state.name == "FAIL"]) == MAX_FAILURES_IN_A_ROW
+    assert len([t for t in trials if t.state.name == "WAITING"]) == 8  # all of them queued again or untouched
+
+
+def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) -> None:
+    """Trials are also scored on the spec's report_suite; report --suite test aggregates those scores, the default
+    the choosing suite's; a suite the study was not scored on is refused."""
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url, {**FAKE_SPEC, "report_suite": "test"})
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    code, out = _finish(_worker(name, url, marks))
+    assert code == 0, out
+    done = [t for t in _trials(name, url) if t.state.name == "COMPLETE"]
+    assert all(t.user_attrs["test:metrics"]["acc_reduction"] == pytest.approx(t.user_attrs["acc_reduction"] + 0.2) for t in done)
+    report(name, open_storage(url), tmp_path / "chosen")
+    report(name, open_storage(url), tmp_path / "reported", suite="test")
+    chosen = (tmp_path / "chosen" / "report.md").read_text()
+    reported = (tmp_path / "reported" / "report.md").read_text()
+    assert "quick suite" in chosen and "test suite" in reported and chosen != reported
+    with pytest.raises(ValueError, match="not on 'validation'"):
+        report(name, open_storage(url), tmp_path / "x", suite="validation")
+    with pytest.raises(ValueError, match="report_suite"):
+        parse_spec({**FAKE_SPEC, "report_suite": "quick"})  # the choosing suite itself
+    from agents.study import pick
+
+    assert pick(_trials(name, url), "alpha").user_attrs["seed"] == 1  # the choosing suite's best, not the test suite's
+    assert pick(_trials(name, url), "nobody") is None
+
+
+def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url)
+    report(name, open_storage(url), tmp_path / "report")
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "Partial: 4 planned trials have not run yet" in md
 
 
 # --- one real trial -----------------------------------------------------------------------------------------------------
@@ -362,6 +459,9 @@ def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
     run("work", "smoke", "--heartbeat", "5")
     assert "1 complete" in run("status", "smoke")
     run("report", "smoke", "--out", "report")
+    run("ship", "smoke", "--as", "sac=my_sac", "--dir", "shipped")
+    shipped = load_pretrained("my_sac", tmp_path / "shipped")
+    assert shipped.meta["study"]["seed"] == 0 and "--save-as my_sac" in shipped.meta["command"]
     agent = load_pretrained("sac_s0", tmp_path / "runs" / "studies" / "smoke" / "agents")
     assert agent.meta["timesteps"] == 200
     (trial,) = _trials("smoke", f"sqlite:///{tmp_path / 'runs' / 'studies.db'}")

@@ -1,6 +1,7 @@
 # The shipped study: which residual RL algorithm, trained on top of the paper's controller, beats it, by how much and
 # how reliably.  Five algorithms (Stable-Baselines3 and sb3-contrib), the same env, residual base and budget, five
-# seeds each; agents.train's recommended configuration alongside.  Select on the validation suite; report on test.
+# seeds each.  Select on the validation suite; report on test.  (agents.train's recommended configuration is an
+# entry with only a name: `- name: recommended`; its seeds are measured by experiments.train_bench.)
 #
 #   python -m agents.study create algorithms --spec agents/studies/algorithms.yml
 #   python -m agents.study work algorithms            # on every machine (see docs/studies.md)
@@ -8,11 +9,15 @@
 #
 # The env: sac_residual_fuzzy_fast's (a residual of 0.03 N m at most with a 5 ms low-pass on the paper's PI + fuzzy
 # controller, acceleration-scaled reward, ramp-rich random motion on randomised plants).  The hyperparameters are
-# agents/hyperparams/<algo>.yml's with the overrides below; the learning curves plateau at about 15 000 steps.
-timesteps: 30000
+# agents/hyperparams/<algo>.yml's with the overrides below; 1.5e4 steps each (the former agents' learning curves
+# plateau at about 15 000 steps).  Every entry explores around the base controller from the first step (gSDE at
+# warm-up for SAC, TQC and CrossQ; TD3 starts learning after 100 steps): uniform random residual torques during a
+# long warm-up ring the cable.
+timesteps: 15000
 seeds: [0, 1, 2, 3, 4]
-suite: validation
-eval_freq: 3000
+suite: validation      # every choice (which seed of each algorithm is shipped) is made on it
+report_suite: test     # every trial is also scored on the test suite, for the README's comparison only
+eval_freq: 5000
 eval_episodes: 5
 entries:
   - name: sac
@@ -30,7 +35,6 @@ entries:
     algo: td3
     lib: sb3
     env_kwargs: *residual_on_paper
-    hyperparams: {learning_starts: 1000, noise_std: 0.1}
   - name: tqc
     algo: tqc
     lib: sb3
@@ -43,6 +47,5 @@ entries:
     algo: ppo
     lib: sb3
     env_kwargs: *residual_on_paper
-    # 3e4 steps: shorter rollouts on fewer envs, so PPO gets ~30 updates instead of 7
+    # shorter rollouts on fewer envs: PPO gets ~14 updates in 1.5e4 steps instead of 3
     hyperparams: {n_envs: 4, n_steps: 256, batch_size: 128}
-  - name: recommended  # only a name: agents.train's recommended configuration, env and all
