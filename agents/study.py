@@ -149,7 +149,29 @@ def open_storage(url: str | None = None, heartbeat: int | None = None) -> Any:
         kwargs.update(heartbeat_interval=heartbeat, grace_period=2 * heartbeat, **{key: callback})
     with storage_errors(url), warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.storages.RDBStorage(_with_driver(url), engine_kwargs=engine_kwargs, **kwargs)
+        storage = optuna.storages.RDBStorage(_with_driver(url), engine_kwargs=engine_kwargs, **kwargs)
+    if url.startswith("sqlite"):
+        _immediate_transactions(storage.engine)
+    return storage
+
+
+def _immediate_transactions(engine: Any) -> None:
+    """Every SQLite transaction takes the write lock when it begins (``BEGIN IMMEDIATE``).  Optuna claims a WAITING
+    trial by reading its state and then setting it RUNNING; it locks the row (``SELECT ... FOR UPDATE``), which SQLite
+    ignores, and pysqlite begins the transaction only at the write: two workers could both read WAITING and both run
+    the trial (seen about once in ten runs of two workers).  Serialised, the second one reads RUNNING and takes the
+    next.  (SQLAlchemy's recipe for pysqlite transactions.)"""
+    import sqlalchemy
+
+    @sqlalchemy.event.listens_for(engine, "connect")
+    def _no_implicit_begin(dbapi_connection: Any, record: Any) -> None:
+        dbapi_connection.isolation_level = None  # pysqlite emits no BEGIN of its own
+
+    @sqlalchemy.event.listens_for(engine, "begin")
+    def _begin_immediate(connection: Any) -> None:
+        connection.exec_driver_sql("BEGIN IMMEDIATE")
+
+    engine.dispose()  # the connections Optuna opened while setting up had no such handlers
 
 
 def open_study(name: str, storage: Any) -> Any:
@@ -501,7 +523,14 @@ def work(
             states = [t.state for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING, TrialState.RUNNING))]
             if TrialState.WAITING in states:
                 # catch: a trial that raises is recorded FAIL (with Optuna's traceback warning) and the worker goes on
-                study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[tally], gc_after_trial=True)
+                try:
+                    study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=[tally], gc_after_trial=True)
+                except (ValueError, optuna.exceptions.UpdateFinishedTrialError) as exc:
+                    if isinstance(exc, ValueError) and "Cannot tell a" not in str(exc):
+                        raise
+                    # another worker finished this trial first (it judged this worker's heartbeat stale, e.g. after
+                    # the machine was suspended): that worker's outcome stands, this one's is dropped
+                    log(f"a trial of this worker was finished by another worker first; its result is dropped ({exc})")
             elif TrialState.RUNNING in states:
                 time.sleep(heartbeat)  # another worker's trial: wait until it completes or goes stale
             else:

@@ -1,6 +1,7 @@
 """A study worker whose training and evaluation are fakes, for the engine's reliability tests (tests/test_study.py):
 
     python tests/study_worker.py NAME STORAGE_URL HEARTBEAT_S
+    python tests/study_worker.py --ask N NAME STORAGE_URL
 
 It runs the real ``agents.study.work`` loop.  Environment:
 
@@ -65,7 +66,23 @@ def evaluate(agent: FakeAgent, suite: str) -> Evaluation:
     return Evaluation(metrics, cases, paper)
 
 
+def ask(name: str, url: str, n: int) -> None:
+    """``python tests/study_worker.py --ask N NAME URL``: take N trials from the queue as fast as possible (Optuna's
+    ``Study.ask``), print the ``slot`` of each."""
+    import optuna
+
+    from agents.study import open_storage
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.load_study(study_name=name, storage=open_storage(url))
+    for _ in range(n):
+        print(study.ask().user_attrs.get("slot"))
+
+
 if __name__ == "__main__":
+    if sys.argv[1] == "--ask":
+        ask(sys.argv[3], sys.argv[4], int(sys.argv[2]))
+        sys.exit(0)
     name, url, heartbeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
     orphan = os.environ.get("STUDY_ORPHAN_AFTER")
     orphan_after_s = None if orphan is None else float(orphan)

@@ -331,6 +331,18 @@ def test_a_trial_whose_worker_died_before_its_first_heartbeat_is_retried(tmp_pat
     assert [t.number for t in trials if t.state.name == "FAIL"] == [taken.number]
 
 
+def test_each_queued_trial_goes_to_one_worker(storage_url: str) -> None:
+    """Four processes take trials from one queue at once: none is handed out twice.  (On SQLite, Optuna's row lock
+    is a no-op: without agents.study's BEGIN IMMEDIATE about one trial in six went to two workers.)"""
+    spec = {**FAKE_SPEC, "seeds": list(range(40))}  # 80 queued trials
+    name = _new_study(storage_url, spec)
+    command = [sys.executable, str(WORKER), "--ask", "20", name, storage_url]
+    procs = [subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, text=True) for _ in range(4)]
+    taken = [line for p in procs for line in p.communicate(timeout=WAIT_S)[0].split()]
+    assert all(p.returncode == 0 for p in procs)
+    assert len(taken) == 80 and len(set(taken)) == 80, Counter(taken).most_common(3)
+
+
 def test_two_workers_share_a_study(storage_url: str, tmp_path: Path) -> None:
     """Two workers at once on one storage (SQLite file or PostgreSQL): both run trials at the same time (a barrier in
     the fake training), neither fails the other, every trial completes once."""
