@@ -277,6 +277,10 @@ def train_job(job: TrialJob) -> TrainedAgent:
         "progress": False,
         "hyperparams": dict(job.hyperparams),
     }
+    if entry.algo is not None and {"stop_after", "keep"} <= available:
+        # one budget for every entry: no early stop, the final model (an entry with only a name keeps the
+        # recommended configuration's own choices)
+        kwargs.update(stop_after=0, keep="final")
     if entry.lib is not None:
         if "lib" in available:
             kwargs["lib"] = entry.lib
