@@ -314,6 +314,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         eval_env = make_vec_env(
             args.env, n_envs=1, env_kwargs=env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}
         )
+        if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
+            eval_env = CapTerminalPenalty(eval_env, env.cap)
         after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
         if args.stop_after > 0:
             after_eval.append(StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1))

@@ -18,8 +18,8 @@ from agents.pretrained import PRETRAINED_DIR, available, check_agent_name, load_
 from agents.train import main, parse_args
 from experiments.cli import USAGE_ERROR, run_cli
 
-#: the smallest run: no gradient step (64 < learning_starts), no evaluation, no checkpoint
-TINY = ["--timesteps", "64", "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress"]
+#: the smallest run: no gradient step (64 < learning_starts), no evaluation (so the final model is kept), no checkpoint
+TINY = ["--timesteps", "64", "--eval-freq", "0", "--keep", "final", "--checkpoint-freq", "0", "--no-progress"]
 
 
 def run(argv: list[str]) -> tuple[int, str]:
@@ -238,3 +238,33 @@ def test_train_bench_times_to_the_first_winning_check(monkeypatch: pytest.Monkey
     assert result.beaten and result.steps == 64 and [c["steps"] for c in result.checks] == [32, 64]
     assert 0 <= result.checks[0]["train_s"] <= result.checks[1]["train_s"] == result.train_s  # rounded to 0.1 s
     assert "| tiny | 0 | yes |" in train_bench.report([result])
+
+
+@pytest.mark.parametrize("name", available())
+def test_every_shipped_agents_command_parses_to_its_metadata(name: str) -> None:
+    """The recorded command reproduces the run under today's defaults: everything that was a default then is
+    spelled out (the hyperparameter file, the env kwargs, which model was kept)."""
+    from agents.train import env_kwargs_of
+
+    meta = json.loads((PRETRAINED_DIR / f"{name}.json").read_text())
+    words = shlex.split(meta["command"])
+    assert words[:3] == ["python", "-m", "agents.train"]
+    args = parse_args(words[3:])
+    assert (args.algo, args.seed, args.save_as, args.env) == (meta["algo"], meta["seed"], name, meta["env_id"])
+    assert env_kwargs_of(args) == meta["env_kwargs"]
+    assert args.keep == ("best" if "checkpoint" in meta else "final")
+    assert args.lib == meta.get("lib", "sb3")
+
+
+def test_seeds_report_counts_a_failed_run_as_not_beating_the_paper() -> None:
+    from experiments.train_bench import seeds_report
+
+    good = {"seed": 0, "wall_s": 100.0, "cpu_s": 90.0, "load_start": 1.0, "load_end": 1.2, "steps": 16000,
+            "kept": 14000, "acc_vs_paper": [-0.12, -0.2, -0.05, 28], "friction_vs_paper": [-0.015, -0.02, -0.01, 10],
+            "jolts": 0, "jolt_cases": 15, "beats_paper": True}  # fmt: skip
+    failed = {"seed": 1, "wall_s": 5.0, "cpu_s": 4.0, "load_start": 1.0, "load_end": 1.0, "beats_paper": False,
+              "error": ["python -m agents.train: error: ..."]}  # fmt: skip
+    text = seeds_report([good, failed])
+    assert "| 0 | 100 | 90 | 1.0 / 1.2 | 16000 (14000) | -12.0% [-20.0, -5.0] (n=28) |" in text
+    assert "| 1 | 5 | 4 |" in text and "failed" in text
+    assert "1 of 2 seeds beat the paper's controller on the validation suite." in text
