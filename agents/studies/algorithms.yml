@@ -10,9 +10,7 @@
 # The env: sac_residual_fuzzy_fast's (a residual of 0.03 N m at most with a 5 ms low-pass on the paper's PI + fuzzy
 # controller, acceleration-scaled reward, ramp-rich random motion on randomised plants).  The hyperparameters are
 # agents/hyperparams/<algo>.yml's with the overrides below; 1.5e4 steps each (the former agents' learning curves
-# plateau at about 15 000 steps).  Every entry explores around the base controller from the first step (gSDE at
-# warm-up for SAC, TQC and CrossQ; TD3 starts learning after 100 steps): uniform random residual torques during a
-# long warm-up ring the cable.
+# plateau at about 15 000 steps).
 timesteps: 15000
 seeds: [0, 1, 2, 3, 4]
 suite: validation      # every choice (which seed of each algorithm is shipped) is made on it
@@ -31,10 +29,14 @@ entries:
       residual_time_constant: 0.005
       reward_weights: {velocity: 0.1, position: 0.02, acceleration_scale: 0.25}
       scenario: {random: {weights: [0.3, 0.2, 0.5], ramp_period: [0.4, 4.0]}}
+    # sac_v1.yml's data flow (one rig, no reward cap), as the other off-policy entries: 1.5e4 updates
+    hyperparams: {n_envs: 1, terminal_penalty_cap: null}
   - name: td3
     algo: td3
     lib: sb3
     env_kwargs: *residual_on_paper
+    # as this spec first ran (a 1000-step warm-up of uniform random torques; td3.yml's own 100 is likely better)
+    hyperparams: {learning_starts: 1000, noise_std: 0.1}
   - name: tqc
     algo: tqc
     lib: sb3
