@@ -599,7 +599,8 @@ def main(argv: list[str] | None = None) -> int:
         "moves faster than that before any force acts, or against the force) counts as no friction reduction on that "
         "ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
         "",
-        "**Moves a resting payload:** " + (", ".join(moving) if moving else "none"),
+        "**Jolts (moved the payload before any force, against it, or at rest; see the stillness table for rests):** "
+        + (", ".join(moving) if moving else "none"),
         "",
         "## All cases",
         "",
