@@ -17,6 +17,7 @@ It runs the real ``agents.study.work`` loop.  Environment:
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -80,6 +81,9 @@ def ask(name: str, url: str, n: int) -> None:
 
 
 if __name__ == "__main__":
+    # a process started from a background job inherits SIGINT ignored (POSIX), and Python then leaves it ignored:
+    # the interrupted-worker test sends SIGINT and needs Python's KeyboardInterrupt whatever started the tests
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     if sys.argv[1] == "--ask":
         ask(sys.argv[3], sys.argv[4], int(sys.argv[2]))
         sys.exit(0)
