@@ -38,7 +38,7 @@ def case_env(make_env: Any, case: suites.Case) -> gym.Env:
     )
 
 
-def _base_make_env(**kwargs: Any) -> gym.Env:
+def base_make_env(**kwargs: Any) -> gym.Env:
     import gc_env  # noqa: F401  (registers the envs)
 
     return gym.make("gc_env/GravityCompensation-v0", **kwargs)
@@ -63,7 +63,7 @@ def rollout_rows(
 
 def classical_maker(cls: type) -> Any:
     def make(case: suites.Case) -> tuple[gym.Env, Any]:
-        env = case_env(_base_make_env, case)
+        env = case_env(base_make_env, case)
         return env, cls(env)
 
     return make

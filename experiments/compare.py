@@ -73,13 +73,8 @@ class Entry:
 
 
 def _base_env(case: Case) -> gym.Env:
-    return gym.make(
-        "gc_env/GravityCompensation-v0",
-        true_params=case.true_params,
-        scenario=case.scenario,
-        target_gravity=case.target_gravity,
-        max_episode_steps=case.steps,
-    )
+    """The plain env of a case (``agents.scoring.case_env``: its true plant, scenario, gravity and length)."""
+    return scoring.case_env(scoring.base_make_env, case)
 
 
 def controllers(
@@ -92,13 +87,7 @@ def controllers(
     ones unless ``shipped=False``, plus those in ``directory``; only ``names`` if given) and the two oracles."""
     import baselines
 
-    def classical(cls: type) -> Callable[[Case], tuple[gym.Env, Any]]:
-        def make(case: Case) -> tuple[gym.Env, Any]:
-            env = _base_env(case)
-            return env, cls(env)
-
-        return make
-
+    classical = scoring.classical_maker
     entries = [
         Entry(scoring.PASSIVE, "classical", classical(baselines.PassiveController)),
         Entry("PI", "classical", classical(baselines.PIController)),

@@ -55,6 +55,13 @@ def _range(lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False
     return {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "note": note}
 
 
+def _check_fields(cls: type, value: Mapping[str, Any], name: str) -> None:
+    """A mapping that stands for a ``cls`` (JSON env kwargs) may hold only its fields."""
+    unknown = sorted(set(value) - set(cls.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"{name} has unknown field(s) {unknown}; known: {list(cls.__dataclass_fields__)}")
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Physical parameters of the cable / pulley / counterweight rig and its electronics (SI units).
@@ -322,9 +329,7 @@ class PlantParams:
         if value is None or isinstance(value, cls):
             return value
         if isinstance(value, Mapping):
-            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
-            if unknown:
-                raise ValueError(f"{name} has unknown field(s) {unknown}; known: {list(cls.__dataclass_fields__)}")
+            _check_fields(cls, value, name)
             try:
                 return cls(**value)
             except ValueError as err:
@@ -398,9 +403,7 @@ class Randomization:
         if value is None or isinstance(value, cls):
             return value
         if isinstance(value, Mapping):
-            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
-            if unknown:
-                raise ValueError(f"randomization has unknown field(s) {unknown}; known: {list(cls.__dataclass_fields__)}")
+            _check_fields(cls, value, "randomization")
             return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
         raise ValueError(f"randomization={value!r} must be a gc_env.Randomization, a mapping of its fields or None")
 
