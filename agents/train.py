@@ -92,27 +92,6 @@ class Args:
     """torch threads (1 is fastest for these small MLPs on 2 cores)"""
 
 
-class SeedCycle:
-    """Gymnasium wrapper factory: every reset takes the next seed of a fixed list, so each evaluation of the
-    EvalCallback sees the very same held-out episodes and the learning curve is not scenario noise."""
-
-    def __new__(cls, env: Any, seeds: list[int]) -> Any:
-        import gymnasium as gym
-
-        class _SeedCycle(gym.Wrapper):
-            def __init__(self, env: gym.Env) -> None:
-                super().__init__(env)
-                self._seeds = list(seeds)
-                self._k = 0
-
-            def reset(self, *, seed: int | None = None, options: dict | None = None) -> Any:
-                seed = self._seeds[self._k % len(self._seeds)]
-                self._k += 1
-                return self.env.reset(seed=seed, options=options)
-
-        return _SeedCycle(env)
-
-
 def _git_commit() -> str:
     """HEAD, with ``+dirty`` when tracked files differ from it."""
     try:
@@ -162,6 +141,8 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
             hp.pop(key, None)
     policy = hp.pop("policy", "MlpPolicy")
     hp["policy_kwargs"] = parse_policy_kwargs(hp.get("policy_kwargs"))
+    if lib == "sbx":  # torch's optimiser options (fused Adam) mean nothing to optax
+        hp["policy_kwargs"].pop("optimizer_kwargs", None)
     noise_type = hp.pop("noise_type", None)
     noise_std = hp.pop("noise_std", 0.1)
     if noise_type == "normal":
@@ -284,7 +265,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
 
     from .callbacks import WallClock
     from .libs import prepare
-    from .vec_env import CapTerminalPenalty, make_native_vec_env
+    from .vec_env import CapTerminalPenalty, SameEpisodes, make_native_vec_env
 
     started = time.perf_counter()
     prepare(args.lib, args.threads)
@@ -310,10 +291,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     eval_env = None
     wall_clock = WallClock()
     if args.eval_freq > 0:
-        eval_seeds = [EVAL_SEED + k for k in range(args.eval_episodes)]
-        eval_env = make_vec_env(
-            args.env, n_envs=1, env_kwargs=env_kwargs, wrapper_class=SeedCycle, wrapper_kwargs={"seeds": eval_seeds}
-        )
+        # the episodes of seeds EVAL_SEED + k, k < eval_episodes, side by side: one batched env, one episode each
+        eval_env = SameEpisodes(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=env_kwargs), EVAL_SEED)
         if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
             eval_env = CapTerminalPenalty(eval_env, env.cap)
         after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
@@ -337,7 +316,12 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         )
     commit = _git_commit()  # the code the run starts from (the tree may change while it trains)
     start, cpu_start = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), progress_bar=args.progress)
+    validate = torch.distributions.Distribution._validate_args
+    torch.distributions.Distribution.set_default_validate_args(False)  # argument checks: 6% of a SAC update
+    try:
+        model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), progress_bar=args.progress)
+    finally:
+        torch.distributions.Distribution.set_default_validate_args(validate)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     model.save(run_dir / "model.zip")
     meta: dict[str, Any] = {

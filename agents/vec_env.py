@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
-__all__ = ["CapTerminalPenalty", "NativeVecEnv", "make_native_vec_env"]
+__all__ = ["CapTerminalPenalty", "NativeVecEnv", "SameEpisodes", "make_native_vec_env"]
 
 
 class NativeVecEnv(VecEnv):
@@ -113,3 +113,19 @@ class CapTerminalPenalty(VecEnvWrapper):
             if not infos[i].get("TimeLimit.truncated", False):
                 reward[i] = max(reward[i], -self.cap)
         return obs, reward, done, infos
+
+
+class SameEpisodes(VecEnvWrapper):
+    """Evaluation: every ``reset()`` reseeds the envs with ``seed`` (env ``i`` with ``seed + i``), so each of the
+    EvalCallback's evaluations runs the very same episodes, one per env, side by side in one batched env."""
+
+    def __init__(self, venv: VecEnv, seed: int) -> None:
+        super().__init__(venv)
+        self.base_seed = int(seed)
+
+    def reset(self) -> np.ndarray:
+        self.venv.seed(self.base_seed)
+        return self.venv.reset()
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        return self.venv.step_wait()

@@ -200,6 +200,37 @@ def test_native_vec_env_runs_the_episodes_of_a_dummy_vec_env(env_id: str) -> Non
     assert ends >= n and truncations >= 1
 
 
+def test_same_episodes_evaluates_the_seeded_episodes_side_by_side_every_time() -> None:
+    """agents.train's evaluation env: env k runs the episode of a single env reset with seed EVAL_SEED + k, and
+    every evaluation (every ``reset()``) runs those very episodes again."""
+    import gymnasium as gym
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from agents.vec_env import SameEpisodes, make_native_vec_env
+
+    env_id, n, seed = "gc_env/ResidualGravityCompensation-v0", 3, 10_000
+    kwargs = dict(randomize=True, max_episode_steps=40)
+
+    class Wobble:  # a deterministic policy of the observation, so returns depend on the episode
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.tanh(50.0 * obs[..., :1]).astype(np.float32), state
+
+    singles = []
+    for k in range(n):
+        env = gym.make(env_id, **kwargs)
+        obs, _ = env.reset(seed=seed + k)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(Wobble().predict(obs)[0])
+            total, done = total + r, term or trunc
+        singles.append(total)
+    assert len(set(np.round(singles, 9))) == n  # the episodes differ
+    venv = SameEpisodes(make_native_vec_env(env_id, n, env_kwargs=kwargs), seed)
+    for _ in range(2):
+        returns, _ = evaluate_policy(Wobble(), venv, n_eval_episodes=n, return_episode_rewards=True, warn=False)
+        np.testing.assert_allclose(sorted(returns), sorted(singles), rtol=1e-5)
+
+
 def test_learning_curves_group_runs_by_reward(tmp_path: Path) -> None:
     """Runs under other reward weights have returns on another scale: collected into their own group; so are
     runs with another residual range or training scenario."""

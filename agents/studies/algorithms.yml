@@ -30,7 +30,8 @@ entries:
       reward_weights: {velocity: 0.1, position: 0.02, acceleration_scale: 0.25}
       scenario: {random: {weights: [0.3, 0.2, 0.5], ramp_period: [0.4, 4.0]}}
     # sac_v1.yml's data flow (one rig, no reward cap), as the other off-policy entries: 1.5e4 updates
-    hyperparams: {n_envs: 1, terminal_penalty_cap: null}
+    # and its optimiser as this study ran (before sac.yml took torch's fused Adam)
+    hyperparams: {n_envs: 1, terminal_penalty_cap: null, policy_kwargs: "dict(log_std_init=-3, net_arch=[64, 64])"}
   - name: td3
     algo: td3
     lib: sb3
