@@ -21,7 +21,6 @@ import argparse
 import csv
 import math
 import sys
-import textwrap
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -60,6 +59,11 @@ ORACLE_CABLE_DAMPING = 20.0
 DAMPED_ORACLE = "oracle + cable damping"
 #: the paper's controller with the breakaway kick (baselines.kick): not the paper's, a hand rule for static friction
 KICK = "PI + fuzzy + breakaway kick"
+#: learning curves are the study's (one reward, seeds as bands), not the shipped agents' mixed rewards
+STUDY_CURVES = (
+    "Learning curves, one reward and five seeds per algorithm as bands, against env steps and wall time: the agent "
+    "study's report (`python -m agents.study report algorithms`; shipped in docs/studies/algorithms/)."
+)
 
 
 @dataclass
@@ -429,82 +433,6 @@ def plot_bars(summary: dict[str, dict[str, Any]], out: Path) -> Path:
     return path
 
 
-def _reference_returns(
-    reward_weights: dict | None = None, scenario: Any = None, episodes: int = 5
-) -> list[tuple[str, float, str]]:
-    """Returns of the classical controllers on the EvalCallback's episodes (``agents.train``: seeds EVAL_SEED + k,
-    randomised plants, the training ``scenario``) under ``reward_weights``: the lines a learning curve must cross (a
-    zero residual earns the base controller's return)."""
-    import baselines
-    from agents.config import EVAL_SEED
-
-    out = []
-    for label, cls, style in (("PI (zero residual)", baselines.PIController, "--"),
-                              ("PI + fuzzy (paper)", baselines.PaperController, ":")):  # fmt: skip
-        total = 0.0
-        for k in range(episodes):
-            env = gym.make(
-                "gc_env/GravityCompensation-v0",
-                randomize=True,
-                reward_weights=reward_weights,
-                **({} if scenario is None else {"scenario": scenario}),
-            )
-            total += float(ev.rollout(env, cls(env), seed=EVAL_SEED + k).reward.sum())
-        out.append((label, total / episodes, style))
-    return out
-
-
-def plot_learning_curves(out: Path) -> Path | None:
-    """Learning curves (EvalCallback on held-out seeds) of the shipped agents and their sibling seeds: one panel
-    per reward (returns under other weights are on another scale), each with the classical controllers' returns."""
-    import json
-
-    from agents.pretrained import PRETRAINED_DIR
-
-    curves_file = PRETRAINED_DIR / "learning_curves.json"
-    if not curves_file.exists():
-        return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    curves = json.loads(curves_file.read_text())
-    panels: dict[str, list[str]] = {}
-    for group, runs in curves.items():  # a panel per reward and training scenario: the returns' scale
-        key = json.dumps([runs[0].get("reward_weights"), runs[0].get("scenario")], sort_keys=True)
-        panels.setdefault(key, []).append(group)
-    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 6.5), squeeze=False)
-    for ax, (key, groups) in zip(axes[0], panels.items(), strict=True):
-        weights, scenario = json.loads(key)
-        for group in groups:
-            runs = curves[group]
-            xs = [np.asarray(r["timesteps"]) for r in runs]
-            n = min(len(x) for x in xs)
-            ys = np.array([np.asarray(r["mean_reward"])[:n] for r in runs])
-            x = xs[0][:n]
-            # the panel's title names the reward and the training motion; the legend tells the panel's curves apart
-            short = textwrap.fill(runs[0]["legend"].replace("ResidualGravityCompensation-v0", "residual env"), 64)
-            (line,) = ax.plot(x, ys.mean(axis=0), label=f"{short} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
-            ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2)
-        for label, value, style in _reference_returns(weights, scenario):
-            ax.axhline(value, color="k", ls=style, lw=1.0, label=label)
-        title = "default reward" if weights is None else "reward weights " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
-        title += " (shaded: min-max over seeds)"
-        if scenario is not None:
-            title += "\ntraining motion " + json.dumps(scenario, separators=(",", ":"))
-        ax.set_title("\n".join(textwrap.fill(line, 72) for line in title.split("\n")), fontsize=9)
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel("mean episode return (held-out eval seeds)")
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16))
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = out / "learning_curves.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def _existing_agents_dir(path: str) -> Path:
     from agents.pretrained import available
 
@@ -629,10 +557,8 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if not args.no_plots:
         figures = plot_traces(traces, out, story(overall, entries)) + [plot_bars(overall, out)]
-        curve = plot_learning_curves(out)
-        if curve:
-            figures.append(curve)
         text += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures] + [""]
+        text += [STUDY_CURVES, ""]
     text.append(f"wall time {time.perf_counter() - start:.1f} s")
     summary = "\n".join(text)
     (out / "summary.md").write_text(summary + "\n")

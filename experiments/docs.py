@@ -90,7 +90,19 @@ def main(argv: list[str] | None = None) -> int:
         "--study", default=None, help="also the study NAME: its report on its report suite, the README's agent table"
     )
     parser.add_argument("--study-storage", default=None, help="the study's storage URL (default sqlite:///runs/studies.db)")
+    parser.add_argument(
+        "--training", type=Path, default=None,
+        help="also the recommended configuration's seeds (experiments.train_bench --recommended-seeds --out DIR): "
+        "DIR/seeds.md into docs/training.md (default: leave it)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.training is not None:
+        seeds_md = args.training / "seeds.md"
+        if not seeds_md.is_file():
+            raise FileNotFoundError(f"no {seeds_md}: run python -m experiments.train_bench --recommended-seeds 0 1 2 3 4 "
+                                    f"--out {args.training} first")  # fmt: skip
+        page = args.docs / "training.md"
+        page.write_text(replace_block(page.read_text(), "training-seeds", seeds_md.read_text().strip()))
     test_rows = read_rows(args.results / "test" / "results.csv")
     summary_md = (args.results / "test" / "summary.md").read_text()
     images = args.docs / "images" / "results"

@@ -184,6 +184,7 @@ def train_seeds(seeds: list[int], out: Path, extra: list[str] | None = None) -> 
             friction_vs_paper=[s.friction_vs_paper.mean, s.friction_vs_paper.lo, s.friction_vs_paper.hi,
                                s.friction_vs_paper.n],
             jolts=s.jolts, jolt_cases=s.jolt_cases, failures=s.failures, beats_paper=s.beats_paper,
+            commit=agent.meta.get("git_commit"), finished=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         )  # fmt: skip
         rows.append(row)
         (out / "seeds.json").write_text(json.dumps(rows, indent=2, default=float))
@@ -214,7 +215,20 @@ def seeds_report(rows: list[dict[str, Any]]) -> str:
         )
     wins = sum(bool(r["beats_paper"]) for r in rows)
     lines += ["", f"{wins} of {len(rows)} seeds beat the paper's controller on the validation suite."]
-    return "\n".join(lines) + "\n"
+    commits = sorted({str(r["commit"]) for r in rows if r.get("commit")})
+    times = [r["finished"] for r in rows if r.get("finished")]
+    loads = [x for r in rows for x in (r["load_start"], r["load_end"])]
+    head = (
+        f"Written by `python -m experiments.train_bench --recommended-seeds {' '.join(str(r['seed']) for r in rows)}` "
+        f"(each seed: `{rows[0]['command'] if rows else ''}` with its own seed and name, in its own process, then "
+        f"`agents.scoring.score(agent, suite=\"validation\")`; paired against the paper's controller case by case)"
+        + (f", at commit {', '.join(c[:7] for c in commits)}" if commits else "")
+        + (f", finished {times[0]} to {times[-1]}" if times else "")
+        + (f", load average {min(loads):.1f} to {max(loads):.1f} on the 2 cores" if loads else "")
+        + ". A 1-minute load average above 1 means other jobs shared the cores: the process's CPU time is then the "
+        "better estimate of its wall time alone."
+    )
+    return head + "\n\n" + "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -231,38 +231,6 @@ def test_same_episodes_evaluates_the_seeded_episodes_side_by_side_every_time() -
         np.testing.assert_allclose(sorted(returns), sorted(singles), rtol=1e-5)
 
 
-def test_learning_curves_group_runs_by_reward(tmp_path: Path) -> None:
-    """Runs under other reward weights have returns on another scale: collected into their own group; so are
-    runs with another residual range or training scenario."""
-    from agents.curves import collect
-
-    def run(name: str, seed: int, **kwargs: object) -> None:
-        meta = {
-            "env_id": "gc_env/ResidualGravityCompensation-v0", "env_kwargs": {"randomize": True, **kwargs},
-            "algo": "sac", "seed": seed, "timesteps": 100, "wall_time_s": 1.0, "command": "python -m agents.train",
-            "learning_curve": {"timesteps": [50, 100], "mean_reward": [-3.0, -2.0]},
-        }  # fmt: skip
-        (tmp_path / name).mkdir()
-        (tmp_path / name / "meta.json").write_text(json.dumps(meta))
-
-    run("a", 0)
-    run("b", 1)
-    run("c", 0, reward_weights={"velocity": 0.2})
-    run("d", 0, reward_weights={"velocity": 0.2}, residual_torque=0.03)
-    run("e", 0, reward_weights={"velocity": 0.2}, residual_torque=0.03, scenario={"random": {"weights": [1, 0, 1]}})
-    groups = collect(tmp_path)
-    assert sorted(len(v) for v in groups.values()) == [1, 1, 1, 2]
-    (ramps,) = [k for k in groups if "scenario" in k]  # another training motion: its own curve, its scenario kept
-    assert groups[ramps][0]["scenario"] == {"random": {"weights": [1, 0, 1]}}
-    groups.pop(ramps)
-    (label,) = [k for k, v in groups.items() if len(v) == 1 and "residual_torque" not in k]
-    assert "velocity=0.2" in label and groups[label][0]["reward_weights"] == {"velocity": 0.2}
-    (wide,) = [k for k in groups if "residual_torque=0.03 N m" in k]  # a wider residual range: its own curve
-    assert "velocity=0.2" in wide
-    # the legend (a figure panel's curve label) keeps what tells the curves apart and leaves the reward to the title
-    assert groups[wide][0]["legend"] == "SAC on ResidualGravityCompensation-v0, 100 steps, residual_torque=0.03 N m"
-
-
 def test_runs_started_in_the_same_second_get_their_own_directories(tmp_path: Path) -> None:
     from agents.train import new_run_dir
 

@@ -16,7 +16,28 @@ def test_docs_regenerates_the_headline_from_the_csv(tmp_path: Path) -> None:
     assert compare.main(["--quick", "--no-agents", "--no-progress", "--jobs", "1", "--out", str(results / "test")]) == 0
     readme = tmp_path / "README.md"
     readme.write_text("# x\n\n<!-- results:headline -->\nstale 99.9%\n<!-- /results:headline -->\n\nafter\n")
-    assert docs.main(["--results", str(results), "--readme", str(readme), "--docs", str(tmp_path / "docs")]) == 0
+    from experiments.train_bench import seeds_report
+
+    seed_rows = [
+        {"seed": 3, "command": "python -m agents.train --seed 3 --save-as seed3", "wall_s": 101.0, "cpu_s": 99.0,
+         "load_start": 0.1, "load_end": 1.0, "steps": 48000, "kept": 40000, "acc_vs_paper": [-0.1, -0.2, -0.05, 28],
+         "friction_vs_paper": [-0.01, -0.02, -0.005, 10], "jolts": 0, "jolt_cases": 15, "beats_paper": True,
+         "commit": "0123456789abcdef", "finished": "2026-12-18 08:00 UTC"},
+        {"seed": 4, "command": "python -m agents.train --seed 4 --save-as seed4", "wall_s": 102.0, "cpu_s": 98.0,
+         "load_start": 1.0, "load_end": 1.2, "beats_paper": False, "error": ["boom"]},
+    ]  # fmt: skip
+    (tmp_path / "training").mkdir()
+    (tmp_path / "training" / "seeds.md").write_text(seeds_report(seed_rows))
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "training.md").write_text("a\n<!-- results:training-seeds -->\nold\n<!-- /results:training-seeds -->\nb\n")
+    argv = ["--results", str(results), "--readme", str(readme), "--docs", str(tmp_path / "docs")]
+    assert docs.main([*argv, "--training", str(tmp_path / "training")]) == 0
+    training = (tmp_path / "docs" / "training.md").read_text()
+    assert "old" not in training and training.startswith("a\n") and training.endswith("b\n")
+    assert "| 3 | 101 | 99 |" in training and "-10.0% [-20.0, -5.0] (n=28)" in training and "failed: boom" in training
+    assert "1 of 2 seeds beat" in training and "commit 0123456" in training and "load average 0.1 to 1.2" in training
+    with pytest.raises(FileNotFoundError, match="train_bench"):
+        docs.main([*argv, "--training", str(tmp_path / "nowhere")])
     text = readme.read_text()
     assert "stale" not in text and text.endswith("after\n")
     rows = docs.read_rows(results / "test" / "results.csv")
