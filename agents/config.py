@@ -24,6 +24,7 @@ __all__ = [
     "default_env_kwargs",
     "load_hyperparams",
     "parse_policy_kwargs",
+    "parse_schedule",
 ]
 
 #: sac, td3, ppo from Stable-Baselines3; tqc, crossq from sb3-contrib
@@ -105,3 +106,32 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[s
     if env_id not in table:
         raise ValueError(f"{path} has no entry for {env_id!r}; entries: {sorted(table)}")
     return dict(table[env_id])
+
+
+def parse_schedule(value: Any, key: str = "learning_rate") -> Any:
+    """rl-baselines3-zoo's schedules: ``"lin_3e-4"`` decays linearly from 3e-4 at the start to 0 at the end (an SB3
+    schedule of the remaining progress, 1 -> 0); a number stays a number."""
+    if isinstance(value, str):
+        if not value.startswith("lin_"):
+            raise ValueError(f"{key}={value!r}: a number or 'lin_<initial value>'")
+        try:
+            initial = float(value[4:])
+        except ValueError:
+            raise ValueError(f"{key}={value!r}: a number or 'lin_<initial value>'") from None
+        if not initial > 0:
+            raise ValueError(f"{key}={value!r}: the initial value must be positive")
+        return LinearSchedule(initial)
+    return value
+
+
+class LinearSchedule:
+    """``initial * progress_remaining`` (picklable, unlike a lambda: SB3 saves the schedule with the model)."""
+
+    def __init__(self, initial: float) -> None:
+        self.initial = float(initial)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.initial * progress_remaining
+
+    def __repr__(self) -> str:
+        return f"lin_{self.initial:g}"

@@ -40,6 +40,7 @@ from agents.config import (
     default_env_kwargs,
     load_hyperparams,
     parse_policy_kwargs,
+    parse_schedule,
 )
 from agents.libs import LIBS
 from agents.pretrained import PRETRAINED_DIR, check_agent_name
@@ -141,6 +142,9 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
             hp.pop(key, None)
     policy = hp.pop("policy", "MlpPolicy")
     hp["policy_kwargs"] = parse_policy_kwargs(hp.get("policy_kwargs"))
+    for key in ("learning_rate", "clip_range"):  # the zoo's "lin_<value>" schedules
+        if key in hp:
+            hp[key] = parse_schedule(hp[key], key)
     if lib == "sbx":  # torch's optimiser options (fused Adam) mean nothing to optax
         hp["policy_kwargs"].pop("optimizer_kwargs", None)
     noise_type = hp.pop("noise_type", None)

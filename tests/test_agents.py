@@ -69,6 +69,20 @@ def test_policy_kwargs_are_parsed_without_eval() -> None:
         parse_policy_kwargs("dict(x=__import__('os'))")
 
 
+def test_linear_schedules_decay_from_the_initial_value_to_zero_and_pickle() -> None:
+    import pickle
+
+    from agents.config import parse_schedule
+
+    lr = parse_schedule("lin_3e-4")
+    assert lr(1.0) == pytest.approx(3e-4) and lr(0.25) == pytest.approx(7.5e-5) and lr(0.0) == 0.0
+    assert pickle.loads(pickle.dumps(lr))(0.5) == pytest.approx(1.5e-4)
+    assert parse_schedule(1e-3) == 1e-3
+    for bad in ("exp_3e-4", "lin_x", "lin_-1"):
+        with pytest.raises(ValueError, match="learning_rate"):
+            parse_schedule(bad)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
 def test_training_smoke_run_and_round_trip(algo: str, tmp_path: Path) -> None:
