@@ -1,6 +1,6 @@
 """Ship a finished training run as a pretrained agent (weights-only ``.pt`` + metadata ``.json``).
 
-    python -m agents.ship runs/ResidualGravityCompensation-v0_sac_s3_<time> sac_residual_long
+    python -m agents.ship runs/ResidualGravityCompensation-v0_sac_s3_<time> my_agent
 
 Loads the run's ``model.zip`` (a Stable-Baselines3 archive with pickled objects: only for runs you made yourself)
 and writes ``agents/pretrained/<name>.{pt,json}`` with the run's ``meta.json``, exactly as ``--save-as`` would have.

@@ -30,7 +30,7 @@ from .cli import run_cli
 __all__ = ["saturation_rows", "threshold_error"]
 
 #: the agent whose reward scores the classical controllers' traces
-REFERENCE_AGENT = "sac_residual_fuzzy_fast"
+REFERENCE_AGENT = "sac_recommended"
 
 
 def threshold_error(weights: RewardWeights, level: float) -> float:

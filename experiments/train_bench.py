@@ -29,8 +29,8 @@ from agents.config import DEFAULT_ENV_KWARGS
 
 __all__ = ["CONFIGS", "RaceResult", "race", "report", "run", "seeds_report", "train_seeds"]
 
-#: sac_residual_kick's training (agents/pretrained/sac_residual_kick.json): SB3 SAC, the residual env's entry of the
-#: SAC hyperparameters as it was shipped (agents/hyperparams/sac_v1.yml), evaluations every 5000 steps
+#: sac_residual_kick's training (the agent is retired; its metadata is in git history): SB3 SAC, the residual env's
+#: entry of the SAC hyperparameters as it was shipped (agents/hyperparams/sac_v1.yml), evaluations every 5000 steps
 SHIPPED = {
     "label": "shipped (sac_residual_kick's configuration, SB3 SAC, 1e5 steps)",
     "argv": [

@@ -62,10 +62,10 @@ def test_threshold_error_is_where_the_reward_reaches_the_level() -> None:
 
 
 def test_quick_run_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
-    assert saturation.main(["--quick", "--agents", "sac_residual_fuzzy_fast"]) == 0
+    assert saturation.main(["--quick", "--agents", "sac_recommended"]) == 0
     out = capsys.readouterr().out
     assert "| PI + fuzzy (paper) | 0.25 | 0.75 |" in out
-    assert "| sac_residual_fuzzy_fast | 0.25 | 0.75 |" in out
+    assert "| sac_recommended | 0.25 | 0.75 |" in out
 
 
 def test_bad_level_is_a_usage_error() -> None:
