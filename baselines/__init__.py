@@ -9,6 +9,8 @@ on one observation (5,) or a batch (n, 5).
 * :class:`FuzzyFrictionCompensator`: section V's fuzzy friction compensation (and, as a policy, alone).
 * :class:`PaperController`: the complete system of figure 16 (filter + PI + fuzzy + offset buffer).
 * :class:`BreakawayKickController`: the paper's controller plus a breakaway kick for static friction (not the paper's).
+* :class:`CableDampingController`: the paper's controller plus active damping of the cable modes (its design:
+  :mod:`baselines.damping_design`).
 * :class:`OracleController`: the ideal torque of section III with the true force, parameters and friction.
 * :mod:`baselines.design`: the root-locus gain design.
 """
@@ -18,6 +20,8 @@ from __future__ import annotations
 from gc_env.residual import ResidualGravityCompensationEnv, ResidualGravityCompensationVectorEnv, register_base
 
 from .base import BatchController
+from .cable_damping import CableDampingController
+from .damping_design import DampingDesign, DampingGains, default_damping, design_damping
 from .design import PIDesign, PIGains, default_gains, design_pi
 from .filters import BatchBiquad, butterworth_coefficients
 from .fuzzy import RULES, FuzzyFrictionCompensator, FuzzySets
@@ -32,6 +36,7 @@ from .pi import INTERNAL_STATE_NAMES, PIController
 register_base("pi", PIController)
 register_base("pi_fuzzy", PaperController)
 register_base("pi_fuzzy_kick", BreakawayKickController)
+register_base("pi_fuzzy_damped", CableDampingController)
 
 __all__ = [
     "INTERNAL_STATE_NAMES",
@@ -39,6 +44,9 @@ __all__ = [
     "BatchBiquad",
     "BatchController",
     "BreakawayKickController",
+    "CableDampingController",
+    "DampingDesign",
+    "DampingGains",
     "FuzzyFrictionCompensator",
     "FuzzySets",
     "OffsetAdapter",
@@ -51,6 +59,8 @@ __all__ = [
     "ResidualGravityCompensationEnv",
     "ResidualGravityCompensationVectorEnv",
     "butterworth_coefficients",
+    "default_damping",
     "default_gains",
+    "design_damping",
     "design_pi",
 ]

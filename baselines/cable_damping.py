@@ -1,0 +1,106 @@
+"""The paper's controller plus active damping of the cable modes from the sensors: the paper's closing suggestion.
+
+``torque = PaperController's torque + u_d``, with ``u_d = -kd H(z) T`` the lead-filtered rate of the raw tension
+reading designed in :mod:`baselines.damping_design` (root loci of the PI + damping loop with the Butterworth filter
+and the one-sample delay, across the stroke, 6 dB of gain margin on ``kd``).  It reads only the tension (``obs[0]``)
+besides what the paper's controller reads, and the nominal parameters.  The damping torque is added outside the PI's
+integral, the offset buffer and the fuzzy compensator: at rest the tension does not change and ``u_d`` is zero, so
+the friction compensation and the offset adaptation see what they see in the paper's controller; with ``kd = 0`` the
+command is the paper controller's exactly.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from gc_env._jit import njit
+
+from .damping_design import DampingGains, default_damping
+from .design import PIGains
+from .paper import PaperController
+
+__all__ = ["CableDampingController"]
+
+
+class CableDampingController(PaperController):
+    """:class:`PaperController` plus the cable damping term of the module docstring.
+
+    Args:
+        env: the env (its nominal ``params`` are read).
+        damping: the damping term (:class:`baselines.DampingGains`); default
+            :func:`baselines.damping_design.default_damping`, the root-locus design for the nominal plant.
+        gains: the PI gains; default the paper design's (:func:`baselines.design.default_gains`).
+        **kwargs: :class:`PaperController`'s other arguments.
+    """
+
+    def __init__(
+        self, env: gym.Env | Any, damping: DampingGains | None = None, *, gains: PIGains | None = None, **kwargs: Any
+    ) -> None:
+        if damping is not None and not isinstance(damping, DampingGains):
+            raise ValueError(
+                f"damping={damping!r} must be a baselines.DampingGains (e.g. DampingGains(kd=8e-5, lead_zero=0.1, "
+                "lead_pole=-0.6)) or None for the design's"
+            )
+        if gains is not None and not isinstance(gains, PIGains):
+            raise ValueError(f"gains={gains!r} must be a baselines.PIGains or None for the paper design's")
+        super().__init__(env, gains, **kwargs)
+        self.damping = default_damping(self.params) if damping is None else damping
+        self._allocate(0)
+
+    def _allocate(self, n: int) -> None:
+        super()._allocate(n)
+        self._t_prev = np.zeros(n)  # N: the raw tension reading of the last sample
+        self._v_prev = np.zeros(n)  # N/s: its backward difference at the last sample
+        self._y = np.zeros(n)  # N/s: the lead's output (the filtered tension rate)
+
+    def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
+        super()._start(obs, mask)
+        self._t_prev[mask] = obs[mask, 0]
+        self._v_prev[mask] = 0.0
+        self._y[mask] = 0.0
+
+    def _state_arrays(self) -> list[tuple[Any, str]]:
+        return super()._state_arrays() + [(self, name) for name in ("_t_prev", "_v_prev", "_y")]
+
+    def damping_torque(self, obs: np.ndarray) -> np.ndarray:
+        """One step of the damping term for observations (n, 5): ``u_d`` (n,) in N m (its state advanced)."""
+        d = self.damping
+        out = np.empty(obs.shape[0])
+        _damping_step(
+            obs[:, 0], self._t_prev, self._v_prev, self._y, d.kd, d.lead_zero, d.lead_pole, d.lead_gain,
+            self.params.sample_rate, out,
+        )  # fmt: skip
+        return out
+
+    def _torque(self, obs: np.ndarray) -> np.ndarray:
+        torque = super()._torque(obs)
+        if self.damping.kd == 0.0:  # the paper's command, bit for bit
+            return torque
+        return torque + self.damping_torque(obs)
+
+
+@njit()
+def _damping_step(
+    tension: np.ndarray,
+    t_prev: np.ndarray,
+    v_prev: np.ndarray,
+    y: np.ndarray,
+    kd: float,
+    zc: float,
+    pc: float,
+    gain: float,
+    rate: float,
+    out: np.ndarray,
+) -> None:
+    """``v = (T - T_prev) fs``, ``y = p_c y + g (v - z_c v_prev)``, ``out = -kd y``; the state in place.  A
+    non-finite result (never from finite readings) restarts the filter instead of entering it."""
+    for i in range(tension.shape[0]):
+        v = (tension[i] - t_prev[i]) * rate
+        yi = pc * y[i] + gain * (v - zc * v_prev[i])
+        if not np.isfinite(yi):
+            v, yi = 0.0, 0.0
+        t_prev[i], v_prev[i], y[i] = tension[i], v, yi
+        out[i] = -kd * yi

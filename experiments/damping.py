@@ -1,0 +1,223 @@
+"""The cable damping controller on an evaluation suite, against the paper's controller and the two oracles.
+
+    python -m experiments.damping --suite validation     # choose on validation
+    python -m experiments.damping --suite test           # report on test
+    python -m experiments.damping --suite validation --kd 6e-5 1.2e-4   # extra rows: other damping gains
+
+Prints a markdown table (one row per controller: the step tests' RMS acceleration error reduction against passive,
+the random-motion error relative to passive, the lunar and truss cases, the apparent static friction's reduction,
+the jolts on ramps and rests, the peak velocity and position errors over the acceleration cases; each with its 95%
+bootstrap interval and the number of cases) and writes it to ``results/damping/<suite>/table.md``.
+With ``--estimator`` it also measures, on the suite's step and random-motion cases, how well the damping term's
+tension rate tracks the true cable stretch rate (the oracle's damper input) and writes that table too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import baselines
+import gc_env  # noqa: F401  (registers the envs)
+from agents import scoring
+from baselines.damping_design import default_design
+from experiments.compare import DAMPED_ORACLE, ORACLE_CABLE_DAMPING
+from gc_env import dynamics as dyn
+from gc_env import suites
+from gc_env.suites import Stat, mean_ci
+
+__all__ = ["Args", "estimator_table", "evaluate", "main", "table"]
+
+DAMPED = "PI + fuzzy + cable damping"
+
+
+@dataclass
+class Args:
+    suite: str = "validation"
+    """the evaluation suite (gc_env.suites): choose on validation, report on test"""
+    kd: list[float] = field(default_factory=list)
+    """extra rows: CableDampingController with these damping gains (N m per N/s), the design's lead"""
+    estimator: bool = False
+    """also measure the damping term's tension rate against the true cable stretch rate"""
+    out: Path = Path("results/damping")
+    """output folder (a subfolder per suite)"""
+
+
+def _oracle(**kw: Any) -> Any:
+    def make(case: suites.Case) -> tuple[Any, Any]:
+        env = scoring.case_env(scoring.base_make_env, case)
+        return env, baselines.OracleController(env, **kw)
+
+    return make
+
+
+def _damped(kd: float | None = None) -> Any:
+    def make(case: suites.Case) -> tuple[Any, Any]:
+        env = scoring.case_env(scoring.base_make_env, case)
+        ctrl = baselines.CableDampingController(env)
+        if kd is not None:
+            ctrl = baselines.CableDampingController(env, ctrl.damping.with_gain(kd))
+        return env, ctrl
+
+    return make
+
+
+def entries(extra_kd: Sequence[float] = ()) -> list[tuple[str, str, Any]]:
+    """``(name, kind, make)`` of the controllers compared, in table order."""
+    maker = scoring.classical_maker
+    rows = [
+        (scoring.PASSIVE, "classical", maker(baselines.PassiveController)),
+        (scoring.PAPER, "classical", maker(baselines.PaperController)),
+        (DAMPED, "classical", _damped()),
+    ]
+    rows += [(f"{DAMPED}, kd={kd:.3g}", "classical", _damped(kd)) for kd in extra_kd]
+    rows += [
+        ("oracle", "oracle (bound: knows the true state)", _oracle()),
+        (DAMPED_ORACLE, "oracle (bound: knows the true state)", _oracle(cable_damping=ORACLE_CABLE_DAMPING)),
+    ]
+    return rows
+
+
+def evaluate(suite: str, extra_kd: Sequence[float] = ()) -> list[dict[str, Any]]:
+    """Every controller on every case of ``suite``: the scored rows (``gc_env.suites.score_rows``)."""
+    cases = suites.build_suite(suite)
+    rows: list[dict[str, Any]] = []
+    for name, kind, make in entries(extra_kd):
+        rows += scoring.rollout_rows(cases, name, kind, make)[0]
+    return suites.score_rows(rows)
+
+
+def _stat(rows: list[dict[str, Any]], key: str, groups: Sequence[str], transform: Any = None) -> Stat:
+    values = [r[key] for r in rows if r["group"] in groups]
+    if key.startswith("peak"):  # raw metrics of a terminated case are left out, and n says so
+        values = [v for v in values if not math.isnan(v)]
+    return mean_ci(values if transform is None else [transform(v) for v in values])
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The markdown table of the module docstring."""
+    head = (
+        "| controller | step: reduction vs passive | random: error / passive | lunar: reduction | truss: reduction | "
+        "friction reduction | jolts (ramps, rests) | peak velocity error (mm/s) | peak position error (mm) |"
+    )
+    lines = [head, "|---|" + "---|" * 8]
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == name]
+        tests = [r for r in mine if r["group"] in ("ramp", "rest")]
+        jolts = sum(int(r["jolt"]) for r in tests)
+        cells = [
+            _stat(mine, "acc_reduction", ("step",)).format(100, 1, "%"),
+            _stat(mine, "acc_reduction", ("random",), lambda v: 1.0 - v).format(1, 3),
+            _stat(mine, "acc_reduction", ("lunar",)).format(100, 1, "%"),
+            _stat(mine, "acc_reduction", ("truss",)).format(100, 1, "%"),
+            _stat(mine, "friction_reduction", ("ramp",)).format(100, 1, "%"),
+            f"{jolts} of {len(tests)}" + (" **(moves the payload)**" if jolts else ""),
+            _stat(mine, "peak_vel_error", suites.ACC_GROUPS).format(1e3, 1),
+            _stat(mine, "peak_pos_error", suites.ACC_GROUPS).format(1e3, 1),
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def estimator_error(case: suites.Case) -> dict[str, float]:
+    """On one case, run the cable damping controller and compare, sample by sample, its filtered tension rate
+    divided by the nominal payload-cable stiffness at the payload's height (its estimate of the cable stretch rate,
+    m/s) and the external force implied by the tension and the encoder (``m1 * s'' - (T - m1 g)``, differenced
+    encoder) with the true stretch rate ``R theta' - z'`` and the true force."""
+    env = scoring.case_env(scoring.base_make_env, case)
+    ctrl = baselines.CableDampingController(env)
+    p = ctrl.params
+    plant = env.unwrapped.plant
+    obs, _ = env.reset(seed=case.seed)
+    ctrl.reset()
+    est, true, f_est, f_true = [], [], [], []
+    start = np.array([True])
+    pos = [float(obs[2])]
+    for _ in range(case.steps):
+        action, _ = ctrl.predict(obs, episode_start=start)
+        start = np.array([False])
+        s = plant.state[0]
+        k1 = p.cable_axial_stiffness / (p.payload_cable_length - s[dyn.S_Z])
+        est.append(ctrl._y[0] / k1)
+        true.append(p.pulley_radius * s[dyn.S_W] - s[dyn.S_VZ])
+        if len(pos) >= 3:
+            acc = (pos[-1] - 2 * pos[-2] + pos[-3]) * p.sample_rate**2
+            f_est.append(p.payload_mass * acc - (obs[0] - obs[1]))
+            f_true.append(s[dyn.S_F])
+        obs, _, terminated, truncated, _ = env.step(action)
+        pos.append(float(obs[2]))
+        if terminated or truncated:
+            break
+    env.close()
+    e, t = np.asarray(est), np.asarray(true)
+    fe, ft = np.asarray(f_est), np.asarray(f_true)
+    return {
+        "stretch_rate_rms": float(np.sqrt(np.mean(t**2))),
+        "stretch_rate_error_rms": float(np.sqrt(np.mean((e - t) ** 2))),
+        "stretch_rate_corr": float(np.corrcoef(e, t)[0, 1]) if t.std() > 0 and e.std() > 0 else math.nan,
+        "force_rms": float(np.sqrt(np.mean(ft**2))),
+        "force_error_rms": float(np.sqrt(np.mean((fe - ft) ** 2))),
+    }
+
+
+def estimator_table(suite: str) -> str:
+    """The damping term's estimates against the true state, per group of acceleration cases (means over the cases)."""
+    cases = [c for c in suites.build_suite(suite) if c.group in ("step", "random")]
+    found = [(c.group, estimator_error(c)) for c in cases]
+    lines = [
+        "| group | cases | true stretch rate RMS (mm/s) | its estimate's error RMS (mm/s) | correlation | "
+        "true force RMS (N) | force from tension + encoder: error RMS (N) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for group in ("step", "random"):
+        mine = [m for g, m in found if g == group]
+        mean = {k: float(np.mean([m[k] for m in mine])) for k in mine[0]}
+        lines.append(
+            f"| {group} | {len(mine)} | {1e3 * mean['stretch_rate_rms']:.2f} | {1e3 * mean['stretch_rate_error_rms']:.2f} | "
+            f"{mean['stretch_rate_corr']:.2f} | {mean['force_rms']:.3f} | {mean['force_error_rms']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.damping", description=__doc__.split("\n")[0])
+    parser.add_argument("--suite", default=Args.suite, choices=suites.SUITES)
+    parser.add_argument("--kd", type=float, nargs="*", default=[], help="extra rows with these damping gains")
+    parser.add_argument("--estimator", action="store_true", help="also measure the estimates against the true state")
+    parser.add_argument("--out", type=Path, default=Args.out)
+    ns = parser.parse_args(argv)
+    args = Args(suite=ns.suite, kd=list(ns.kd), estimator=ns.estimator, out=ns.out)
+    t0 = time.perf_counter()
+    rows = evaluate(args.suite, args.kd)
+    design = default_design()
+    d = design.gains
+    text = (
+        f"# Cable damping on the {args.suite} suite\n\n"
+        f"`python -m experiments.damping --suite {args.suite}` ({time.perf_counter() - t0:.0f} s). "
+        f"{DAMPED}: `baselines.CableDampingController` with the design's damping (kd = {d.kd:.3g} N m per N/s, lead zero "
+        f"{d.lead_zero:.2f}, pole {d.lead_pole:.2f}; critical kd {design.critical_gain:.3g}, gain margin "
+        f"{design.gain_margin:g}). Intervals: 95% bootstrap over the cases, n = cases.\n\n" + table(rows) + "\n"
+    )
+    if args.estimator:
+        text += (
+            "\n## The damping term's estimates against the true state\n\n"
+            "Stretch rate: the filtered tension rate over the nominal payload-cable stiffness at the true height, "
+            "against the true `R theta' - z'`. Force: `m1 s'' - (T - T_ref)` from the twice-differenced encoder "
+            "and the tension reading, against the true external force.\n\n" + estimator_table(args.suite) + "\n"
+        )
+    folder = args.out / args.suite
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "table.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
