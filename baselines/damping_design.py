@@ -125,8 +125,12 @@ def _locus_polynomials(
     d0 = np.polyadd(np.polymul(np.polymul(g1.den, pd), hd), np.polymul(np.polymul(g1.num, pn), hd))
     n1 = np.polymul(np.polymul(np.polymul(g1.num, hn), [1.0, -1.0]), pd)
     m = max(len(d0), len(n1))
-    # G1 and D1 share the plant's denominator, so T/F = D1n Pd Hd / chi
-    return _pad(d0, m), _pad(n1, m), np.polymul(np.polymul(d1.num, pd), hd)
+    d0, n1 = _pad(d0, m), _pad(n1, m)
+    fn = np.polymul(np.polymul(d1.num, pd), hd)  # G1 and D1 share the plant's denominator: T/F = D1n Pd Hd / chi
+    # both paths pass the one delay: Pd and Hd each carry its z, so chi and T/F share one root at z = 0
+    if d0[-1] != 0.0 or n1[-1] != 0.0 or fn[-1] != 0.0:
+        raise ArithmeticError("expected the shared delay's root at z = 0")
+    return d0[:-1], n1[:-1], fn[:-1]
 
 
 def _characteristic(p: PlantParams, pi: PIGains, d: DampingGains, z: float) -> np.ndarray:
