@@ -60,6 +60,8 @@ ORACLE_CABLE_DAMPING = 20.0
 DAMPED_ORACLE = "oracle + cable damping"
 #: the paper's controller with the breakaway kick (baselines.kick): not the paper's, a hand rule for static friction
 KICK = "PI + fuzzy + breakaway kick"
+#: the paper's controller with the cable damping from the sensors (baselines.cable_damping): its closing suggestion
+DAMPED = "PI + fuzzy + cable damping"
 
 
 @dataclass
@@ -93,6 +95,7 @@ def controllers(
         Entry("PI", "classical", classical(baselines.PIController)),
         Entry(scoring.PAPER, "classical", classical(baselines.PaperController)),
         Entry(KICK, "classical", classical(baselines.BreakawayKickController)),
+        Entry(DAMPED, "classical", classical(baselines.CableDampingController)),
     ]
     if include_agents:
         import agents

@@ -28,14 +28,12 @@ import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from baselines.damping_design import default_design
-from experiments.compare import DAMPED_ORACLE, ORACLE_CABLE_DAMPING
+from experiments.compare import DAMPED, DAMPED_ORACLE, ORACLE_CABLE_DAMPING
 from gc_env import dynamics as dyn
 from gc_env import suites
 from gc_env.suites import Stat, mean_ci
 
 __all__ = ["Args", "estimator_table", "evaluate", "main", "table"]
-
-DAMPED = "PI + fuzzy + cable damping"
 
 
 @dataclass
