@@ -49,10 +49,10 @@ from .design import PIGains, _butterworth, default_gains, plant_models, stroke_p
 __all__ = [
     "DampingDesign",
     "DampingGains",
+    "critical_damping_gain",
     "damped_closed_loop_poles",
     "damped_step_error",
     "damping_filter",
-    "critical_damping_gain",
     "default_damping",
     "default_design",
     "design_damping",
@@ -179,9 +179,7 @@ def critical_damping_gain(
     return float(best)
 
 
-def damped_step_error(
-    p: PlantParams, pi: PIGains, d: DampingGains, z: float = 0.0, duration: float = 1.0
-) -> np.ndarray:
+def damped_step_error(p: PlantParams, pi: PIGains, d: DampingGains, z: float = 0.0, duration: float = 1.0) -> np.ndarray:
     """Payload-tension deviation (N) at each sample after a 1 N force step on the linear model at height ``z``,
     with the PI and the damping term in the loop."""
     _, _, fn = _locus_polynomials(p, pi, float(d.lead_zero), float(d.lead_pole), float(z))

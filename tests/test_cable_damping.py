@@ -16,7 +16,7 @@ from baselines.damping_design import (
     damping_filter,
     default_design,
 )
-from baselines.design import _butterworth, stroke_positions
+from baselines.design import _butterworth
 from gc_env import PlantParams
 from gc_env import linear as lin
 from gc_env import scenarios as sc
