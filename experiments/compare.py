@@ -64,6 +64,8 @@ STUDY_CURVES = (
     "Learning curves, one reward and five seeds per algorithm as bands, against env steps and wall time: the agent "
     "study's report (`python -m agents.study report algorithms`; shipped in docs/studies/algorithms/)."
 )
+#: the paper's controller with the cable damping from the sensors (baselines.cable_damping): its closing suggestion
+DAMPED = "PI + fuzzy + cable damping"
 
 
 @dataclass
@@ -97,6 +99,7 @@ def controllers(
         Entry("PI", "classical", classical(baselines.PIController)),
         Entry(scoring.PAPER, "classical", classical(baselines.PaperController)),
         Entry(KICK, "classical", classical(baselines.BreakawayKickController)),
+        Entry(DAMPED, "classical", classical(baselines.CableDampingController)),
     ]
     if include_agents:
         import agents
