@@ -29,7 +29,8 @@ def test_docs_regenerates_the_headline_from_the_csv(tmp_path: Path) -> None:
     (tmp_path / "training").mkdir()
     (tmp_path / "training" / "seeds.md").write_text(seeds_report(seed_rows))
     (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "training.md").write_text("a\n<!-- results:training-seeds -->\nold\n<!-- /results:training-seeds -->\nb\n")
+    block = "<!-- results:training-seeds -->\nold\n<!-- /results:training-seeds -->"
+    (tmp_path / "docs" / "training.md").write_text(f"a\n{block}\nb\n")
     argv = ["--results", str(results), "--readme", str(readme), "--docs", str(tmp_path / "docs")]
     assert docs.main([*argv, "--training", str(tmp_path / "training")]) == 0
     training = (tmp_path / "docs" / "training.md").read_text()
