@@ -93,6 +93,19 @@ class Args:
     """torch threads (1 is fastest for these small MLPs on 2 cores)"""
 
 
+def _versions(*modules: str) -> dict[str, str]:
+    """The versions of the installed ``modules`` (those not installed left out)."""
+    import importlib
+
+    out = {}
+    for name in modules:
+        try:
+            out[name] = str(importlib.import_module(name).__version__)
+        except ImportError:
+            continue
+    return out
+
+
 def _git_commit() -> str:
     """HEAD, with ``+dirty`` when tracked files differ from it."""
     try:
@@ -350,6 +363,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             "stable_baselines3": __import__("stable_baselines3").__version__,
             "torch": torch.__version__,
             "gymnasium": gym.__version__,
+            **_versions("numpy", "scipy", "numba", "sb3_contrib"),  # a float's last bit changes an RL run's course
         },
     }
     if args.lib == "sbx":
