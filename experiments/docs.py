@@ -91,18 +91,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--study-storage", default=None, help="the study's storage URL (default sqlite:///runs/studies.db)")
     parser.add_argument(
-        "--training", type=Path, default=None,
-        help="also the recommended configuration's seeds (experiments.train_bench --recommended-seeds --out DIR): "
-        "DIR/seeds.md into docs/training.md (default: leave it)",
+        "--training", nargs="+", default=[], metavar="[BLOCK=]DIR",
+        help="also seeds tables of experiments.train_bench --recommended-seeds ... --out DIR: DIR/seeds.md into "
+        "docs/training.md's block training-BLOCK (DIR alone: training-seeds, the recommended configuration's) "
+        "(default: leave it)",
     )  # fmt: skip
     args = parser.parse_args(argv)
-    if args.training is not None:
-        seeds_md = args.training / "seeds.md"
-        if not seeds_md.is_file():
-            raise FileNotFoundError(f"no {seeds_md}: run python -m experiments.train_bench --recommended-seeds 0 1 2 3 4 "
-                                    f"--out {args.training} first")  # fmt: skip
+    if args.training:
         page = args.docs / "training.md"
-        page.write_text(replace_block(page.read_text(), "training-seeds", seeds_md.read_text().strip()))
+        text = page.read_text()
+        for item in args.training:
+            block, _, folder = item.rpartition("=")
+            seeds_md = Path(folder) / "seeds.md"
+            if not seeds_md.is_file():
+                raise FileNotFoundError(f"no {seeds_md}: run python -m experiments.train_bench --recommended-seeds "
+                                        f"0 1 2 3 4 --out {folder} first")  # fmt: skip
+            text = replace_block(text, f"training-{block or 'seeds'}", seeds_md.read_text().strip())
+        page.write_text(text)
     test_rows = read_rows(args.results / "test" / "results.csv")
     summary_md = (args.results / "test" / "summary.md").read_text()
     images = args.docs / "images" / "results"

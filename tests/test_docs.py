@@ -32,7 +32,10 @@ def test_docs_regenerates_the_headline_from_the_csv(tmp_path: Path) -> None:
     block = "<!-- results:training-seeds -->\nold\n<!-- /results:training-seeds -->"
     (tmp_path / "docs" / "training.md").write_text(f"a\n{block}\nb\n")
     argv = ["--results", str(results), "--readme", str(readme), "--docs", str(tmp_path / "docs")]
-    assert docs.main([*argv, "--training", str(tmp_path / "training")]) == 0
+    block += "\n<!-- results:training-other -->\nstale\n<!-- /results:training-other -->"
+    (tmp_path / "docs" / "training.md").write_text(f"a\n{block}\nb\n")
+    assert docs.main([*argv, "--training", str(tmp_path / "training"), f"other={tmp_path / 'training'}"]) == 0
+    assert "stale" not in (tmp_path / "docs" / "training.md").read_text()
     training = (tmp_path / "docs" / "training.md").read_text()
     assert "old" not in training and training.startswith("a\n") and training.endswith("b\n")
     assert "| 3 | 101 | 99 |" in training and "-10.0% [-20.0, -5.0] (n=28)" in training and "failed: boom" in training
