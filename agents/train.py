@@ -48,7 +48,7 @@ from agents.pretrained import PRETRAINED_DIR, check_agent_name
 __all__ = ["Args", "check_args", "main", "train"]
 
 ROOT = Path(__file__).resolve().parent.parent
-KEEP = ("best", "final")
+KEEP = ("best", "best-acc", "final")
 
 
 @dataclass
@@ -221,8 +221,10 @@ def check_args(args: Args) -> dict[str, Any]:
         raise ValueError(f"--stop-after {args.stop_after} must be 0 (never) or positive")
     if args.keep not in KEEP:
         raise ValueError(f"--keep {args.keep!r} must be one of {list(KEEP)}")
-    if args.keep == "best" and args.eval_freq <= 0 and args.save_as:
-        raise ValueError("--keep best needs evaluations: give --eval-freq > 0 or --keep final")
+    if args.keep != "final" and args.eval_freq <= 0 and args.save_as:
+        raise ValueError(f"--keep {args.keep} needs evaluations: give --eval-freq > 0 or --keep final")
+    if args.keep == "best-acc" and args.env != RESIDUAL_ENV_ID:
+        raise ValueError(f"--keep best-acc scores against the residual env's base controller: use --env {RESIDUAL_ENV_ID}")
     if args.threads < 1:
         raise ValueError(f"--threads {args.threads} must be positive")
     if not isinstance(args.hyperparams, dict):
@@ -280,7 +282,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     )
     from stable_baselines3.common.env_util import make_vec_env
 
-    from .callbacks import WallClock
+    from .callbacks import AccuracyEval, WallClock
     from .libs import prepare
     from .vec_env import CapTerminalPenalty, SameEpisodes, make_native_vec_env
 
@@ -305,7 +307,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     callbacks = list(callbacks or [])
-    eval_env = None
+    eval_env = eval_callback = None
     wall_clock = WallClock()
     if args.eval_freq > 0:
         # the episodes of seeds EVAL_SEED + k, k < eval_episodes, side by side: one batched env, one episode each
@@ -315,18 +317,20 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
         if args.stop_after > 0:
             after_eval.append(StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1))
-        callbacks.append(
-            EvalCallback(
-                eval_env,
-                n_eval_episodes=args.eval_episodes,
-                eval_freq=max(args.eval_freq // n_envs, 1),
-                log_path=str(run_dir),
-                best_model_save_path=str(run_dir / "best"),
-                deterministic=True,
-                verbose=0,
-                callback_after_eval=CallbackList(after_eval),
-            )
+        evaluation = dict(
+            n_eval_episodes=args.eval_episodes,
+            eval_freq=max(args.eval_freq // n_envs, 1),
+            log_path=str(run_dir),
+            best_model_save_path=str(run_dir / "best"),
+            deterministic=True,
+            verbose=0,
+            callback_after_eval=CallbackList(after_eval),
         )
+        if args.env == RESIDUAL_ENV_ID:  # also the RMS acceleration error against the base on the same episodes
+            eval_callback = AccuracyEval(eval_env, accurate_model_save_path=str(run_dir / "best_acc"), **evaluation)
+        else:
+            eval_callback = EvalCallback(eval_env, **evaluation)
+        callbacks.append(eval_callback)
     if args.checkpoint_freq > 0:
         callbacks.append(
             CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
@@ -379,6 +383,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             "mean_reward": data["results"].mean(axis=1).round(3).tolist(),
             "wall_time_s": wall_clock.wall_time_s,
         }
+        if isinstance(eval_callback, AccuracyEval):  # RMS acceleration error / the base's, same episodes
+            meta["learning_curve"]["acc_error_ratio"] = eval_callback.ratios
     if args.save_as:
         from agents.pretrained import save_pretrained
 
@@ -390,6 +396,17 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             meta["checkpoint"] = {
                 "which": "best of the EvalCallback (highest mean return on the evaluation seeds)",
                 "timesteps": curve["timesteps"][k],
+                "mean_reward": curve["mean_reward"][k],
+            }
+        elif args.keep == "best-acc":
+            kept = type(model).load(run_dir / "best_acc" / "best_model.zip", device="cpu")
+            curve = meta["learning_curve"]
+            k = int(np.argmin(curve["acc_error_ratio"]))
+            meta["checkpoint"] = {
+                "which": "the evaluation's lowest RMS acceleration error relative to the base controller on the same "
+                "episodes (agents.callbacks.AccuracyEval)",
+                "timesteps": curve["timesteps"][k],
+                "acc_error_ratio": curve["acc_error_ratio"][k],
                 "mean_reward": curve["mean_reward"][k],
             }
         meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)  # checks, envs, training and saving

@@ -28,6 +28,7 @@ class NativeVecEnv(VecEnv):
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._seed: int | None = None
+        self.last_info: dict[str, Any] = {}
 
     # --- VecEnv ---
     def reset(self) -> np.ndarray:
@@ -46,6 +47,7 @@ class NativeVecEnv(VecEnv):
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         assert self._actions is not None, "step_async() first"
         obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        self.last_info = info  # the native env's info arrays of this step (before any reset): read by evaluations
         done = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done.any():
