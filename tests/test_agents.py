@@ -69,6 +69,49 @@ def test_policy_kwargs_are_parsed_without_eval() -> None:
         parse_policy_kwargs("dict(x=__import__('os'))")
 
 
+def test_accuracy_eval_scores_the_rms_acceleration_error_against_the_base_on_the_same_episodes() -> None:
+    """AccuracyEval's per-episode RMS acceleration error is the one of a single env run of the same seed; the zero
+    action (the base controller) scores exactly 1; an episode that ends early counts as EARLY_END_RATIO."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    from agents.callbacks import EARLY_END_RATIO, AccuracyEval
+    from agents.vec_env import SameEpisodes, make_native_vec_env
+
+    env_id, n, seed = "gc_env/ResidualGravityCompensation-v0", 3, 10_000
+    kwargs = dict(randomize=True, max_episode_steps=60)
+
+    class Wobble:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.tanh(50.0 * obs[..., :1]).astype(np.float32), state
+
+    def single_rms(k: int) -> float:
+        env = gym.make(env_id, **kwargs)
+        obs, _ = env.reset(seed=seed + k)
+        errors, done = [], False
+        while not done:
+            obs, _, term, trunc, info = env.step(Wobble().predict(obs)[0])
+            errors.append(info["payload_acc"] - info["ideal_acc"])
+            done = term or trunc
+        return float(np.sqrt(np.mean(np.square(errors))))
+
+    venv = SameEpisodes(make_native_vec_env(env_id, n, env_kwargs=kwargs), seed)
+    model = SAC("MlpPolicy", make_native_vec_env(env_id, 1, seed=0, env_kwargs=kwargs), seed=0, device="cpu")
+    cb = AccuracyEval(venv, accurate_model_save_path="/nonexistent/unused", n_eval_episodes=n, eval_freq=10**9)
+    with pytest.raises(ValueError, match="one env per episode"):
+        AccuracyEval(venv, accurate_model_save_path="x", n_eval_episodes=n + 1)
+    cb.model = model
+    cb.reference, _ = cb._episode_errors(Wobble())
+    rms, early = cb._episode_errors(Wobble())
+    assert not early.any()
+    np.testing.assert_allclose(rms, [single_rms(k) for k in range(n)], rtol=1e-5)
+    cb._start_episodes()
+    cb._early[:] = [True, False, False]
+    cb._sq[:], cb._count[:] = cb.reference**2, 1.0
+    out, ended = cb._finish_episodes()
+    assert float(np.where(ended, EARLY_END_RATIO, out / cb.reference).mean()) == pytest.approx((EARLY_END_RATIO + 2) / 3)
+
+
 def test_linear_schedules_decay_from_the_initial_value_to_zero_and_pickle() -> None:
     import pickle
 

@@ -115,6 +115,15 @@ def test_save_as_and_save_dir_write_an_agent_that_loads(tmp_path: Path) -> None:
     assert env.unwrapped.params.static_friction == 0.008
     obs, _ = env.reset(seed=0)
     assert agent.predict(obs)[0].shape == (1,)
+    # --keep best-acc: the evaluation with the lowest RMS acceleration error relative to the base's, same episodes
+    code, err = run([*argv[:-5], "--keep", "best-acc", "--save-as", "acc", "--save-dir", str(tmp_path / "agents"),
+                     "--no-progress"])  # fmt: skip
+    assert code == 0, err
+    meta = load_pretrained("acc", directory=tmp_path / "agents").meta
+    ratios = meta["learning_curve"]["acc_error_ratio"]
+    assert len(ratios) == len(meta["learning_curve"]["timesteps"]) == 2 and all(r > 0 for r in ratios)
+    assert meta["checkpoint"]["acc_error_ratio"] == min(ratios)
+    assert meta["checkpoint"]["timesteps"] == meta["learning_curve"]["timesteps"][ratios.index(min(ratios))]
     # outside the shipped folder the same name may be written again
     code, err = run([*argv[:-5], "--eval-freq", "0", "--keep", "final", "--save-as", "mine", "--save-dir",
                      str(tmp_path / "agents"), "--no-progress"])  # fmt: skip
