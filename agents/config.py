@@ -18,6 +18,7 @@ __all__ = [
     "EVAL_SEED",
     "HYPERPARAMS_DIR",
     "RESIDUAL_ENV_ID",
+    "REST_SEED",
     "TEST_SEED",
     "TRAIN_ENV_KWARGS",
     "VALIDATION_SEED",
@@ -65,6 +66,8 @@ def default_env_kwargs(env_id: str) -> dict[str, Any]:
 #: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the validation suite
 #: (every choice) VALIDATION_SEED + ..., the test suite (reports only) TEST_SEED + ... (``gc_env.suites``): disjoint.
 EVAL_SEED = 10_000
+#: the rests of agents.train's evaluations (rigs drawn like training's, apart from every other seed)
+REST_SEED = 20_000
 VALIDATION_SEED = SUITE_SEEDS["validation"]
 TEST_SEED = SUITE_SEEDS["test"]
 

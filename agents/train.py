@@ -37,6 +37,7 @@ from agents.config import (
     EVAL_SEED,
     HYPERPARAMS_DIR,
     RESIDUAL_ENV_ID,
+    REST_SEED,
     default_env_kwargs,
     load_hyperparams,
     parse_policy_kwargs,
@@ -44,6 +45,7 @@ from agents.config import (
 )
 from agents.libs import LIBS
 from agents.pretrained import PRETRAINED_DIR, check_agent_name
+from gc_env.suites import REST_STEPS
 
 __all__ = ["Args", "check_args", "main", "train"]
 
@@ -284,7 +286,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
 
     from .callbacks import AccuracyEval, WallClock
     from .libs import prepare
-    from .vec_env import CapTerminalPenalty, SameEpisodes, make_native_vec_env
+    from .vec_env import CapTerminalPenalty, EpisodeRecorder, SameEpisodes, make_native_vec_env
 
     started = time.perf_counter()
     prepare(args.lib, args.threads)
@@ -311,7 +313,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     wall_clock = WallClock()
     if args.eval_freq > 0:
         # the episodes of seeds EVAL_SEED + k, k < eval_episodes, side by side: one batched env, one episode each
-        eval_env = SameEpisodes(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=env_kwargs), EVAL_SEED)
+        eval_env = SameEpisodes(
+            EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=env_kwargs)), EVAL_SEED
+        )
         if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
             eval_env = CapTerminalPenalty(eval_env, env.cap)
         after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
@@ -326,8 +330,15 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             verbose=0,
             callback_after_eval=CallbackList(after_eval),
         )
-        if args.env == RESIDUAL_ENV_ID:  # also the RMS acceleration error against the base on the same episodes
-            eval_callback = AccuracyEval(eval_env, accurate_model_save_path=str(run_dir / "best_acc"), **evaluation)
+        if args.env == RESIDUAL_ENV_ID:  # also the RMS acceleration error against the base on the same episodes,
+            # and rests of the suites' length on randomised rigs of the training distribution (seeds of their own)
+            rest_kwargs = dict(env_kwargs, scenario={"rest": {}}, max_episode_steps=REST_STEPS)
+            rest_env = SameEpisodes(
+                EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=rest_kwargs)), REST_SEED
+            )
+            eval_callback = AccuracyEval(
+                eval_env, accurate_model_save_path=str(run_dir / "best_acc"), rest_env=rest_env, **evaluation
+            )
         else:
             eval_callback = EvalCallback(eval_env, **evaluation)
         callbacks.append(eval_callback)
@@ -385,6 +396,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         }
         if isinstance(eval_callback, AccuracyEval):  # RMS acceleration error / the base's, same episodes
             meta["learning_curve"]["acc_error_ratio"] = eval_callback.ratios
+            meta["learning_curve"]["rest_jolts"] = eval_callback.jolts
     if args.save_as:
         from agents.pretrained import save_pretrained
 
@@ -401,11 +413,12 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         elif args.keep == "best-acc":
             kept = type(model).load(run_dir / "best_acc" / "best_model.zip", device="cpu")
             curve = meta["learning_curve"]
-            k = int(np.argmin(curve["acc_error_ratio"]))
+            k = min(range(len(curve["timesteps"])), key=lambda j: (curve["rest_jolts"][j], curve["acc_error_ratio"][j]))
             meta["checkpoint"] = {
-                "which": "the evaluation's lowest RMS acceleration error relative to the base controller on the same "
-                "episodes (agents.callbacks.AccuracyEval)",
+                "which": "the evaluation with the fewest rests it moves (and the base does not), then the lowest RMS "
+                "acceleration error relative to the base controller on the same episodes (agents.callbacks.AccuracyEval)",
                 "timesteps": curve["timesteps"][k],
+                "rest_jolts": curve["rest_jolts"][k],
                 "acc_error_ratio": curve["acc_error_ratio"][k],
                 "mean_reward": curve["mean_reward"][k],
             }

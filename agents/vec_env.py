@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
-__all__ = ["CapTerminalPenalty", "NativeVecEnv", "SameEpisodes", "make_native_vec_env"]
+__all__ = ["CapTerminalPenalty", "EpisodeRecorder", "NativeVecEnv", "SameEpisodes", "make_native_vec_env"]
 
 
 class NativeVecEnv(VecEnv):
@@ -131,3 +131,40 @@ class SameEpisodes(VecEnvWrapper):
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         return self.venv.step_wait()
+
+
+class EpisodeRecorder(VecEnvWrapper):
+    """Evaluation: per env, over its first episode since the last ``reset()``, the sum of squared acceleration
+    errors against the ideal body, the samples, the largest payload speed, and whether the episode ended early
+    (cable slack, end stop) rather than at its time limit.  Vectorised, once per step, from the native env's info
+    arrays (wrap a :class:`NativeVecEnv`, or wrappers of one)."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self._clear()
+
+    def _clear(self) -> None:
+        n = self.num_envs
+        self.sq, self.count, self.max_speed = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.ended, self.early = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+
+    def reset(self) -> np.ndarray:
+        self._clear()
+        return self.venv.reset()
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        obs, reward, done, infos = self.venv.step_wait()
+        info = self.venv.last_info
+        live = ~self.ended
+        err = info["payload_acc"] - info["ideal_acc"]
+        self.sq[live] += err[live] ** 2
+        self.count[live] += 1
+        self.max_speed[live] = np.maximum(self.max_speed[live], np.abs(info["payload_vel"][live]))
+        for i in np.flatnonzero(done & live):
+            self.ended[i] = True
+            self.early[i] = not infos[i].get("TimeLimit.truncated", False)
+        return obs, reward, done, infos
+
+    def rms(self) -> np.ndarray:
+        """Per env: the RMS acceleration error of the recorded episode (m/s^2)."""
+        return np.sqrt(self.sq / np.maximum(self.count, 1))

@@ -69,14 +69,15 @@ def test_policy_kwargs_are_parsed_without_eval() -> None:
         parse_policy_kwargs("dict(x=__import__('os'))")
 
 
-def test_accuracy_eval_scores_the_rms_acceleration_error_against_the_base_on_the_same_episodes() -> None:
+def test_accuracy_eval_scores_the_rms_acceleration_error_against_the_base_on_the_same_episodes(tmp_path: Path) -> None:
     """AccuracyEval's per-episode RMS acceleration error is the one of a single env run of the same seed; the zero
-    action (the base controller) scores exactly 1; an episode that ends early counts as EARLY_END_RATIO."""
+    action (the base controller) scores exactly 1; rests count where the policy moves the payload and the base not;
+    a checkpoint is kept by (jolts, ratio)."""
     import gymnasium as gym
     from stable_baselines3 import SAC
 
-    from agents.callbacks import EARLY_END_RATIO, AccuracyEval
-    from agents.vec_env import SameEpisodes, make_native_vec_env
+    from agents.callbacks import AccuracyEval, _ZeroAction
+    from agents.vec_env import EpisodeRecorder, SameEpisodes, make_native_vec_env
 
     env_id, n, seed = "gc_env/ResidualGravityCompensation-v0", 3, 10_000
     kwargs = dict(randomize=True, max_episode_steps=60)
@@ -85,31 +86,41 @@ def test_accuracy_eval_scores_the_rms_acceleration_error_against_the_base_on_the
         def predict(self, obs, state=None, episode_start=None, deterministic=True):
             return np.tanh(50.0 * obs[..., :1]).astype(np.float32), state
 
-    def single_rms(k: int) -> float:
-        env = gym.make(env_id, **kwargs)
+    def single(k: int, scenario: dict | None = None) -> tuple[float, float]:
+        env = gym.make(env_id, **kwargs, **({"scenario": scenario} if scenario else {}))
         obs, _ = env.reset(seed=seed + k)
-        errors, done = [], False
+        errors, speed, done = [], 0.0, False
         while not done:
             obs, _, term, trunc, info = env.step(Wobble().predict(obs)[0])
             errors.append(info["payload_acc"] - info["ideal_acc"])
-            done = term or trunc
-        return float(np.sqrt(np.mean(np.square(errors))))
+            speed, done = max(speed, abs(info["payload_vel"])), term or trunc
+        return float(np.sqrt(np.mean(np.square(errors)))), speed
 
-    venv = SameEpisodes(make_native_vec_env(env_id, n, env_kwargs=kwargs), seed)
+    def batched(**extra: object) -> SameEpisodes:
+        return SameEpisodes(EpisodeRecorder(make_native_vec_env(env_id, n, env_kwargs={**kwargs, **extra})), seed)
+
+    venv, rests = batched(), batched(scenario={"rest": {}})
     model = SAC("MlpPolicy", make_native_vec_env(env_id, 1, seed=0, env_kwargs=kwargs), seed=0, device="cpu")
-    cb = AccuracyEval(venv, accurate_model_save_path="/nonexistent/unused", n_eval_episodes=n, eval_freq=10**9)
+    cb = AccuracyEval(venv, accurate_model_save_path=str(tmp_path / "acc"), rest_env=rests, n_eval_episodes=n,
+                      eval_freq=1, verbose=0)  # fmt: skip
     with pytest.raises(ValueError, match="one env per episode"):
         AccuracyEval(venv, accurate_model_save_path="x", n_eval_episodes=n + 1)
-    cb.model = model
-    cb.reference, _ = cb._episode_errors(Wobble())
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(None, []))
+    cb.init_callback(model)
+    zero_rms, _ = cb._episode_errors(_ZeroAction((1,)))
+    np.testing.assert_array_equal(zero_rms, cb.reference)  # the same episodes every time: the base scores 1
     rms, early = cb._episode_errors(Wobble())
     assert not early.any()
-    np.testing.assert_allclose(rms, [single_rms(k) for k in range(n)], rtol=1e-5)
-    cb._start_episodes()
-    cb._early[:] = [True, False, False]
-    cb._sq[:], cb._count[:] = cb.reference**2, 1.0
-    out, ended = cb._finish_episodes()
-    assert float(np.where(ended, EARLY_END_RATIO, out / cb.reference).mean()) == pytest.approx((EARLY_END_RATIO + 2) / 3)
+    expected = [single(k) for k in range(n)]
+    np.testing.assert_allclose(rms, [e[0] for e in expected], rtol=1e-5)
+    moves = cb._rest_moves(Wobble())
+    speeds = [single(k, {"rest": {}})[1] for k in range(n)]
+    np.testing.assert_array_equal(moves, np.array(speeds) > 1e-3)
+    cb.on_step()  # an evaluation of the (untrained) model: one ratio, one jolt count, its model kept
+    assert len(cb.ratios) == len(cb.jolts) == 1 and cb.ratios[0] > 0
+    assert (tmp_path / "acc" / "best_model.zip").exists()
 
 
 def test_linear_schedules_decay_from_the_initial_value_to_zero_and_pickle() -> None:

@@ -122,8 +122,8 @@ def test_save_as_and_save_dir_write_an_agent_that_loads(tmp_path: Path) -> None:
     meta = load_pretrained("acc", directory=tmp_path / "agents").meta
     ratios = meta["learning_curve"]["acc_error_ratio"]
     assert len(ratios) == len(meta["learning_curve"]["timesteps"]) == 2 and all(r > 0 for r in ratios)
-    assert meta["checkpoint"]["acc_error_ratio"] == min(ratios)
-    assert meta["checkpoint"]["timesteps"] == meta["learning_curve"]["timesteps"][ratios.index(min(ratios))]
+    best = min(zip(meta["learning_curve"]["rest_jolts"], ratios, meta["learning_curve"]["timesteps"], strict=True))
+    assert (meta["checkpoint"]["rest_jolts"], meta["checkpoint"]["acc_error_ratio"], meta["checkpoint"]["timesteps"]) == best
     # outside the shipped folder the same name may be written again
     code, err = run([*argv[:-5], "--eval-freq", "0", "--keep", "final", "--save-as", "mine", "--save-dir",
                      str(tmp_path / "agents"), "--no-progress"])  # fmt: skip
