@@ -96,7 +96,18 @@ def main(argv: list[str] | None = None) -> int:
         "docs/training.md's block training-BLOCK (DIR alone: training-seeds, the recommended configuration's) "
         "(default: leave it)",
     )  # fmt: skip
+    parser.add_argument(
+        "--damping", type=Path, default=None, metavar="DIR",
+        help="also the cable damping table (experiments.damping --suite test writes DIR/table.md) into "
+        "docs/controllers.md (default: leave it)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.damping is not None:
+        table = args.damping / "table.md"
+        if not table.is_file():
+            raise FileNotFoundError(f"no {table}: run python -m experiments.damping --suite test --estimator first")
+        page = args.docs / "controllers.md"
+        page.write_text(replace_block(page.read_text(), "damping", table.read_text().strip()))
     if args.training:
         page = args.docs / "training.md"
         text = page.read_text()

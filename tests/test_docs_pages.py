@@ -52,7 +52,9 @@ def test_links_between_pages_resolve(page: str) -> None:
 
 @pytest.mark.parametrize("page", PAGES)
 def test_no_measured_figure_is_typed(page: str) -> None:
-    hits = [m.group(0) for m in MEASURED.finditer((DOCS / page).read_text())]
+    """Generated blocks (``<!-- results:NAME -->`` ... written by ``python -m experiments.docs``) excepted."""
+    text = re.sub(r"<!-- results:([\w-]+) -->.*?<!-- /results:\1 -->", "", (DOCS / page).read_text(), flags=re.S)
+    hits = [m.group(0) for m in MEASURED.finditer(text)]
     assert not hits, f"{page} types measured figures {hits}: say which command writes them instead"
 
 
