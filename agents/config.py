@@ -38,11 +38,12 @@ BASE_ENV_ID = "gc_env/GravityCompensation-v0"
 TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
 
 #: the recommended residual env (``python -m agents.train`` with no ``--env-kwargs``): the paper's controller with
-#: the breakaway kick as the base, a 0.03 N m residual through a 5 ms low-pass, the reward's acceleration scale at
-#: 0.25 m/s^2 and training motion rich in slow ramps (see the README's results for what each part buys)
+#: the cable damping (``baselines.CableDampingController``) as the base, a 0.03 N m residual through a 5 ms
+#: low-pass, the reward's acceleration scale at 0.25 m/s^2 and training motion rich in slow ramps (docs/training.md
+#: says what each part bought on the validation suite)
 DEFAULT_ENV_KWARGS: dict[str, Any] = {
     "randomize": True,
-    "base": "pi_fuzzy_kick",
+    "base": "pi_fuzzy_damped",
     "smoothness": 0.1,
     "residual_torque": 0.03,
     "residual_time_constant": 0.005,
@@ -52,8 +53,10 @@ DEFAULT_ENV_KWARGS: dict[str, Any] = {
 
 #: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each), early stop
 #: after ``stop_after`` evaluations without a new best (0: never; the budget is fixed and short), and which model
-#: ``--save-as`` keeps: the EvalCallback's best, chosen on its own seeds (EVAL_SEED + k), never on a suite
-DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 8000, "eval_episodes": 5, "stop_after": 0, "keep": "best"}
+#: ``--save-as`` keeps: ``best-acc``, the evaluation that moves the fewest resting payloads the base holds, then has
+#: the lowest RMS acceleration error over the base's on the same episodes (``agents.callbacks.AccuracyEval``; its
+#: own seeds, EVAL_SEED + k and REST_SEED + k, never a suite's)
+DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 8000, "eval_episodes": 5, "stop_after": 0, "keep": "best-acc"}
 
 
 def default_env_kwargs(env_id: str) -> dict[str, Any]:

@@ -77,8 +77,9 @@ class Args:
     """episodes per evaluation (seeds EVAL_SEED + k, the same every time)"""
     stop_after: int = DEFAULT_TRAINING["stop_after"]
     """stop when this many evaluations in a row did not improve on the best (0: never)"""
-    keep: str = DEFAULT_TRAINING["keep"]
-    """the model saved with --save-as: 'best' (the EvalCallback's best) or 'final'"""
+    keep: str | None = None
+    """the model saved with --save-as: 'best-acc' (agents.callbacks.AccuracyEval's best), 'best' (the EvalCallback's
+    best return) or 'final'; None: DEFAULT_TRAINING's 'best-acc' on the residual env, 'best' on the plain env"""
     checkpoint_freq: int = 20_000
     """env steps between checkpoints; 0 or negative: none"""
     run_root: str = "runs"
@@ -221,11 +222,12 @@ def check_args(args: Args) -> dict[str, Any]:
         raise ValueError(f"--eval-episodes {args.eval_episodes} must be positive (or --eval-freq 0: no evaluation)")
     if args.stop_after < 0:
         raise ValueError(f"--stop-after {args.stop_after} must be 0 (never) or positive")
-    if args.keep not in KEEP:
-        raise ValueError(f"--keep {args.keep!r} must be one of {list(KEEP)}")
-    if args.keep != "final" and args.eval_freq <= 0 and args.save_as:
-        raise ValueError(f"--keep {args.keep} needs evaluations: give --eval-freq > 0 or --keep final")
-    if args.keep == "best-acc" and args.env != RESIDUAL_ENV_ID:
+    keep = kept_model(args)
+    if keep not in KEEP:
+        raise ValueError(f"--keep {keep!r} must be one of {list(KEEP)}")
+    if keep != "final" and args.eval_freq <= 0 and args.save_as:
+        raise ValueError(f"--keep {keep} needs evaluations: give --eval-freq > 0 or --keep final")
+    if keep == "best-acc" and args.env != RESIDUAL_ENV_ID:
         raise ValueError(f"--keep best-acc scores against the residual env's base controller: use --env {RESIDUAL_ENV_ID}")
     if args.threads < 1:
         raise ValueError(f"--threads {args.threads} must be positive")
@@ -243,6 +245,14 @@ def check_args(args: Args) -> dict[str, Any]:
     hyper.update(args.hyperparams)
     check_env_kwargs(args.env, env_kwargs_of(args))
     return hyper
+
+
+def kept_model(args: Args) -> str:
+    """Which model ``--save-as`` writes: ``args.keep``, or by default ``best-acc`` on the residual env (it scores
+    against the base controller) and ``best`` on the plain env."""
+    if args.keep is not None:
+        return args.keep
+    return DEFAULT_TRAINING["keep"] if args.env == RESIDUAL_ENV_ID else "best"
 
 
 def conf_path(conf_file: str | None) -> Path | None:
@@ -401,7 +411,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         from agents.pretrained import save_pretrained
 
         kept = model
-        if args.keep == "best":
+        if kept_model(args) == "best":
             kept = type(model).load(run_dir / "best" / "best_model.zip", device="cpu")
             curve = meta["learning_curve"]
             k = int(np.argmax(curve["mean_reward"]))
@@ -410,7 +420,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
                 "timesteps": curve["timesteps"][k],
                 "mean_reward": curve["mean_reward"][k],
             }
-        elif args.keep == "best-acc":
+        elif kept_model(args) == "best-acc":
             kept = type(model).load(run_dir / "best_acc" / "best_model.zip", device="cpu")
             curve = meta["learning_curve"]
             k = min(range(len(curve["timesteps"])), key=lambda j: (curve["rest_jolts"][j], curve["acc_error_ratio"][j]))
@@ -485,7 +495,12 @@ def parse_args(argv: list[str] | None = None) -> Args:
         "--stop-after", type=int, default=d.stop_after,
         help="stop after this many evaluations without a new best; 0: never (default: %(default)s)",
     )  # fmt: skip
-    parser.add_argument("--keep", choices=KEEP, default=d.keep, help="the model --save-as writes (default: %(default)s)")
+    parser.add_argument(
+        "--keep", choices=KEEP, default=None,
+        help="the model --save-as writes: best-acc (the evaluation that moves the fewest resting payloads the base "
+        "holds, then has the lowest RMS acceleration error over the base's), best (the highest mean return) or final "
+        "(default: best-acc on the residual env, best on the plain env)",
+    )  # fmt: skip
     parser.add_argument(
         "--checkpoint-freq",
         type=int,

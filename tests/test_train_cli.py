@@ -261,7 +261,10 @@ def test_every_shipped_agents_command_parses_to_its_metadata(name: str) -> None:
     args = parse_args(words[3:])
     assert (args.algo, args.seed, args.save_as, args.env) == (meta["algo"], meta["seed"], name, meta["env_id"])
     assert env_kwargs_of(args) == meta["env_kwargs"]
-    assert args.keep == ("best" if "checkpoint" in meta else "final")
+    from agents.train import kept_model
+
+    chosen = meta.get("checkpoint", {})
+    assert kept_model(args) == ("final" if not chosen else "best-acc" if "acc_error_ratio" in chosen else "best")
     assert args.lib == meta.get("lib", "sb3")
 
 
