@@ -75,10 +75,10 @@ def headline_table(rows: list[dict[str, Any]]) -> str:
 
 def replace_block(text: str, name: str, body: str) -> str:
     """Replace what lies between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``."""
-    pattern = re.compile(rf"(<!-- results:{name} -->\n).*?(\n<!-- /results:{name} -->)", re.S)
+    pattern = re.compile(rf"(<!-- results:{name} -->\n)(?:.*?\n)?(<!-- /results:{name} -->)", re.S)
     if not pattern.search(text):
         raise ValueError(f"no <!-- results:{name} --> ... <!-- /results:{name} --> block to fill")
-    return pattern.sub(lambda m: m.group(1) + body + m.group(2), text)
+    return pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), text)
 
 
 def main(argv: list[str] | None = None) -> int:

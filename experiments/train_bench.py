@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import tempfile
 import time
@@ -168,7 +169,7 @@ def train_seeds(seeds: list[int], out: Path, extra: list[str] | None = None) -> 
         done = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        row: dict[str, Any] = {"seed": seed, "command": " ".join(["python", "-m", "agents.train", *cmd[3:]]),
+        row: dict[str, Any] = {"seed": seed, "command": shlex.join(["python", "-m", "agents.train", *cmd[3:]]),
                                "wall_s": round(wall, 1), "cpu_s": round(cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime
                                - cpu0.ru_stime, 1), "load_start": load0, "load_end": os.getloadavg()[0]}  # fmt: skip
         if done.returncode != 0:  # a failed run is the worst outcome, never a gap

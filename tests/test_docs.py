@@ -57,3 +57,6 @@ def test_docs_refuses_a_readme_without_the_block(tmp_path: Path) -> None:
 
     with pytest.raises(ValueError, match="results:headline"):
         docs.replace_block("no block here", "headline", "x")
+    empty = "a\n<!-- results:x -->\n<!-- /results:x -->\nb"  # a block not yet filled
+    assert docs.replace_block(empty, "x", "new") == "a\n<!-- results:x -->\nnew\n<!-- /results:x -->\nb"
+    assert docs.replace_block(docs.replace_block(empty, "x", "new"), "x", "newer").count("new") == 1
