@@ -219,9 +219,10 @@ def seeds_report(rows: list[dict[str, Any]]) -> str:
     commits = sorted({str(r["commit"]) for r in rows if r.get("commit")})
     times = [r["finished"] for r in rows if r.get("finished")]
     loads = [x for r in rows for x in (r["load_start"], r["load_end"])]
+    first = rows[0].get("command", "python -m agents.train --seed S") if rows else ""
     head = (
         f"Written by `python -m experiments.train_bench --recommended-seeds {' '.join(str(r['seed']) for r in rows)}` "
-        f"(each seed: `{rows[0]['command'] if rows else ''}` with its own seed and name, in its own process, then "
+        f"(each seed: `{first}` with its own seed and name, in its own process, then "
         f"`agents.scoring.score(agent, suite=\"validation\")`; paired against the paper's controller case by case)"
         + (f", at commit {', '.join(c[:7] for c in commits)}" if commits else "")
         + (f", finished {times[0]} to {times[-1]}" if times else "")
