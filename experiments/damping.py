@@ -3,6 +3,7 @@
     python -m experiments.damping --suite validation     # choose on validation
     python -m experiments.damping --suite test           # report on test
     python -m experiments.damping --suite validation --kd 6e-5 1.2e-4   # extra rows: other damping gains
+    python -m experiments.damping --suite test --agents sac_recommended  # and shipped agents
 
 Prints a markdown table (one row per controller: the step tests' RMS acceleration error reduction against passive,
 the random-motion error relative to passive, the lunar and truss cases, the apparent static friction's reduction,
@@ -42,6 +43,8 @@ class Args:
     """the evaluation suite (gc_env.suites): choose on validation, report on test"""
     kd: list[float] = field(default_factory=list)
     """extra rows: CableDampingController with these damping gains (N m per N/s), the design's lead"""
+    agents: list[str] = field(default_factory=list)
+    """extra rows: these shipped agents (agents.PRETRAINED), against the issue's targets for agents"""
     estimator: bool = False
     """also measure the damping term's tension rate against the true cable stretch rate"""
     out: Path = Path("results/damping")
@@ -67,8 +70,19 @@ def _damped(kd: float | None = None) -> Any:
     return make
 
 
-def entries(extra_kd: Sequence[float] = ()) -> list[tuple[str, str, Any]]:
-    """``(name, kind, make)`` of the controllers compared, in table order."""
+def _agent(name: str) -> Any:
+    import agents
+
+    agent = agents.load_pretrained(name)
+
+    def make(case: suites.Case) -> tuple[Any, Any]:
+        return scoring.case_env(agent.make_env, case), agent
+
+    return make
+
+
+def entries(extra_kd: Sequence[float] = (), agent_names: Sequence[str] = ()) -> list[tuple[str, str, Any]]:
+    """``(name, kind, make)`` of the controllers compared, in table order (shipped agents after the classics)."""
     maker = scoring.classical_maker
     rows = [
         (scoring.PASSIVE, "classical", maker(baselines.PassiveController)),
@@ -76,6 +90,7 @@ def entries(extra_kd: Sequence[float] = ()) -> list[tuple[str, str, Any]]:
         (DAMPED, "classical", _damped()),
     ]
     rows += [(f"{DAMPED}, kd={kd:.3g}", "classical", _damped(kd)) for kd in extra_kd]
+    rows += [(name, "agent", _agent(name)) for name in agent_names]
     rows += [
         ("oracle", "oracle (bound: knows the true state)", _oracle()),
         (DAMPED_ORACLE, "oracle (bound: knows the true state)", _oracle(cable_damping=ORACLE_CABLE_DAMPING)),
@@ -83,11 +98,11 @@ def entries(extra_kd: Sequence[float] = ()) -> list[tuple[str, str, Any]]:
     return rows
 
 
-def evaluate(suite: str, extra_kd: Sequence[float] = ()) -> list[dict[str, Any]]:
+def evaluate(suite: str, extra_kd: Sequence[float] = (), agent_names: Sequence[str] = ()) -> list[dict[str, Any]]:
     """Every controller on every case of ``suite``: the scored rows (``gc_env.suites.score_rows``)."""
     cases = suites.build_suite(suite)
     rows: list[dict[str, Any]] = []
-    for name, kind, make in entries(extra_kd):
+    for name, kind, make in entries(extra_kd, agent_names):
         rows += scoring.rollout_rows(cases, name, kind, make)[0]
     return suites.score_rows(rows)
 
@@ -188,17 +203,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.damping", description=__doc__.split("\n")[0])
     parser.add_argument("--suite", default=Args.suite, choices=suites.SUITES)
     parser.add_argument("--kd", type=float, nargs="*", default=[], help="extra rows with these damping gains")
+    parser.add_argument("--agents", nargs="*", default=[], help="extra rows: these shipped agents (default: none)")
     parser.add_argument("--estimator", action="store_true", help="also measure the estimates against the true state")
     parser.add_argument("--out", type=Path, default=Args.out)
     ns = parser.parse_args(argv)
-    args = Args(suite=ns.suite, kd=list(ns.kd), estimator=ns.estimator, out=ns.out)
+    import agents
+
+    unknown = sorted(set(ns.agents) - set(agents.PRETRAINED))
+    if unknown:
+        parser.error(f"--agents: no shipped agent {unknown}; shipped: {list(agents.PRETRAINED)}")
+    args = Args(suite=ns.suite, kd=list(ns.kd), agents=list(ns.agents), estimator=ns.estimator, out=ns.out)
     t0 = time.perf_counter()
-    rows = evaluate(args.suite, args.kd)
+    rows = evaluate(args.suite, args.kd, args.agents)
     design = default_design()
     d = design.gains
     text = (
         f"# Cable damping on the {args.suite} suite\n\n"
-        f"`python -m experiments.damping --suite {args.suite}` ({time.perf_counter() - t0:.0f} s). "
+        f"`python -m experiments.damping --suite {args.suite}"
+        f"{' --agents ' + ' '.join(args.agents) if args.agents else ''}{' --estimator' if args.estimator else ''}` "
+        f"({time.perf_counter() - t0:.0f} s of rollouts). "
         f"{DAMPED}: `baselines.CableDampingController` with the design's damping (kd = {d.kd:.3g} N m per N/s, lead zero "
         f"{d.lead_zero:.2f}, pole {d.lead_pole:.2f}; critical kd {design.critical_gain:.3g}, gain margin "
         f"{design.gain_margin:g}). Intervals: 95% bootstrap over the cases, n = cases.\n\n" + table(rows) + "\n"

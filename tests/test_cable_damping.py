@@ -183,3 +183,12 @@ def test_residual_base_is_the_damped_controller() -> None:
     for _ in range(5):
         env.step(np.zeros(1, dtype=np.float32))
     assert isinstance(env.unwrapped.core.controller, CableDampingController)
+
+
+def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("torch")
+    from experiments import damping
+
+    with pytest.raises(SystemExit) as exc:
+        damping.main(["--suite", "quick", "--agents", "no_such_agent"])
+    assert exc.value.code == 2 and "no shipped agent ['no_such_agent']" in capsys.readouterr().err
