@@ -25,7 +25,7 @@ from .damping_design import DampingDesign, DampingGains, default_damping, design
 from .design import PIDesign, PIGains, default_gains, design_pi
 from .filters import BatchBiquad, butterworth_coefficients
 from .fuzzy import RULES, FuzzyFrictionCompensator, FuzzySets
-from .kick import BreakawayKickController
+from .kick import BreakawayKickController, CableDampingKickController
 from .offset import OffsetAdapter
 from .oracle import OracleController
 from .paper import PaperController
@@ -37,6 +37,7 @@ register_base("pi", PIController)
 register_base("pi_fuzzy", PaperController)
 register_base("pi_fuzzy_kick", BreakawayKickController)
 register_base("pi_fuzzy_damped", CableDampingController)
+register_base("pi_fuzzy_damped_kick", CableDampingKickController)
 
 __all__ = [
     "INTERNAL_STATE_NAMES",
@@ -45,6 +46,7 @@ __all__ = [
     "BatchController",
     "BreakawayKickController",
     "CableDampingController",
+    "CableDampingKickController",
     "DampingDesign",
     "DampingGains",
     "FuzzyFrictionCompensator",

@@ -17,9 +17,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .cable_damping import CableDampingController
 from .paper import PaperController
 
-__all__ = ["BreakawayKickController"]
+__all__ = ["BreakawayKickController", "CableDampingKickController"]
 
 
 class BreakawayKickController(PaperController):
@@ -50,3 +51,9 @@ class BreakawayKickController(PaperController):
 
     def _torque(self, obs: np.ndarray) -> np.ndarray:
         return super()._torque(obs) + self.kick(obs)
+
+
+class CableDampingKickController(BreakawayKickController, CableDampingController):
+    """:class:`CableDampingController` plus the breakaway kick: the paper's controller, the cable damping and the kick
+    (``torque = paper + u_d + kick``).  Arguments: :class:`BreakawayKickController`'s ``threshold`` and ``gain``, then
+    :class:`CableDampingController`'s ``damping`` and ``gains``."""

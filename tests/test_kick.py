@@ -55,3 +55,27 @@ def test_gain_zero_is_the_paper_and_bad_arguments_fail() -> None:
         BreakawayKickController(env, threshold=0.0)
     with pytest.raises(ValueError, match="gain"):
         BreakawayKickController(env, gain=-1.0)
+
+
+def test_cable_damping_kick_adds_both_terms_to_the_papers_command() -> None:
+    """CableDampingKickController = paper + cable damping + kick: its command is the damped controller's plus the
+    kick controller's minus the paper's, on a ramp whose kick fires (and it is the residual env's pi_fuzzy_damped_kick)."""
+    import gymnasium as gym
+    import numpy as np
+
+    import baselines
+    from gc_env import scenarios
+
+    env = gym.make("gc_env/GravityCompensation-v0", scenario=scenarios.ramp(0.25, start=0.5), max_episode_steps=400)
+    obs, _ = env.reset(seed=1)
+    both, damped = baselines.CableDampingKickController(env), baselines.CableDampingController(env)
+    kick, paper = baselines.BreakawayKickController(env), baselines.PaperController(env)
+    kicks = 0
+    for _ in range(300):
+        u = {c: c.predict(obs)[0] for c in (both, damped, kick, paper)}
+        np.testing.assert_allclose(u[both], u[damped] + u[kick] - u[paper], atol=1e-6)
+        kicks += bool(np.any(u[kick] != u[paper]))
+        obs, *_ = env.step(u[paper])
+    assert kicks > 0
+    residual = gym.make("gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy_damped_kick")
+    assert type(residual.unwrapped.controller) is baselines.CableDampingKickController
