@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from agents import scoring
 from experiments import compare
 from gc_env import suites
 
@@ -48,11 +49,39 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def headline_table(rows: list[dict[str, Any]]) -> str:
-    """Per controller: the reductions against passive, jolts, and the paired change against the paper's."""
+def story_names(rows: list[dict[str, Any]]) -> list[str]:
+    """The controllers a short table shows, as compare's figures do: passive, the paper's, the best other classical
+    one, the best agent of each algorithm (by mean acceleration error reduction), the oracles."""
+    from agents.pretrained import available, load_pretrained
+
+    summary = compare.summarise(rows)
+    kinds = {r["controller"]: r["kind"] for r in rows}
+    shipped = set(available())
+
+    def algo(name: str) -> str:
+        return str(load_pretrained(name).meta.get("algo", "agent")) if name in shipped else name
+
+    best: dict[str, str] = {}
+    for name, kind in kinds.items():
+        if "agent" in kind:
+            a = algo(name)
+            if a not in best or summary[name]["acc_reduction"].mean > summary[best[a]]["acc_reduction"].mean:
+                best[a] = name
+    others = [n for n, k in kinds.items() if k == "classical" and n not in (scoring.PASSIVE, scoring.PAPER)]
+    top = max(others, key=lambda n: summary[n]["acc_reduction"].mean, default=None)
+    agents = sorted(best.values(), key=lambda n: -summary[n]["acc_reduction"].mean)
+    oracles = [n for n, k in kinds.items() if k.startswith("oracle")]
+    return [n for n in (scoring.PASSIVE, scoring.PAPER, top, *agents, *oracles) if n in kinds]
+
+
+def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -> str:
+    """Per controller (``names``, default all, in the rows' order): the reductions against passive, jolts, and the
+    paired change against the paper's."""
     summary = compare.summarise(rows)
     paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
     kinds = {r["controller"]: r["kind"] for r in rows}
+    if names is not None:
+        summary = {n: summary[n] for n in names}
     lines = [
         "| controller | what it is | RMS acc. error reduction vs passive | static friction reduction | jolts | "
         "RMS acc. error vs the paper, paired | static friction vs the paper, paired (N) | better on both |",
@@ -137,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     if val.is_file():
         parts += ["", "## The validation suite (where every choice was made)", "", headline_table(read_rows(val))]
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
-    readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows))
+    readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, story_names(test_rows)))
     if args.study:
         readme = study_blocks(readme, args.study, args.study_storage, args.docs / "studies" / args.study)
     args.readme.write_text(readme)
