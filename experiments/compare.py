@@ -348,17 +348,23 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
 def story(summary: dict[str, dict[str, Any]], entries: list[Entry]) -> list[str]:
     """The few controllers a figure shows: passive, the paper's, the best other classical one, the best agent of
     each algorithm (by mean acceleration error reduction), and the oracles (the rest is in the CSV)."""
+    kinds = {e.name: e.kind for e in entries}
+    return story_names(summary, kinds, {e.name: str(e.meta.get("algo", "agent")) for e in entries})
+
+
+def story_names(summary: dict[str, dict[str, Any]], kinds: dict[str, str], algos: dict[str, str]) -> list[str]:
+    """:func:`story` from each controller's kind and algorithm (``kinds`` in table order)."""
     best: dict[str, tuple[float, str]] = {}
-    for e in entries:
-        if "agent" in e.kind:
-            algo = str(e.meta.get("algo", "agent"))
-            m = summary[e.name]["acc_reduction"].mean
+    for name, kind in kinds.items():
+        if "agent" in kind:
+            algo = algos.get(name, "agent")
+            m = summary[name]["acc_reduction"].mean
             if algo not in best or m > best[algo][0]:
-                best[algo] = (m, e.name)
-    classical = [e.name for e in entries if e.kind == "classical" and e.name not in (scoring.PASSIVE, scoring.PAPER)]
+                best[algo] = (m, name)
+    classical = [n for n, k in kinds.items() if k == "classical" and n not in (scoring.PASSIVE, scoring.PAPER)]
     top = max(classical, key=lambda n: summary[n]["acc_reduction"].mean, default=None)
     names = [scoring.PASSIVE, scoring.PAPER] + ([top] if top else []) + [n for _, n in sorted(best.values(), reverse=True)]
-    return names + [e.name for e in entries if e.kind.startswith("oracle")]
+    return names + [n for n, k in kinds.items() if k.startswith("oracle")]
 
 
 def plot_traces(traces: dict, out: Path, show: list[str] | None = None) -> list[Path]:

@@ -20,7 +20,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents import scoring
 from experiments import compare
 from gc_env import suites
 
@@ -50,28 +49,14 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def story_names(rows: list[dict[str, Any]]) -> list[str]:
-    """The controllers a short table shows, as compare's figures do: passive, the paper's, the best other classical
-    one, the best agent of each algorithm (by mean acceleration error reduction), the oracles."""
+    """The controllers a short table shows, as compare's figures do (:func:`experiments.compare.story`): passive, the
+    paper's, the best other classical one, the best agent of each algorithm, the oracles."""
     from agents.pretrained import available, load_pretrained
 
-    summary = compare.summarise(rows)
     kinds = {r["controller"]: r["kind"] for r in rows}
     shipped = set(available())
-
-    def algo(name: str) -> str:
-        return str(load_pretrained(name).meta.get("algo", "agent")) if name in shipped else name
-
-    best: dict[str, str] = {}
-    for name, kind in kinds.items():
-        if "agent" in kind:
-            a = algo(name)
-            if a not in best or summary[name]["acc_reduction"].mean > summary[best[a]]["acc_reduction"].mean:
-                best[a] = name
-    others = [n for n, k in kinds.items() if k == "classical" and n not in (scoring.PASSIVE, scoring.PAPER)]
-    top = max(others, key=lambda n: summary[n]["acc_reduction"].mean, default=None)
-    agents = sorted(best.values(), key=lambda n: -summary[n]["acc_reduction"].mean)
-    oracles = [n for n, k in kinds.items() if k.startswith("oracle")]
-    return [n for n in (scoring.PASSIVE, scoring.PAPER, top, *agents, *oracles) if n in kinds]
+    algos = {n: str(load_pretrained(n).meta.get("algo", "agent")) if n in shipped else n for n in kinds}
+    return [n for n in compare.story_names(compare.summarise(rows), kinds, algos) if n in kinds]
 
 
 def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -> str:
