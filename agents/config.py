@@ -39,8 +39,8 @@ TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
 
 #: the recommended residual env (``python -m agents.train`` with no ``--env-kwargs``): the paper's controller with
 #: the cable damping and the breakaway kick (``baselines.CableDampingKickController``) as the base, a 0.03 N m
-#: residual through a 5 ms low-pass, the reward's acceleration scale at 0.25 m/s^2 and training motion rich in slow ramps (docs/training.md
-#: says what each part bought on the validation suite)
+#: residual through a 5 ms low-pass, the reward's acceleration scale at 0.25 m/s^2 and training motion rich in slow
+#: ramps (docs/training.md says what each part bought on the validation suite)
 DEFAULT_ENV_KWARGS: dict[str, Any] = {
     "randomize": True,
     "base": "pi_fuzzy_damped_kick",
