@@ -29,7 +29,8 @@ import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from baselines.damping_design import default_design
-from experiments.compare import DAMPED, DAMPED_ORACLE, ORACLE_CABLE_DAMPING
+from experiments import compare
+from experiments.compare import DAMPED
 from gc_env import dynamics as dyn
 from gc_env import suites
 from gc_env.suites import Stat, mean_ci
@@ -51,50 +52,26 @@ class Args:
     """output folder (a subfolder per suite)"""
 
 
-def _oracle(**kw: Any) -> Any:
+def _damped(kd: float) -> Any:
     def make(case: suites.Case) -> tuple[Any, Any]:
         env = scoring.case_env(scoring.base_make_env, case)
-        return env, baselines.OracleController(env, **kw)
-
-    return make
-
-
-def _damped(kd: float | None = None) -> Any:
-    def make(case: suites.Case) -> tuple[Any, Any]:
-        env = scoring.case_env(scoring.base_make_env, case)
-        ctrl = baselines.CableDampingController(env)
-        if kd is not None:
-            ctrl = baselines.CableDampingController(env, ctrl.damping.with_gain(kd))
-        return env, ctrl
-
-    return make
-
-
-def _agent(name: str) -> Any:
-    import agents
-
-    agent = agents.load_pretrained(name)
-
-    def make(case: suites.Case) -> tuple[Any, Any]:
-        return scoring.case_env(agent.make_env, case), agent
+        design = baselines.CableDampingController(env).damping
+        return env, baselines.CableDampingController(env, design.with_gain(kd))
 
     return make
 
 
 def entries(extra_kd: Sequence[float] = (), agent_names: Sequence[str] = ()) -> list[tuple[str, str, Any]]:
-    """``(name, kind, make)`` of the controllers compared, in table order (shipped agents after the classics)."""
-    maker = scoring.classical_maker
-    rows = [
-        (scoring.PASSIVE, "classical", maker(baselines.PassiveController)),
-        (scoring.PAPER, "classical", maker(baselines.PaperController)),
-        (DAMPED, "classical", _damped()),
-    ]
-    rows += [(f"{DAMPED}, kd={kd:.3g}", "classical", _damped(kd)) for kd in extra_kd]
-    rows += [(name, "agent", _agent(name)) for name in agent_names]
-    rows += [
-        ("oracle", "oracle (bound: knows the true state)", _oracle()),
-        (DAMPED_ORACLE, "oracle (bound: knows the true state)", _oracle(cable_damping=ORACLE_CABLE_DAMPING)),
-    ]
+    """``(name, kind, make)`` of the controllers compared, in table order: the comparison's own
+    (:func:`experiments.compare.controllers`: passive, the paper's, the cable damping, the named shipped agents,
+    the oracles), the cable damping at the ``extra_kd`` gains after the design's."""
+    rows = []
+    for e in compare.controllers(include_agents=bool(agent_names), names=list(agent_names) or None):
+        if e.name in ("PI", compare.KICK):
+            continue
+        rows.append((e.name, e.kind, e.make))
+        if e.name == DAMPED:
+            rows += [(f"{DAMPED}, kd={kd:.3g}", "classical", _damped(kd)) for kd in extra_kd]
     return rows
 
 
