@@ -21,7 +21,7 @@ import numpy as np
 from gc_env import evaluation as ev
 from gc_env import suites
 
-__all__ = ["PAPER", "PASSIVE", "LiveAgent", "Score", "case_env", "classical_rows", "rollout_rows", "score"]
+__all__ = ["PAPER", "PASSIVE", "LiveAgent", "Score", "agent_maker", "case_env", "classical_rows", "rollout_rows", "score"]
 
 PASSIVE = "passive"
 PAPER = "PI + fuzzy (paper)"
@@ -65,6 +65,15 @@ def classical_maker(cls: type) -> Any:
     def make(case: suites.Case) -> tuple[gym.Env, Any]:
         env = case_env(base_make_env, case)
         return env, cls(env)
+
+    return make
+
+
+def agent_maker(agent: Any) -> Any:
+    """``make(case) -> (env, policy)`` of an agent (``make_env(**overrides)`` and ``predict``): its own env, per case."""
+
+    def make(case: suites.Case) -> tuple[gym.Env, Any]:
+        return case_env(agent.make_env, case), agent
 
     return make
 
@@ -163,11 +172,7 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
     if name in (PASSIVE, PAPER):
         raise ValueError(f"name={name!r} is taken by a reference controller")
     cases = suites.build_suite(suite, seed)
-
-    def make(case: suites.Case) -> tuple[gym.Env, Any]:
-        return case_env(agent.make_env, case), agent
-
-    own, _ = rollout_rows(cases, name, "agent", make)
+    own, _ = rollout_rows(cases, name, "agent", agent_maker(agent))
     rows = suites.score_rows(classical_rows(suite, seed) + own)
     mine = [r for r in rows if r["controller"] == name]
     paired = suites.paired_differences(rows, PAPER, [name])[name]

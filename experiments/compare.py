@@ -118,12 +118,8 @@ def controllers(
             raise ValueError(f"no agent(s) {unknown} among the agents compared; available: {sorted(sources)}")
         for name in sorted(sources) if names is None else names:
             agent = agents.load_pretrained(name, sources[name])
-
-            def make(case: Case, agent: Any = agent) -> tuple[gym.Env, Any]:
-                return scoring.case_env(agent.make_env, case), agent
-
             kind = "residual agent" if "Residual" in agent.env_id else "agent (from scratch)"
-            entries.append(Entry(name, kind, make, agent.meta))
+            entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta))
 
     def oracle(**kw: Any) -> Callable[[Case], tuple[gym.Env, Any]]:
         def make(case: Case) -> tuple[gym.Env, Any]:
