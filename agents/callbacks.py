@@ -10,6 +10,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 
+from gc_env.evaluation import MOVE_THRESHOLD
+
 from .vec_env import EpisodeRecorder
 
 __all__ = ["AccuracyEval", "WallClock"]
@@ -81,12 +83,14 @@ class AccuracyEval(EvalCallback):
                              f"{self.n_eval_episodes} episodes")  # fmt: skip
         self.recorder = _recorder(self.eval_env)
         self.rest_env = rest_env
+        self.rest_recorder = None if rest_env is None else _recorder(rest_env)
         self.accurate_model_save_path = accurate_model_save_path
         self.reference: np.ndarray | None = None
         self.base_moves: np.ndarray | None = None
         self.ratios: list[float] = []
         self.jolts: list[int] = []
         self.best: tuple[int, float] = (10**9, np.inf)
+        self.best_index: int | None = None  # of the evaluation kept: ratios[best_index], jolts[best_index]
 
     def _episode_errors(self, policy: Any) -> tuple[np.ndarray, np.ndarray]:
         """One evaluation of ``policy``: per episode, the RMS acceleration error and whether it ended early."""
@@ -95,11 +99,8 @@ class AccuracyEval(EvalCallback):
 
     def _rest_moves(self, policy: Any) -> np.ndarray:
         """Per rest episode: did ``policy`` move the resting payload?"""
-        from gc_env.evaluation import MOVE_THRESHOLD
-
-        recorder = _recorder(self.rest_env)
         evaluate_policy(policy, self.rest_env, n_eval_episodes=self.rest_env.num_envs, deterministic=True, warn=False)
-        return recorder.max_speed > MOVE_THRESHOLD
+        return self.rest_recorder.max_speed > MOVE_THRESHOLD
 
     def _init_callback(self) -> None:
         super()._init_callback()
@@ -127,6 +128,6 @@ class AccuracyEval(EvalCallback):
             self.logger.record("eval/acc_error_ratio", ratio)
             self.logger.record("eval/rest_jolts", jolts)
             if (jolts, ratio) < self.best:
-                self.best = (jolts, ratio)
+                self.best, self.best_index = (jolts, ratio), len(self.ratios) - 1
                 self.model.save(os.path.join(self.accurate_model_save_path, "best_model"))
         return result

@@ -410,8 +410,8 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     if args.save_as:
         from agents.pretrained import save_pretrained
 
-        kept = model
-        if kept_model(args) == "best":
+        kept, keep = model, kept_model(args)
+        if keep == "best":
             kept = type(model).load(run_dir / "best" / "best_model.zip", device="cpu")
             curve = meta["learning_curve"]
             k = int(np.argmax(curve["mean_reward"]))
@@ -420,10 +420,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
                 "timesteps": curve["timesteps"][k],
                 "mean_reward": curve["mean_reward"][k],
             }
-        elif kept_model(args) == "best-acc":
+        elif keep == "best-acc":
             kept = type(model).load(run_dir / "best_acc" / "best_model.zip", device="cpu")
-            curve = meta["learning_curve"]
-            k = min(range(len(curve["timesteps"])), key=lambda j: (curve["rest_jolts"][j], curve["acc_error_ratio"][j]))
+            curve, k = meta["learning_curve"], eval_callback.best_index
             meta["checkpoint"] = {
                 "which": "the evaluation with the fewest rests it moves (and the base does not), then the lowest RMS "
                 "acceleration error relative to the base controller on the same episodes (agents.callbacks.AccuracyEval)",
