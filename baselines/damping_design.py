@@ -44,7 +44,7 @@ from scipy import signal
 
 from gc_env import PlantParams
 
-from .design import PIGains, _butterworth, default_gains, plant_models, stroke_positions
+from .design import PIGains, _butterworth, _pad, default_gains, plant_models, stroke_positions
 
 __all__ = [
     "DampingDesign",
@@ -102,10 +102,6 @@ def damping_filter(d: DampingGains, sample_period: float) -> tuple[np.ndarray, n
     (N m), without the loop's one-sample delay: ``-kd g (z - 1)(z - z_c) / (T_s z (z - p_c))``."""
     num = -d.kd * d.lead_gain / sample_period * np.polymul([1.0, -1.0], [1.0, -d.lead_zero])
     return num, np.polymul([1.0, 0.0], [1.0, -d.lead_pole])
-
-
-def _pad(x: np.ndarray, n: int) -> np.ndarray:
-    return np.concatenate([np.zeros(n - len(x)), x])
 
 
 @lru_cache(maxsize=4096)
