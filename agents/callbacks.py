@@ -14,7 +14,7 @@ from gc_env.evaluation import MOVE_THRESHOLD
 
 from .vec_env import EpisodeRecorder
 
-__all__ = ["AccuracyEval", "WallClock"]
+__all__ = ["AccuracyEval", "TimeLimit", "WallClock"]
 
 #: the relative error an evaluation episode that ended early (cable slack, end stop) counts as: worse than any run
 #: that stays taut can be, so a checkpoint that ends one is never kept over one that does not
@@ -39,6 +39,29 @@ class WallClock(BaseCallback):
         self.timesteps.append(int(self.num_timesteps))
         self.wall_time_s.append(round(time.perf_counter() - self.start, 2))
         return True
+
+
+class TimeLimit(BaseCallback):
+    """Stop training once ``seconds`` of wall time have passed since it started: a budget that holds on a slower or
+    busier machine.  ``stopped_at`` is the env step it stopped at (None: the run ended on its step budget)."""
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__(verbose=0)
+        if not seconds > 0:
+            raise ValueError(f"TimeLimit needs a positive number of seconds, got {seconds!r}")
+        self.seconds = float(seconds)
+        self.start: float | None = None
+        self.stopped_at: int | None = None
+
+    def _init_callback(self) -> None:
+        self.start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        assert self.start is not None
+        if time.perf_counter() - self.start < self.seconds:
+            return True
+        self.stopped_at = int(self.num_timesteps)
+        return False
 
 
 class _ZeroAction:

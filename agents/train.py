@@ -63,6 +63,9 @@ class Args:
     """seed of the agent and of the training envs (env i uses seed + i); >= 0"""
     timesteps: int | None = None
     """total environment steps (default: n_timesteps of the hyperparameter file)"""
+    time_limit: float | None = None
+    """stop learning after this many seconds of wall time, keeping the best evaluation so far (default: time_limit
+    of the hyperparameter file, none if it has none); 0: no limit"""
     env: str = RESIDUAL_ENV_ID
     """env id: the residual env, or gc_env/GravityCompensation-v0 to train from scratch"""
     env_kwargs: dict[str, Any] | None = None
@@ -129,6 +132,8 @@ def command_line(args: Args) -> str:
         parts.append(f"--env {args.env}")
     if args.timesteps is not None:
         parts.append(f"--timesteps {args.timesteps}")
+    if args.time_limit is not None:
+        parts.append(f"--time-limit {args.time_limit:g}")
     if args.env_kwargs is not None:
         parts.append(f"--env-kwargs '{json.dumps(args.env_kwargs)}'")
     if args.conf_file is not None:
@@ -151,7 +156,7 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
     from .libs import SBX_UNSUPPORTED, model_class
 
     hp = dict(hyper)
-    for key in ("n_timesteps", "n_envs", "terminal_penalty_cap"):  # the run's, not the model's
+    for key in ("n_timesteps", "n_envs", "terminal_penalty_cap", "time_limit"):  # the run's, not the model's
         hp.pop(key, None)
     if lib == "sbx":
         for key in SBX_UNSUPPORTED:
@@ -218,6 +223,8 @@ def check_args(args: Args) -> dict[str, Any]:
         raise ValueError(f"--seed {args.seed!r} must be a non-negative integer")
     if args.timesteps is not None and args.timesteps < 1:
         raise ValueError(f"--timesteps {args.timesteps} must be positive")
+    if args.time_limit is not None and not (isinstance(args.time_limit, (int, float)) and args.time_limit >= 0):
+        raise ValueError(f"--time-limit {args.time_limit!r} must be seconds >= 0 (0: no limit)")
     if args.eval_freq > 0 and args.eval_episodes < 1:
         raise ValueError(f"--eval-episodes {args.eval_episodes} must be positive (or --eval-freq 0: no evaluation)")
     if args.stop_after < 0:
@@ -278,7 +285,7 @@ def _hyperparam_keys(lib: str, algo: str) -> set[str]:
 
     cls = model_class(lib, algo)
     own = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "seed", "verbose", "tensorboard_log"}
-    return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std", "terminal_penalty_cap"}
+    return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std", "terminal_penalty_cap", "time_limit"}
 
 
 def train(args: Args, callbacks: list[Any] | None = None) -> Path:
@@ -294,7 +301,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     )
     from stable_baselines3.common.env_util import make_vec_env
 
-    from .callbacks import AccuracyEval, WallClock
+    from .callbacks import AccuracyEval, TimeLimit, WallClock
     from .libs import prepare
     from .vec_env import CapTerminalPenalty, EpisodeRecorder, SameEpisodes, make_native_vec_env
 
@@ -303,6 +310,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     hyper = check_args(args)
     torch.set_num_threads(args.threads)
     timesteps = int(args.timesteps if args.timesteps is not None else hyper["n_timesteps"])
+    time_limit = float(args.time_limit if args.time_limit is not None else hyper.get("time_limit") or 0.0)
     n_envs = int(hyper.get("n_envs", 1))
     env_kwargs = env_kwargs_of(args)
     if n_envs > 1:  # one batched env (agents.vec_env): the same episodes as a DummyVecEnv, a fraction of the cost
@@ -319,6 +327,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     callbacks = list(callbacks or [])
+    limit = TimeLimit(time_limit) if time_limit > 0 else None
+    if limit is not None:
+        callbacks.append(limit)
     eval_env = eval_callback = None
     wall_clock = WallClock()
     if args.eval_freq > 0:
@@ -374,6 +385,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         "seed": args.seed,
         "timesteps": timesteps,
         "timesteps_done": int(model.num_timesteps),
+        # the wall-time cap on learning (s; 0: none) and the step it stopped at (None: it finished its steps)
+        "time_limit_s": time_limit,
+        "stopped_by_time_limit_at": None if limit is None else limit.stopped_at,
         "wall_time_s": round(wall, 1),
         # the process's CPU time while learning: on a shared machine, what the wall time would be alone (one thread)
         "cpu_time_s": round(cpu, 1),
@@ -469,6 +483,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
         "--seed", type=int, default=d.seed, help="seed of the agent and the training envs, >= 0 (default: %(default)s)"
     )
     parser.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the YAML)")
+    parser.add_argument(
+        "--time-limit", type=float, default=None, metavar="SECONDS",
+        help="stop learning after this much wall time, keeping the best evaluation so far; 0: no limit (default: "
+        "time_limit of the YAML, 105 s for the recommended configuration, none if it has none)",
+    )  # fmt: skip
     parser.add_argument("--env", default=d.env, choices=(RESIDUAL_ENV_ID, BASE_ENV_ID), help="env id (default: %(default)s)")
     parser.add_argument(
         "--env-kwargs", type=_json_object, default=None, metavar="JSON",
@@ -526,6 +545,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         lib=ns.lib,
         seed=ns.seed,
         timesteps=ns.timesteps,
+        time_limit=ns.time_limit,
         env=ns.env,
         env_kwargs=ns.env_kwargs,
         conf_file=ns.conf_file,

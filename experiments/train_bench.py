@@ -102,7 +102,8 @@ def race(config: str, seed: int, check_freq: int = 2000, max_steps: int | None =
     from agents.config import default_env_kwargs
     from agents.train import parse_args, train
 
-    argv = [*CONFIGS[config]["argv"], "--seed", str(seed), "--no-progress", "--checkpoint-freq", "0"]
+    # no wall-time cap: the race's own scoring pauses would count against it
+    argv = [*CONFIGS[config]["argv"], "--seed", str(seed), "--no-progress", "--checkpoint-freq", "0", "--time-limit", "0"]
     if max_steps is not None:
         argv += ["--timesteps", str(max_steps)]
     with tempfile.TemporaryDirectory() as tmp:

@@ -4,11 +4,14 @@
 gc_env/ResidualGravityCompensation-v0:
   # the recommended configuration (issue 16; the agents shipped before it used sac_v1.yml): four rigs on the native
   # vector env feed one gradient step per vector step (4 transitions per update: more plants and motions for the
-  # same compute), 12 000 updates, and a terminated step's reward capped at -1/(1 - gamma) during training
+  # same compute), 10 000 updates, and a terminated step's reward capped at -1/(1 - gamma) during training
   # (agents.vec_env.CapTerminalPenalty).  A residual starts from the base controller: gSDE exploration from a
   # near-zero policy (also during warm-up) instead of uniform random torques, which ring the cable and fill the
   # buffer with useless chatter.
-  n_timesteps: 48000
+  n_timesteps: 40000
+  # and at most 105 s of learning (wall time; the steps take 80-100 s here alone): on a slower or busier machine the
+  # run stops there, keeping its best evaluation so far (agents.callbacks.TimeLimit)
+  time_limit: 105
   n_envs: 4
   terminal_penalty_cap: 50
   policy: 'MlpPolicy'
