@@ -111,11 +111,22 @@ def main(argv: list[str] | None = None) -> int:
         "(default: leave it)",
     )  # fmt: skip
     parser.add_argument(
+        "--faults", type=Path, default=None, metavar="DIR",
+        help="also the fault table (experiments.faults writes DIR/summary.md) into docs/safety.md (default: leave it)",
+    )
+    parser.add_argument(
         "--damping", type=Path, default=None, metavar="DIR",
         help="also the cable damping table (experiments.damping --suite test writes DIR/table.md) into "
         "docs/controllers.md (default: leave it)",
     )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.faults is not None:
+        summary = args.faults / "summary.md"
+        if not summary.is_file():
+            raise FileNotFoundError(f"no {summary}: run python -m experiments.faults --seeds 10 first")
+        table = "\n".join(line for line in summary.read_text().splitlines() if line.startswith("|"))
+        page = args.docs / "safety.md"
+        page.write_text(replace_block(page.read_text(), "faults", table))
     if args.damping is not None:
         table = args.damping / "table.md"
         if not table.is_file():
@@ -133,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
                                         f"0 1 2 3 4 --out {folder} first")  # fmt: skip
             text = replace_block(text, f"training-{block or 'seeds'}", seeds_md.read_text().strip())
         page.write_text(text)
+    if not (args.results / "test" / "results.csv").is_file() and (args.faults or args.damping or args.training):
+        print(f"wrote the pages asked for; no {args.results / 'test' / 'results.csv'}, so the README and results.md "
+              "are left as they are (python -m experiments.compare writes it)")  # fmt: skip
+        return 0
     test_rows = read_rows(args.results / "test" / "results.csv")
     summary_md = (args.results / "test" / "summary.md").read_text()
     images = args.docs / "images" / "results"
@@ -153,16 +168,19 @@ def main(argv: list[str] | None = None) -> int:
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
     readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, story_names(test_rows)))
     if args.study:
-        readme = study_blocks(readme, args.study, args.study_storage, args.docs / "studies" / args.study)
+        readme = study_blocks(
+            readme, args.study, args.study_storage, args.docs / "studies" / args.study, args.docs / "studies.md"
+        )
     args.readme.write_text(readme)
     print(f"wrote {args.docs / 'results.md'}, {images}/ and the generated blocks of {args.readme}")
     return 0
 
 
-def study_blocks(readme: str, name: str, storage_url: str | None, out: Path) -> str:
-    """The study's report on its report suite into ``out`` (``docs/studies/NAME``); the README's ``agents`` block
-    (the aggregate table, which agent of each entry the choosing suite picked) and ``study-time`` block (the
-    status's projection of the whole study's wall time)."""
+def study_blocks(readme: str, name: str, storage_url: str | None, out: Path, studies_md: Path) -> str:
+    """The study's report on its report suite into ``out`` (``docs/studies/NAME``); returns ``readme`` with its
+    ``agents`` block (the aggregate table, which agent of each entry the choosing suite picked) filled, and fills
+    the ``study-time`` block of ``studies_md`` (``docs/studies.md``: the status's projection of the whole study's
+    wall time)."""
     from agents.study import default_storage_url, open_storage, open_study, pick, spec_of, status
     from agents.study_report import report
 
@@ -187,7 +205,9 @@ def study_blocks(readme: str, name: str, storage_url: str | None, out: Path) -> 
     )
     readme = replace_block(readme, "agents", intro + "\n\n" + "\n".join(table))
     whole = next((line for line in status(name, url).splitlines() if line.startswith("the whole study")), "")
-    return replace_block(readme, "study-time", whole or "(no trial has completed yet)")
+    studies = studies_md.read_text()
+    studies_md.write_text(replace_block(studies, "study-time", whole or "(no trial has completed yet)"))
+    return readme
 
 
 if __name__ == "__main__":

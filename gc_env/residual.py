@@ -22,6 +22,7 @@ from .vector_env import GravityCompensationVectorEnv
 __all__ = [
     "BASES",
     "BASE_CONTROLLERS",
+    "MAX_HISTORY",
     "RESIDUAL_OBS_NAMES",
     "ResidualCore",
     "ResidualGravityCompensationEnv",
@@ -32,6 +33,7 @@ __all__ = [
 #: scales of the residual observation (each entry is divided by its scale)
 TENSION_SCALE = 0.2  # N
 VELOCITY_SCALE = 0.2  # m/s
+#: past samples of the tension error and velocity in the observation, by default
 HISTORY = 4
 #: the base controllers ``baselines`` provides: the paper's PI (with filter and offset buffer), the paper's complete
 #: controller, that with the breakaway kick of :class:`baselines.BreakawayKickController` (not the paper's), and that
@@ -50,21 +52,37 @@ def register_base(name: str, factory: Callable[[Any], Any]) -> None:
         raise ValueError(f"register_base needs a name and a callable, got {name!r} and {factory!r}")
     BASE_CONTROLLERS[name] = factory
 
-RESIDUAL_OBS_NAMES = (
-    "tension_error",  # (reference - measured) / 0.2 N
-    "reference_offset",  # (reference - m1_nominal g) / 1 N
-    "velocity_estimate",  # / 0.2 m/s
-    "encoder_position",  # / half_stroke
-    "last_total_command",  # in [-1, 1] of max_torque
-    "last_residual",  # the agent's last action, in [-1, 1]
-    "applied_residual",  # the low-passed residual the motor gets, in [-1, 1] of residual_torque
-    *(f"tension_error_lag{k}" for k in range(1, HISTORY + 1)),
-    *(f"velocity_lag{k}" for k in range(1, HISTORY + 1)),
-    "filtered_tension_error",  # (filtered tension - reference) / 0.2 N, the PI's input
-    "pi_torque",  # / residual_torque
-    "offset_drift",  # (offset buffer - nominal imbalance torque) / residual_torque
-    "fuzzy_torque",  # / residual_torque
-)
+#: the longest history the residual envs take (``history=``): 32 samples, 0.14 s at 230 Hz
+MAX_HISTORY = 32
+
+
+def residual_obs_names(history: int = HISTORY) -> tuple[str, ...]:
+    """The residual envs' observation, entry by entry, with ``history`` past samples of the tension error and of
+    the velocity estimate (the cable modes' periods, 18-28 Hz, are 8-13 samples at 230 Hz)."""
+    check_history(history)
+    return (
+        "tension_error",  # (reference - measured) / 0.2 N
+        "reference_offset",  # (reference - m1_nominal g) / 1 N
+        "velocity_estimate",  # / 0.2 m/s
+        "encoder_position",  # / half_stroke
+        "last_total_command",  # in [-1, 1] of max_torque
+        "last_residual",  # the agent's last action, in [-1, 1]
+        "applied_residual",  # the low-passed residual the motor gets, in [-1, 1] of residual_torque
+        *(f"tension_error_lag{k}" for k in range(1, history + 1)),
+        *(f"velocity_lag{k}" for k in range(1, history + 1)),
+        "filtered_tension_error",  # (filtered tension - reference) / 0.2 N, the PI's input
+        "pi_torque",  # / residual_torque
+        "offset_drift",  # (offset buffer - nominal imbalance torque) / residual_torque
+        "fuzzy_torque",  # / residual_torque
+    )
+
+
+def check_history(history: int) -> None:
+    if isinstance(history, bool) or not isinstance(history, (int, np.integer)) or not 1 <= history <= MAX_HISTORY:
+        raise ValueError(f"history={history!r} must be an integer number of past samples in [1, {MAX_HISTORY}]")
+
+
+RESIDUAL_OBS_NAMES = residual_obs_names(HISTORY)
 
 
 def check_residual_args(base: str, residual_torque: float, residual_time_constant: float, smoothness: float) -> None:
@@ -101,8 +119,10 @@ class ResidualCore:
         residual_torque: float,
         residual_time_constant: float,
         smoothness: float,
+        history: int = HISTORY,
     ) -> None:
         check_residual_args(base, residual_torque, residual_time_constant, smoothness)
+        check_history(history)
         self.params = p = env.params
         if residual_torque > p.max_torque:
             raise ValueError(
@@ -117,8 +137,10 @@ class ResidualCore:
         dt = p.sample_period
         self.blend = 1.0 - float(np.exp(-dt / residual_time_constant)) if residual_time_constant > 0 else 1.0
         self._weight = p.payload_mass * p.gravity
-        self._errors = np.zeros((num, HISTORY + 1))
-        self._velocities = np.zeros((num, HISTORY + 1))
+        self.history = int(history)
+        self.obs_names = residual_obs_names(self.history)
+        self._errors = np.zeros((num, self.history + 1))
+        self._velocities = np.zeros((num, self.history + 1))
         self.last_total = np.zeros(num)
         self.last_residual = np.zeros(num)
         self.applied = np.zeros(num)  # the low-passed residual, in [-1, 1] of residual_torque
@@ -182,9 +204,9 @@ class ResidualCore:
         return np.where(starts, 0.0, penalty)
 
     def features(self, obs: np.ndarray) -> np.ndarray:
-        """The agent's observations (num, 19), float32 (see ``RESIDUAL_OBS_NAMES``)."""
+        """The agent's observations (num, len(obs_names)), float32 (see :func:`residual_obs_names`)."""
         p = self.params
-        out = np.empty((self.num, len(RESIDUAL_OBS_NAMES)), dtype=np.float32)
+        out = np.empty((self.num, len(self.obs_names)), dtype=np.float32)
         _features(
             self._errors, self._velocities, obs, self.last_total, self.last_residual, self.applied,
             self.controller.internal_state(), self._weight, p.half_stroke, p.imbalance_torque, self.residual_torque, out,
@@ -251,7 +273,8 @@ def _features(
     scale: float,
     out: np.ndarray,
 ) -> None:
-    """``ResidualCore.features`` into ``out`` (num, 19) float32, each entry clipped to [-10, 10]."""
+    """``ResidualCore.features`` into ``out`` (num, 11 + 2 history) float32, each entry clipped to [-10, 10]."""
+    history = errors.shape[1] - 1
     for b in range(out.shape[0]):
         row = np.empty(out.shape[1])
         row[0] = errors[b, 0]
@@ -262,9 +285,9 @@ def _features(
         row[4] = last_total[b]
         row[5] = last_residual[b]
         row[6] = applied[b]
-        for k in range(1, HISTORY + 1):
+        for k in range(1, history + 1):
             row[6 + k] = errors[b, k]
-            row[6 + HISTORY + k] = velocities[b, k]
+            row[6 + history + k] = velocities[b, k]
         n = out.shape[1]
         # controller state (columns of baselines.pi.INTERNAL_STATE_NAMES)
         row[n - 4] = (ctrl[b, 0] - obs[b, 1]) / TENSION_SCALE  # filtered tension against the reference
@@ -306,12 +329,16 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     | 4 | last total command (base + residual, saturated) | max_torque |
     | 5 | last residual action | 1 |
     | 6 | applied (low-passed) residual | residual_torque |
-    | 7-10 | tension error 1-4 samples ago | 0.2 N |
-    | 11-14 | velocity estimate 1-4 samples ago | 0.2 m/s |
-    | 15 | base controller's filtered tension - reference | 0.2 N |
+    | 7-10 | tension error 1-4 samples ago (1-H with ``history=H``) | 0.2 N |
+    | 11-14 | velocity estimate 1-4 samples ago (7+H to 6+2H) | 0.2 m/s |
+    | 15 (7+2H) | base controller's filtered tension - reference | 0.2 N |
     | 16 | base controller's PI torque (integral state) | residual_torque |
     | 17 | offset buffer - nominal imbalance torque | residual_torque |
-    | 18 | fuzzy friction compensation torque (0 with ``base="pi"``) | residual_torque |
+    | 18 (10+2H) | fuzzy friction compensation torque (0 with ``base="pi"``) | residual_torque |
+
+    ``history`` (default 4, at most :data:`MAX_HISTORY`): the past samples of the tension error and the velocity
+    estimate in the observation (``gc_env.residual.residual_obs_names(history)`` names every entry).  The cable
+    modes' periods are 8-13 samples at 230 Hz: a history of about 12 spans one.
 
     ## Rewards
 
@@ -344,9 +371,11 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
         true_params: PlantParams | Mapping[str, Any] | None = None,
+        history: int = HISTORY,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
+        check_history(history)
         check_residual_args(base, residual_torque, residual_time_constant, smoothness)
         self.inner = GravityCompensationEnv(
             params=params,
@@ -361,14 +390,14 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         )
         self.params = self.inner.params
         self.metadata = self.inner.metadata  # render_fps: the control rate, as the inner env it renders
-        self.core = ResidualCore(1, self.inner, base, residual_torque, residual_time_constant, smoothness)
+        self.core = ResidualCore(1, self.inner, base, residual_torque, residual_time_constant, smoothness, history)
         self.base = base
         self.controller = self.core.controller
         self.residual_torque = self.core.residual_torque
         self.smoothness = self.core.smoothness
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self.observation_space = spaces.Box(-10.0, 10.0, shape=(len(RESIDUAL_OBS_NAMES),), dtype=np.float32)
+        self.observation_space = spaces.Box(-10.0, 10.0, shape=(len(self.core.obs_names),), dtype=np.float32)
 
     @property
     def episode_params(self) -> PlantParams:
@@ -431,9 +460,11 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         initial_position: float | None = None,
         true_params: PlantParams | Mapping[str, Any] | None = None,
         max_episode_steps: int | None = None,
+        history: int = HISTORY,
         render_mode: str | None = None,
     ) -> None:
         check_residual_args(base, residual_torque, residual_time_constant, smoothness)
+        check_history(history)
         self.inner = GravityCompensationVectorEnv(
             num_envs,
             params=params,
@@ -449,11 +480,11 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         )
         self.params = self.inner.params
         self.num_envs = num_envs
-        self.core = ResidualCore(num_envs, self.inner, base, residual_torque, residual_time_constant, smoothness)
+        self.core = ResidualCore(num_envs, self.inner, base, residual_torque, residual_time_constant, smoothness, history)
         self.base = base
         self.controller = self.core.controller
         self.render_mode = None
-        self.single_observation_space = spaces.Box(-10.0, 10.0, shape=(len(RESIDUAL_OBS_NAMES),), dtype=np.float32)
+        self.single_observation_space = spaces.Box(-10.0, 10.0, shape=(len(self.core.obs_names),), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)

@@ -204,3 +204,48 @@ def test_the_residual_env_gets_its_base_controller_from_baselines() -> None:
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
+
+
+def test_history_holds_the_past_readings_and_the_rest_is_the_default_observation() -> None:
+    """``history=H``: entries 7..6+H are the tension error 1..H steps ago and 7+H..6+2H the velocity estimate, exactly
+    as the env observed them then; every other entry equals the default (history 4) env's on the same episode."""
+    from gc_env.residual import residual_obs_names
+
+    h = 12
+    short = gym.make(RESIDUAL_ID, base="pi_fuzzy", randomize=True)
+    long = gym.make(RESIDUAL_ID, base="pi_fuzzy", randomize=True, history=h)
+    assert long.observation_space.shape == (len(residual_obs_names(h)),) == (11 + 2 * h,)
+    assert residual_obs_names(h)[6 + h] == f"tension_error_lag{h}" and residual_obs_names() == gc_env.RESIDUAL_OBS_NAMES
+    o_short, _ = short.reset(seed=5)
+    o_long, _ = long.reset(seed=5)
+    past = [o_long]
+    rng = np.random.default_rng(0)
+    for _ in range(3 * h):
+        a = rng.uniform(-1, 1, size=1).astype(np.float32)
+        o_short, *_ = short.step(a)
+        o_long, *_ = long.step(a)
+        past.append(o_long)
+        np.testing.assert_array_equal(o_long[:7], o_short[:7])
+        np.testing.assert_array_equal(o_long[-4:], o_short[-4:])
+        np.testing.assert_array_equal(o_long[7:11], o_short[7:11])  # the first 4 lags are the default's
+    for k in range(1, h + 1):
+        assert o_long[6 + k] == past[-1 - k][0]  # tension error k steps ago
+        assert o_long[6 + h + k] == past[-1 - k][2]  # velocity estimate k steps ago
+
+
+def test_vector_residual_env_takes_the_history_too() -> None:
+    venv = gym.make_vec(RESIDUAL_ID, num_envs=2, vectorization_mode="vector_entry_point", base="pi_fuzzy", history=9)
+    single = gym.make(RESIDUAL_ID, base="pi_fuzzy", history=9)
+    vobs, _ = venv.reset(seed=3)
+    obs, _ = single.reset(seed=4)  # rig 1 of reset(seed=3)
+    for _ in range(20):
+        vobs, *_ = venv.step(np.full((2, 1), 0.2, dtype=np.float32))
+        obs, *_ = single.step(np.full(1, 0.2, dtype=np.float32))
+    assert vobs.shape == (2, 29)
+    np.testing.assert_array_equal(vobs[1], obs)
+
+
+@pytest.mark.parametrize("history", [0, 33, 2.5, True, "4"])
+def test_a_bad_history_is_refused(history: object) -> None:
+    with pytest.raises(ValueError, match="history="):
+        gym.make(RESIDUAL_ID, history=history)
