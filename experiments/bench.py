@@ -91,6 +91,8 @@ class Args:
     """also section 6 (experiments.train_bench): training runs timed to their first validation win (long)"""
     train_seeds: tuple[int, ...] = (0,)
     """training seeds of section 6"""
+    install_extra: str | None = None
+    """instead of the benchmark: what installing the project's extra of this name adds (experiments.install_bench)"""
 
 
 # --- measuring ---
@@ -784,13 +786,23 @@ def parse_args(argv: list[str] | None = None) -> Args:
         help="also time training to its first validation win, shipped vs recommended configuration (long; default off)",
     )  # fmt: skip
     parser.add_argument("--train-seeds", type=int, nargs="+", default=[0], help="seeds of --train (default 0)")
+    parser.add_argument(
+        "--install-extra", default=None, metavar="EXTRA",
+        help="instead: what pip installing the project's extra EXTRA (e.g. jax) adds, its size and time, into "
+        "results/install/ (needs the package index; default: not)",
+    )  # fmt: skip
     ns = parser.parse_args(argv)
     return Args(out=ns.out, quick=ns.quick, repeats=ns.repeats, seed=ns.seed, skip_sb3=ns.skip_sb3, sizes=tuple(ns.sizes),
-                train=ns.train, train_seeds=tuple(ns.train_seeds))  # fmt: skip
+                train=ns.train, train_seeds=tuple(ns.train_seeds), install_extra=ns.install_extra)  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.install_extra is not None:
+        from experiments import install_bench
+
+        print(install_bench.run(args.install_extra, Path("results/install")))
+        return 0
     res = run(args)
     print()
     print(report(res))

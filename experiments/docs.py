@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import re
 import shutil
 import sys
@@ -87,6 +88,28 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
     return "\n".join(lines)
 
 
+def step_hierarchy(rows: list[dict[str, Any]], bound_rows: list[dict[str, Any]], names: list[str]) -> str:
+    """Markdown: on the step tests, the RMS acceleration error reduction against passive of ``names`` (from the
+    comparison's rows) and of each rig's best command sequence after the step (``experiments.bound``'s rows, on the
+    frictionless rig: the same yardstick, the bound no controller beats), each over the same cases."""
+    steps = [r for r in rows if r["group"] == "step"]
+    kinds = {r["controller"]: r["kind"] for r in steps}
+    cases = {(r["case"], r["plant"]) for r in steps}
+    lines = ["| controller | what it is | RMS acc. error reduction vs passive, step tests |", "|---|---|---|"]
+    for name in names:
+        values = [r["acc_reduction"] for r in steps if r["controller"] == name]
+        lines.append(f"| {name} | {kinds[name]} | {suites.mean_ci(values).format(100, 1, '%')} |")
+    optimum = [1.0 - float(b["bound"]) / float(b["passive"]) for b in bound_rows if (b["case"], b["plant"]) in cases]
+    if len(optimum) != len(cases):
+        raise ValueError(f"the bound covers {len(optimum)} of the comparison's {len(cases)} step cases: run "
+                         "python -m experiments.bound on the same suite")  # fmt: skip
+    lines.append(
+        "| each rig's best command sequence after the step | bound: knows the rig and the step "
+        f"(frictionless rig, `experiments.bound`) | {suites.mean_ci(optimum).format(100, 1, '%')} |"
+    )
+    return "\n".join(lines)
+
+
 def replace_block(text: str, name: str, body: str) -> str:
     """Replace what lies between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``."""
     pattern = re.compile(rf"(<!-- results:{name} -->\n)(?:.*?\n)?(<!-- /results:{name} -->)", re.S)
@@ -101,8 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--readme", type=Path, default=Path("README.md"), help="the README to update (default %(default)s)")
     parser.add_argument("--docs", type=Path, default=Path("docs"), help="the docs folder (default %(default)s)")
     parser.add_argument(
-        "--study", default=None, help="also the study NAME: its report on its report suite, the README's agent table"
-    )
+        "--study", nargs="+", default=[], metavar="NAME",
+        help="also these studies: each one's report on its report suite into docs/studies/NAME/, and the blocks "
+        "study-NAME and study-time-NAME of the README and docs pages (default: none)",
+    )  # fmt: skip
     parser.add_argument("--study-storage", default=None, help="the study's storage URL (default sqlite:///runs/studies.db)")
     parser.add_argument(
         "--training", nargs="+", default=[], metavar="[BLOCK=]DIR",
@@ -110,6 +135,17 @@ def main(argv: list[str] | None = None) -> int:
         "docs/training.md's block training-BLOCK (DIR alone: training-seeds, the recommended configuration's) "
         "(default: leave it)",
     )  # fmt: skip
+    parser.add_argument(
+        "--bound", type=Path, default=None, metavar="DIR",
+        help="where python -m experiments.bound wrote bound.csv: results.md then shows the step tests' hierarchy up to "
+        "each rig's best command sequence (default: bound/ beside --results' folder, results/bound; left out if it "
+        "has none)",
+    )
+    parser.add_argument(
+        "--install", type=Path, default=None, metavar="DIR",
+        help="also what each extra's install adds (python -m experiments.bench --install-extra EXTRA writes "
+        "DIR/install-EXTRA.md) into docs/training.md's blocks install-EXTRA (default: leave them)",
+    )
     parser.add_argument(
         "--faults", type=Path, default=None, metavar="DIR",
         help="also the fault table (experiments.faults writes DIR/summary.md) into docs/safety.md (default: leave it)",
@@ -138,13 +174,27 @@ def main(argv: list[str] | None = None) -> int:
         text = page.read_text()
         for item in args.training:
             block, _, folder = item.rpartition("=")
-            seeds_md = Path(folder) / "seeds.md"
-            if not seeds_md.is_file():
-                raise FileNotFoundError(f"no {seeds_md}: run python -m experiments.train_bench --recommended-seeds "
-                                        f"0 1 2 3 4 --out {folder} first")  # fmt: skip
-            text = replace_block(text, f"training-{block or 'seeds'}", seeds_md.read_text().strip())
+            # seeds of the recommended configuration (seeds.md), or the race to the first win (train_bench.md)
+            found = [Path(folder) / n for n in ("seeds.md", "train_bench.md") if (Path(folder) / n).is_file()]
+            if not found:
+                raise FileNotFoundError(
+                    f"no seeds.md or train_bench.md in {folder}: run python -m experiments.train_bench "
+                    f"--recommended-seeds 0 1 2 3 4 (or --seeds 0) --out {folder} first"
+                )
+            text = replace_block(text, f"training-{block or 'seeds'}", found[0].read_text().strip())
         page.write_text(text)
-    if not (args.results / "test" / "results.csv").is_file() and (args.faults or args.damping or args.training):
+    if args.install is not None:
+        notes = sorted(args.install.glob("install-*.md"))
+        if not notes:
+            raise FileNotFoundError(f"no install-*.md in {args.install}: run python -m experiments.bench --install-extra jax")
+        page = args.docs / "training.md"
+        text = page.read_text()
+        for note in notes:
+            text = replace_block(text, note.stem, note.read_text().strip())
+        page.write_text(text)
+    if not (args.results / "test" / "results.csv").is_file() and (
+        args.faults or args.damping or args.training or args.install
+    ):
         print(f"wrote the pages asked for; no {args.results / 'test' / 'results.csv'}, so the README and results.md "
               "are left as they are (python -m experiments.compare writes it)")  # fmt: skip
         return 0
@@ -162,25 +212,42 @@ def main(argv: list[str] | None = None) -> int:
             "# Controller comparison on the test suite", "# Results: the controller comparison on the test suite", 1
         ),
     ]
+    bound_csv = (args.bound or args.results.parent / "bound") / "bound.csv"
+    if bound_csv.is_file():
+        with open(bound_csv, newline="") as fh:
+            bound_rows = list(csv.DictReader(fh))
+        parts += [
+            "",
+            "## The hierarchy on the step tests, up to each rig's best command sequence",
+            "",
+            "Mean over the step tests of the test suite (each case's reduction against passive). Controllers anyone "
+            "could run, then the bounds: the oracles know the true force, friction and state; each rig's best "
+            "command sequence after the step (`python -m experiments.bound`: least squares on the commands, on the "
+            "rig without friction) is what no controller, with any sensors, beats.",
+            "",
+            step_hierarchy(test_rows, bound_rows, story_names(test_rows)),
+        ]
+    else:
+        print(f"no {bound_csv}: results.md leaves out the step tests' bound (python -m experiments.bound writes it)")
     val = args.results / "validation" / "results.csv"
     if val.is_file():
         parts += ["", "## The validation suite (where every choice was made)", "", headline_table(read_rows(val))]
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
     readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, story_names(test_rows)))
-    if args.study:
-        readme = study_blocks(
-            readme, args.study, args.study_storage, args.docs / "studies" / args.study, args.docs / "studies.md"
-        )
     args.readme.write_text(readme)
+    for name in args.study:
+        pages = [args.readme, *sorted(args.docs.glob("*.md"))]
+        changed = study_blocks(name, args.study_storage, args.docs / "studies" / name, pages)
+        print(f"study {name}: wrote {args.docs / 'studies' / name}/ and the blocks of {', '.join(map(str, changed))}")
     print(f"wrote {args.docs / 'results.md'}, {images}/ and the generated blocks of {args.readme}")
     return 0
 
 
-def study_blocks(readme: str, name: str, storage_url: str | None, out: Path, studies_md: Path) -> str:
-    """The study's report on its report suite into ``out`` (``docs/studies/NAME``); returns ``readme`` with its
-    ``agents`` block (the aggregate table, which agent of each entry the choosing suite picked) filled, and fills
-    the ``study-time`` block of ``studies_md`` (``docs/studies.md``: the status's projection of the whole study's
-    wall time)."""
+def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path]) -> list[Path]:
+    """The study's report on its report suite into ``out`` (``docs/studies/NAME``), then, in every page of ``pages``
+    that has them, the blocks ``study-NAME`` (the aggregate table, which agent of each entry the choosing suite
+    picked) and ``study-time-NAME`` (the status's projection of the whole study's wall time).  Returns the pages
+    it changed; a study whose blocks no page has is an error."""
     from agents.study import default_storage_url, open_storage, open_study, pick, spec_of, status
     from agents.study_report import report
 
@@ -201,13 +268,27 @@ def study_blocks(readme: str, name: str, storage_url: str | None, out: Path, stu
         f"Study `{name}` (`agents/studies/{name}.yml`), scored on the **{suite}** suite: {spec.timesteps} env steps per "
         f"trial, seeds {list(spec.seeds)}; runs x cases aggregated with rliable's estimators, 95% stratified-bootstrap "
         f"intervals. The agent of each entry the {spec.suite} suite picked: {'; '.join(picked) or 'none yet'}. "
-        f"Full report and figures: [docs/studies/{name}/report.md](docs/studies/{name}/report.md)."
+        "Full report and figures: [{link}]({link})."
     )
-    readme = replace_block(readme, "agents", intro + "\n\n" + "\n".join(table))
     whole = next((line for line in status(name, url).splitlines() if line.startswith("the whole study")), "")
-    studies = studies_md.read_text()
-    studies_md.write_text(replace_block(studies, "study-time", whole or "(no trial has completed yet)"))
-    return readme
+    changed = []
+    for page in pages:
+        link = Path(os.path.relpath(out / "report.md", page.parent)).as_posix()
+        blocks = {
+            f"study-{name}": intro.format(link=link) + "\n\n" + "\n".join(table),
+            f"study-time-{name}": whole or "(no trial has completed yet)",
+        }
+        text = page.read_text()
+        new = text
+        for block, body in blocks.items():
+            if f"<!-- results:{block} -->" in new:
+                new = replace_block(new, block, body)
+        if new != text:
+            page.write_text(new)
+            changed.append(page)
+    if not changed:
+        raise ValueError(f"no page has a <!-- results:study-{name} --> block: add one where the study's table belongs")
+    return changed
 
 
 if __name__ == "__main__":

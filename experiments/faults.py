@@ -146,7 +146,7 @@ def measure(case: FaultCase, controller: str, seeds: int, at: float, params: Pla
 def markdown(rows: list[dict[str, Any]], at: float) -> str:
     head = (
         f"| case | what | controller | episodes end (of {rows[0]['episodes']}) | median end, s | "
-        f"peak |a| after {at:g} s, m/s^2 | peak acc. error, m/s^2 | peak pos. error, m | max |command| |"
+        f"peak \\|a\\| after {at:g} s, m/s^2 | peak acc. error, m/s^2 | peak pos. error, m | max \\|command\\| |"
     )
     lines = [head, "|" + "---|" * 9]
     for r in rows:

@@ -60,3 +60,46 @@ def test_docs_refuses_a_readme_without_the_block(tmp_path: Path) -> None:
     empty = "a\n<!-- results:x -->\n<!-- /results:x -->\nb"  # a block not yet filled
     assert docs.replace_block(empty, "x", "new") == "a\n<!-- results:x -->\nnew\n<!-- /results:x -->\nb"
     assert docs.replace_block(docs.replace_block(empty, "x", "new"), "x", "newer").count("new") == 1
+
+
+def _step_rows(controller: str, kind: str, reductions: list[float]) -> list[dict]:
+    return [
+        {"case": f"step {k}", "plant": "nominal", "group": "step", "controller": controller, "kind": kind, "acc_reduction": r}
+        for k, r in enumerate(reductions)
+    ]
+
+
+def test_step_hierarchy_puts_each_rigs_optimum_after_the_controllers() -> None:
+    from experiments import docs
+
+    rows = _step_rows("PI + fuzzy (paper)", "classical", [0.7] * 6) + _step_rows("oracle", "oracle (bound)", [0.8] * 6)
+    rows += [dict(rows[0], group="ramp", case="ramp", acc_reduction=0.0)]  # not a step: left out
+    bound = [{"case": f"step {k}", "plant": "nominal", "bound": 0.05, "passive": 1.0} for k in range(6)]
+    table = docs.step_hierarchy(rows, bound, ["PI + fuzzy (paper)", "oracle"])
+    lines = table.splitlines()
+    assert lines[2].startswith("| PI + fuzzy (paper) | classical | 70.0% [70.0, 70.0] (n=6)")
+    assert lines[3].startswith("| oracle | oracle (bound) | 80.0%")
+    assert lines[4].startswith("| each rig's best command sequence") and "95.0% [95.0, 95.0] (n=6)" in lines[4]
+    with pytest.raises(ValueError, match="covers 5 of the comparison's 6 step cases"):
+        docs.step_hierarchy(rows, bound[:5], ["oracle"])
+
+
+def test_docs_fills_the_fault_and_install_blocks_without_a_comparison(tmp_path: Path) -> None:
+    from experiments import docs
+
+    (tmp_path / "faults").mkdir()
+    (tmp_path / "faults" / "summary.md").write_text("# Fault behaviour\n\nintro\n\n| case | x |\n|---|---|\n| none | 1.5 |\n")
+    (tmp_path / "install").mkdir()
+    (tmp_path / "install" / "install-jax.md").write_text("Written by ... added **606 MiB**\n")
+    pages = tmp_path / "docs"
+    pages.mkdir()
+    (pages / "safety.md").write_text("a\n<!-- results:faults -->\nold\n<!-- /results:faults -->\nb\n")
+    (pages / "training.md").write_text("c\n<!-- results:install-jax -->\n<!-- /results:install-jax -->\nd\n")
+    argv = ["--results", str(tmp_path / "no-results"), "--readme", str(tmp_path / "README.md"), "--docs", str(pages)]
+    assert docs.main([*argv, "--faults", str(tmp_path / "faults"), "--install", str(tmp_path / "install")]) == 0
+    assert (pages / "safety.md").read_text() == "a\n<!-- results:faults -->\n| case | x |\n|---|---|\n| none | 1.5 |\n" \
+        "<!-- /results:faults -->\nb\n"  # fmt: skip
+    assert "added **606 MiB**" in (pages / "training.md").read_text()
+    assert not (tmp_path / "README.md").exists()  # no comparison: the README is left alone
+    with pytest.raises(FileNotFoundError, match=r"experiments\.faults"):
+        docs.main([*argv, "--faults", str(tmp_path / "nowhere")])

@@ -44,6 +44,7 @@ BAD = [
     ),
     pytest.param(["--hyperparams", '{"learning_rat": 0.1}'], r"unknown key\(s\) \['learning_rat'\] for sac", id="hyperparams"),
     pytest.param(["--timesteps", "0"], r"--timesteps 0 must be positive", id="timesteps"),
+    pytest.param(["--time-limit", "-1"], r"--time-limit -1.0 must be seconds >= 0", id="time-limit"),
     pytest.param(["--save-as", "a/b"], r"agent name 'a/b' must be a plain word", id="save-as-path"),
 ]
 
@@ -280,3 +281,18 @@ def test_seeds_report_counts_a_failed_run_as_not_beating_the_paper() -> None:
     assert "| 0 | 100 | 90 | 1.0 / 1.2 | 16000 (14000) | -12.0% [-20.0, -5.0] (n=28) |" in text
     assert "| 1 | 5 | 4 |" in text and "failed" in text
     assert "1 of 2 seeds beat the paper's controller on the validation suite." in text
+
+
+def test_time_limit_stops_learning_and_the_metadata_says_where(tmp_path: Path) -> None:
+    """A wall-time cap ends learning early (the step budget would take seconds of updates); the run records the step
+    it stopped at, and without the cap it runs its steps."""
+    base = ["--timesteps", "4000", "--eval-freq", "0", "--keep", "final", "--checkpoint-freq", "0", "--no-progress"]
+    code, err = run([*base, "--time-limit", "0.5", "--run-root", str(tmp_path / "capped")])
+    assert code == 0, err
+    meta = json.loads(next((tmp_path / "capped").glob("*/meta.json")).read_text())
+    assert meta["time_limit_s"] == 0.5 and meta["stopped_by_time_limit_at"] == meta["timesteps_done"] < 4000
+    assert "--time-limit 0.5" in meta["command"]
+    code, err = run([*base, "--timesteps", "64", "--time-limit", "0", "--run-root", str(tmp_path / "free")])
+    meta = json.loads(next((tmp_path / "free").glob("*/meta.json")).read_text())
+    assert code == 0 and meta["time_limit_s"] == 0.0 and meta["stopped_by_time_limit_at"] is None
+    assert meta["timesteps_done"] == 64
