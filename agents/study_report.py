@@ -105,6 +105,8 @@ class EntryScores:
     metrics: list[dict[str, float]] = field(default_factory=list)
     train_s: list[float] = field(default_factory=list)
     curves: list[dict[str, list[float]]] = field(default_factory=list)
+    #: per task key, the case names of the matrix's columns (``"<plant> | <case>"``)
+    cases: dict[str, list[str]] = field(default_factory=dict)
 
 
 def _pending(trial: Any) -> bool:
@@ -162,6 +164,7 @@ def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, Entr
         for name, es in out.items():
             m = np.array([worst if r is None else r for r in raw[name][key]], dtype=float)
             es.tasks[key] = np.where(np.isnan(m), worst, m)  # a case a run lacks: its worst outcome too
+            es.cases[key] = list(cases[key])
     return out, paper
 
 
@@ -290,6 +293,50 @@ def _aggregate_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray
     return lines
 
 
+#: the case groups of the group table: label, task key, which cases (by the case name after "<plant> | "), and
+#: whether the figure is the error relative to passive (1 - reduction) rather than the reduction
+GROUPS = (
+    ("steps: reduction vs passive", "acc_reduction", lambda c: c.startswith("step"), False),
+    ("random motion: error / passive", "acc_reduction", lambda c: c.startswith("random motion"), True),
+    ("ramps: static friction reduction", "friction_reduction", lambda c: c.startswith("ramp"), False),
+)
+
+
+def _group_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray]) -> list[str]:
+    """Per entry, the IQM [95% stratified-bootstrap interval] over runs x the cases of each group of :data:`GROUPS`,
+    and the peak velocity and position errors (each run's largest over its cases; the median and range over runs)."""
+    head = ["entry", "runs", *(g[0] for g in GROUPS), "peak velocity error (mm/s)", "peak position error (mm)", "jolts"]
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    ref = next(iter(scores.values()), None)
+
+    def columns(es: EntryScores, key: str, which: Any) -> list[int]:
+        return [i for i, c in enumerate(es.cases.get(key, [])) if which(c.split(" | ", 1)[-1])]
+
+    if ref is not None and all(k in paper for k in ("acc_reduction", "friction_reduction")):
+        cells = ["paper's controller", "1 (deterministic)"]
+        for _, key, which, ratio in GROUPS:
+            cols = columns(ref, key, which)
+            v = float(aggregate_iqm(paper[key][:, cols])) if cols else float("nan")
+            cells.append(f"{(1 - v if ratio else v) * (1 if ratio else 100):.{3 if ratio else 1}f}{'' if ratio else '%'}")
+        lines.append("| " + " | ".join(cells) + " | | | |")
+    for es in scores.values():
+        cells = [es.name, f"{es.complete}/{len(es.slots)}"]
+        for _, key, which, ratio in GROUPS:
+            cols = columns(es, key, which)
+            if key not in es.tasks or not cols:
+                cells.append("-")
+                continue
+            point, lo, hi = stratified_bootstrap_ci(es.tasks[key][:, cols], aggregate_iqm)
+            cells.append(_fmt((1 - point, 1 - hi, 1 - lo), 1.0, "", 3) if ratio else _fmt((point, lo, hi)))
+        for metric in ("peak_vel_error", "peak_pos_error"):
+            v = [1000 * m[metric] for m in es.metrics if metric in m]
+            cells.append(f"{np.median(v):.0f} ({min(v):.0f}-{max(v):.0f})" if v else "-")
+        jolts = [m["jolts"] for m in es.metrics if "jolts" in m]
+        cells.append(f"{int(sum(jolts))}" if jolts else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def _on_suite(trials: list[Any], suite: str) -> list[Any]:
     """Copies of the trials whose scores are those of the spec's report suite (user attributes ``<suite>:...``)."""
     out = []
@@ -353,6 +400,12 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
             "counts as no reduction on every case (or the study's worst, where worse).",
             "",
             *_aggregate_table(scores, paper),
+            "",
+            "By case group: the IQM [95% stratified-bootstrap interval] over runs x the group's cases (random motion as "
+            "the error relative to passive: lower is better); peak errors: the median (range) over runs of each run's "
+            "largest over its acceleration cases; jolts: summed over runs.",
+            "",
+            *_group_table(scores, paper),
             "",
         ]
         kwargs = {json.dumps(spec.entry(n).env_kwargs, sort_keys=True) for n in scores}

@@ -509,3 +509,23 @@ def test_a_short_heartbeat_does_not_fail_the_trials_of_a_slower_one(tmp_path: Pa
             if proc is not None:
                 proc.kill()
                 proc.wait(timeout=WAIT_S)
+
+
+def test_the_group_table_splits_the_cases_by_group_and_shows_random_motion_as_error_over_passive() -> None:
+    import numpy as np
+
+    from agents.study_report import EntryScores, _group_table
+
+    acc_cases = ["nominal | step +1.03 N", "held-out #1 | step -1.03 N", "nominal | random motion 1"]
+    es = EntryScores("x", "sac", ["x/s0", "x/s1"], 2)
+    es.tasks = {"acc_reduction": np.array([[0.8, 0.8, 0.6], [0.8, 0.8, 0.6]]), "friction_reduction": np.array([[0.9], [0.9]])}
+    es.cases = {"acc_reduction": acc_cases, "friction_reduction": ["nominal | ramp +0.25 N/s"]}
+    es.metrics = [
+        {"peak_vel_error": 0.1, "peak_pos_error": 0.05, "jolts": 1},
+        {"peak_vel_error": 0.3, "peak_pos_error": 0.07, "jolts": 0},
+    ]
+    paper = {"acc_reduction": np.array([[0.7, 0.7, 0.5]]), "friction_reduction": np.array([[0.8]])}
+    lines = _group_table({"x": es}, paper)
+    assert lines[2] == "| paper's controller | 1 (deterministic) | 70.0% | 0.500 | 80.0% | | | |"
+    expected = "| x | 2/2 | 80.0% [80.0, 80.0] | 0.400 [0.400, 0.400] | 90.0% [90.0, 90.0] | 200 (100-300) | 60 (50-70) | 1 |"
+    assert lines[3] == expected
