@@ -88,26 +88,60 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
     return "\n".join(lines)
 
 
-def step_hierarchy(rows: list[dict[str, Any]], bound_rows: list[dict[str, Any]], names: list[str]) -> str:
-    """Markdown: on the step tests, the RMS acceleration error reduction against passive of ``names`` (from the
-    comparison's rows) and of each rig's best command sequence after the step (``experiments.bound``'s rows, on the
-    frictionless rig: the same yardstick, the bound no controller beats), each over the same cases."""
+#: the last row of the step tests' hierarchy
+OPTIMUM = "each rig's best command sequence after the step"
+
+
+def step_levels(
+    rows: list[dict[str, Any]], bound_rows: list[dict[str, Any]], names: list[str]
+) -> list[tuple[str, str, suites.Stat]]:
+    """On the step tests: ``(name, what it is, mean reduction)`` of ``names`` (the RMS acceleration error reduction
+    against passive, from the comparison's rows), then of each rig's best command sequence after the step
+    (``experiments.bound``'s rows, on the frictionless rig: the same yardstick, the bound no controller beats), each
+    over the same cases."""
     steps = [r for r in rows if r["group"] == "step"]
     kinds = {r["controller"]: r["kind"] for r in steps}
     cases = {(r["case"], r["plant"]) for r in steps}
-    lines = ["| controller | what it is | RMS acc. error reduction vs passive, step tests |", "|---|---|---|"]
-    for name in names:
-        values = [r["acc_reduction"] for r in steps if r["controller"] == name]
-        lines.append(f"| {name} | {kinds[name]} | {suites.mean_ci(values).format(100, 1, '%')} |")
+    out = [(n, kinds[n], suites.mean_ci([r["acc_reduction"] for r in steps if r["controller"] == n])) for n in names]
     optimum = [1.0 - float(b["bound"]) / float(b["passive"]) for b in bound_rows if (b["case"], b["plant"]) in cases]
     if len(optimum) != len(cases):
         raise ValueError(f"the bound covers {len(optimum)} of the comparison's {len(cases)} step cases: run "
                          "python -m experiments.bound on the same suite")  # fmt: skip
-    lines.append(
-        "| each rig's best command sequence after the step | bound: knows the rig and the step "
-        f"(frictionless rig, `experiments.bound`) | {suites.mean_ci(optimum).format(100, 1, '%')} |"
-    )
+    return [*out, (OPTIMUM, "bound: knows the rig and the step (frictionless rig, `experiments.bound`)", suites.mean_ci(optimum))]
+
+
+def step_hierarchy(rows: list[dict[str, Any]], bound_rows: list[dict[str, Any]], names: list[str]) -> str:
+    """Markdown of :func:`step_levels`."""
+    lines = ["| controller | what it is | RMS acc. error reduction vs passive, step tests |", "|---|---|---|"]
+    lines += [f"| {n} | {k} | {st.format(100, 1, '%')} |" for n, k, st in step_levels(rows, bound_rows, names)]
     return "\n".join(lines)
+
+
+def plot_step_levels(levels: list[tuple[str, str, suites.Stat]], path: Path) -> Path:
+    """Horizontal bars of :func:`step_levels` with their intervals: controllers solid, bounds hatched."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 0.42 * len(levels) + 1.4))
+    for i, (name, kind, st) in enumerate(levels):
+        bound = "bound" in kind or kind.startswith("oracle")
+        err = None if not st.has_interval else [[100 * (st.mean - st.lo)], [100 * (st.hi - st.mean)]]
+        color = "0.3" if name == "passive" else "0.7" if bound else "tab:green" if "agent" in kind else "tab:blue"
+        ax.barh(i, 100 * st.mean, xerr=err, capsize=3, color=color, hatch="//" if bound else None, edgecolor="0.2")
+        ax.text(1, i, f"{100 * st.mean:.1f}% (n={st.n})", va="center", fontsize=7, color="w" if not bound else "k")
+    ax.set_yticks(range(len(levels)), [f"{n}\n({'bound' if ('bound' in k or k.startswith('oracle')) else k})"
+                                       for n, k, _ in levels], fontsize=7)  # fmt: skip
+    ax.invert_yaxis()
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("RMS acceleration error reduction vs passive on the step tests (%), mean [95% interval]")
+    ax.set_title("Step tests of the test suite: controllers, then the bounds that know the true state", fontsize=9)
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def replace_block(text: str, name: str, body: str) -> str:
@@ -226,7 +260,10 @@ def main(argv: list[str] | None = None) -> int:
             "rig without friction) is what no controller, with any sensors, beats.",
             "",
             step_hierarchy(test_rows, bound_rows, story_names(test_rows)),
+            "",
+            "![the step tests' hierarchy](images/results/step_hierarchy.png)",
         ]
+        plot_step_levels(step_levels(test_rows, bound_rows, story_names(test_rows)), images / "step_hierarchy.png")
     else:
         print(f"no {bound_csv}: results.md leaves out the step tests' bound (python -m experiments.bound writes it)")
     val = args.results / "validation" / "results.csv"

@@ -69,7 +69,7 @@ def _step_rows(controller: str, kind: str, reductions: list[float]) -> list[dict
     ]
 
 
-def test_step_hierarchy_puts_each_rigs_optimum_after_the_controllers() -> None:
+def test_step_hierarchy_puts_each_rigs_optimum_after_the_controllers(tmp_path: Path) -> None:
     from experiments import docs
 
     rows = _step_rows("PI + fuzzy (paper)", "classical", [0.7] * 6) + _step_rows("oracle", "oracle (bound)", [0.8] * 6)
@@ -82,6 +82,9 @@ def test_step_hierarchy_puts_each_rigs_optimum_after_the_controllers() -> None:
     assert lines[4].startswith("| each rig's best command sequence") and "95.0% [95.0, 95.0] (n=6)" in lines[4]
     with pytest.raises(ValueError, match="covers 5 of the comparison's 6 step cases"):
         docs.step_hierarchy(rows, bound[:5], ["oracle"])
+    levels = docs.step_levels(rows, bound, ["PI + fuzzy (paper)", "oracle"])
+    assert [n for n, _, _ in levels] == ["PI + fuzzy (paper)", "oracle", docs.OPTIMUM]
+    assert docs.plot_step_levels(levels, tmp_path / "h.png").stat().st_size > 1000
 
 
 def test_docs_fills_the_fault_and_install_blocks_without_a_comparison(tmp_path: Path) -> None:
