@@ -120,21 +120,27 @@ def step_bound(
     initial: Callable[[gym.Env], Any] | None = None,
 ) -> StepBound:
     """The least-squares command sequence against the step test ``case`` (module docstring).  ``initial`` builds
-    the controller whose commands start the search (default: the oracle with cable damping)."""
+    the controller whose commands start the search (default: the oracle with cable damping, or, where it ends the
+    episode early, the oracle, then the paper's controller)."""
     if case.window is None:
         raise ValueError(f"case {case.name!r} has no metric window: step_bound is for step tests")
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise ValueError(f"iterations={iterations!r} must be a positive integer")
     rig = case if friction else dataclasses.replace(case, true_params=identification_plant(case.true_params))
     env = cmp._base_env(rig)
-    if initial is None:
-
-        def initial(e: gym.Env) -> Any:
-            return baselines.OracleController(e, cable_damping=cmp.ORACLE_CABLE_DAMPING)
-
-    traj = ev.rollout(env, initial(env), seed=rig.seed)
-    if len(traj) != rig.steps:
-        raise RuntimeError(f"the initial controller ended {rig.name!r} early ({traj.termination_reason})")
+    # the search starts from the first of these that keeps the episode going: where the oracles' near-weightless
+    # motion runs into an end stop within the test, the paper's controller may not
+    starts = [initial] if initial is not None else [
+        lambda e: baselines.OracleController(e, cable_damping=cmp.ORACLE_CABLE_DAMPING),
+        baselines.OracleController,
+        baselines.PaperController,
+    ]  # fmt: skip
+    for make in starts:
+        traj = ev.rollout(env, make(env), seed=rig.seed)
+        if len(traj) == rig.steps:
+            break
+    else:
+        raise RuntimeError(f"every initial controller ended {rig.name!r} early ({traj.termination_reason})")
     commands = traj.action[:, 0].astype(np.float64)
     acting = np.flatnonzero(traj.info["external_force"] != 0.0)
     if acting.size == 0:

@@ -152,6 +152,29 @@ def replace_block(text: str, name: str, body: str) -> str:
     return pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), text)
 
 
+#: the pages' blocks a command's output file fills: flag -> (page, file in the flag's DIR, the table rows only?, the
+#: command that writes the file)
+PAGE_BLOCKS = {
+    "faults": ("safety.md", "summary.md", True, "python -m experiments.faults --seeds 10"),
+    "damping": ("controllers.md", "table.md", False, "python -m experiments.damping --suite test --estimator"),
+    "saturation": ("controllers.md", "table.md", False, "python -m experiments.saturation"),
+}
+
+
+def fill_page_block(docs: Path, name: str, folder: Path) -> Path:
+    """Fill the block ``name`` of its page (:data:`PAGE_BLOCKS`) from the file its command wrote into ``folder``."""
+    page_name, file, rows_only, command = PAGE_BLOCKS[name]
+    source = folder / file
+    if not source.is_file():
+        raise FileNotFoundError(f"no {source}: run {command} first")
+    body = source.read_text().strip()
+    if rows_only:
+        body = "\n".join(line for line in body.splitlines() if line.startswith("|"))
+    page = docs / page_name
+    page.write_text(replace_block(page.read_text(), name, body))
+    return page
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.docs", description=__doc__.split("\n")[0])
     parser.add_argument("--results", type=Path, default=Path("results/compare"), help="where compare wrote (default %(default)s)")
@@ -180,29 +203,15 @@ def main(argv: list[str] | None = None) -> int:
         help="also what each extra's install adds (python -m experiments.bench --install-extra EXTRA writes "
         "DIR/install-EXTRA.md) into docs/training.md's blocks install-EXTRA (default: leave them)",
     )
-    parser.add_argument(
-        "--faults", type=Path, default=None, metavar="DIR",
-        help="also the fault table (experiments.faults writes DIR/summary.md) into docs/safety.md (default: leave it)",
-    )
-    parser.add_argument(
-        "--damping", type=Path, default=None, metavar="DIR",
-        help="also the cable damping table (experiments.damping --suite test writes DIR/table.md) into "
-        "docs/controllers.md (default: leave it)",
-    )  # fmt: skip
+    for name, (page, file, _, command) in PAGE_BLOCKS.items():
+        parser.add_argument(
+            f"--{name}", type=Path, default=None, metavar="DIR",
+            help=f"also the {name} block of docs/{page} from DIR/{file} ({command} writes it; default: leave it)",
+        )  # fmt: skip
     args = parser.parse_args(argv)
-    if args.faults is not None:
-        summary = args.faults / "summary.md"
-        if not summary.is_file():
-            raise FileNotFoundError(f"no {summary}: run python -m experiments.faults --seeds 10 first")
-        table = "\n".join(line for line in summary.read_text().splitlines() if line.startswith("|"))
-        page = args.docs / "safety.md"
-        page.write_text(replace_block(page.read_text(), "faults", table))
-    if args.damping is not None:
-        table = args.damping / "table.md"
-        if not table.is_file():
-            raise FileNotFoundError(f"no {table}: run python -m experiments.damping --suite test --estimator first")
-        page = args.docs / "controllers.md"
-        page.write_text(replace_block(page.read_text(), "damping", table.read_text().strip()))
+    for name in PAGE_BLOCKS:
+        if getattr(args, name) is not None:
+            fill_page_block(args.docs, name, getattr(args, name))
     if args.training:
         page = args.docs / "training.md"
         text = page.read_text()
@@ -227,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
             text = replace_block(text, note.stem, note.read_text().strip())
         page.write_text(text)
     if not (args.results / "test" / "results.csv").is_file() and (
-        args.faults or args.damping or args.training or args.install
+        args.training or args.install or any(getattr(args, n) is not None for n in PAGE_BLOCKS)
     ):
         print(f"wrote the pages asked for; no {args.results / 'test' / 'results.csv'}, so the README and results.md "
               "are left as they are (python -m experiments.compare writes it)")  # fmt: skip

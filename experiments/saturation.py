@@ -86,19 +86,33 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agents", nargs="+", default=None, help="shipped agents to score (default: all residual)")
     parser.add_argument("--agents-dir", type=Path, default=None, help="where the agents are (default agents/pretrained)")
     parser.add_argument("--quick", action="store_true", help="the quick suite (a smoke run)")
+    parser.add_argument(
+        "--out", type=Path, default=None,
+        help="folder of table.md (default results/saturation; with --quick results/saturation/quick)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if not 0.0 < args.level < 1.0:
         parser.error(f"--level {args.level} must be in (0, 1)")
     rows = saturation_rows(args.agents, args.level, args.quick, args.agents_dir)
-    print(f"Share of the squared acceleration error on samples where the reward is at or below -{args.level:g}")
-    print(f"(held-out suite, {'quick' if args.quick else 'all'} cases that score acceleration; mean [min, max] over cases)\n")
-    print("| controller | acceleration_scale (m/s^2) | error at the level (m/s^2) | saturated share |")
-    print("|---|---|---|---|")
+    command = " ".join(["python -m experiments.saturation", *(argv if argv is not None else sys.argv[1:])])
+    lines = [
+        f"Written by `{command}`: the share of the squared acceleration error on samples where the reward is at or "
+        f"below -{args.level:g} (the test suite, {'quick' if args.quick else 'all'} cases that score acceleration; "
+        "mean [min, max] over cases).",
+        "",
+        "| controller | acceleration_scale (m/s^2) | error at the level (m/s^2) | saturated share |",
+        "|---|---|---|---|",
+    ]
     for r in rows:
-        print(
+        lines.append(
             f"| {r['controller']} | {r['acceleration_scale']:g} | {r['threshold']:.2f} | "
             f"{100 * r['share']:.0f}% [{100 * r['share_min']:.0f}, {100 * r['share_max']:.0f}] |"
         )
+    out = args.out or (Path("results/saturation") / ("quick" if args.quick else ""))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"\nwrote {out / 'table.md'}")
     return 0
 
 

@@ -123,3 +123,24 @@ def test_robust_sequence_cannot_beat_a_rigs_own_bound() -> None:
         bound.robust_step_bound(dataclasses.replace(case, window=None), plants)
     with pytest.raises(ValueError, match="iterations"):
         bound.robust_step_bound(case, plants, iterations=0)
+
+
+def test_where_the_oracles_run_into_an_end_stop_the_search_starts_from_the_paper() -> None:
+    """A test-suite step on which both oracles end the episode early (their near-weightless motion reaches an end
+    stop within the test): the bound starts from the paper's controller, never ends early and is no worse than it."""
+    from gc_env.identification import identification_plant
+
+    suite = [c for c in cmp.build_suite("test") if c.window is not None]
+    ended = []
+    for case in suite:
+        rig = dataclasses.replace(case, true_params=identification_plant(case.true_params))
+        env = cmp._base_env(rig)
+        if len(ev.rollout(env, baselines.OracleController(env), seed=case.seed)) < case.steps:
+            ended.append(case)
+    assert ended, "no test step where the oracle reaches an end stop: this test needs another case"
+    case = ended[0]
+    result = bound.step_bound(case, iterations=1)
+    rig = dataclasses.replace(case, true_params=identification_plant(case.true_params))
+    env = cmp._base_env(rig)
+    paper = ev.rms_acceleration_error(ev.rollout(env, baselines.PaperController(env), seed=case.seed), *case.window)
+    assert np.isfinite(result.rms_acc_error) and result.rms_acc_error <= paper

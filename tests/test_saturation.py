@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -61,11 +62,14 @@ def test_threshold_error_is_where_the_reward_reaches_the_level() -> None:
     assert saturation.threshold_error(RewardWeights(acceleration=0.0), 0.9) == math.inf
 
 
-def test_quick_run_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
-    assert saturation.main(["--quick", "--agents", "sac_recommended"]) == 0
+def test_quick_run_prints_and_writes_the_table(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    assert saturation.main(["--quick", "--agents", "sac_recommended", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| PI + fuzzy (paper) | 0.25 | 0.75 |" in out
     assert "| sac_recommended | 0.25 | 0.75 |" in out
+    table = (tmp_path / "table.md").read_text()
+    assert table.startswith("Written by `python -m experiments.saturation --quick --agents sac_recommended --out")
+    assert "| sac_recommended | 0.25 | 0.75 |" in table
 
 
 def test_bad_level_is_a_usage_error() -> None:
