@@ -130,9 +130,11 @@ def plot_step_levels(levels: list[tuple[str, str, suites.Stat]], path: Path) -> 
         err = None if not st.has_interval else [[100 * (st.mean - st.lo)], [100 * (st.hi - st.mean)]]
         color = "0.3" if name == "passive" else "0.7" if bound else "tab:green" if "agent" in kind else "tab:blue"
         ax.barh(i, 100 * st.mean, xerr=err, capsize=3, color=color, hatch="//" if bound else None, edgecolor="0.2")
-        ax.text(1, i, f"{100 * st.mean:.1f}% (n={st.n})", va="center", fontsize=7, color="w" if not bound else "k")
-    ax.set_yticks(range(len(levels)), [f"{n}\n({'bound' if ('bound' in k or k.startswith('oracle')) else k})"
-                                       for n, k, _ in levels], fontsize=7)  # fmt: skip
+        ax.text(1, i, f"{100 * st.mean:.1f}% (n={st.n})", va="center", fontsize=7,
+                bbox={"facecolor": "w", "edgecolor": "none", "pad": 1})  # fmt: skip
+    labels = ["per-rig optimum" if n == OPTIMUM else n for n, _, _ in levels]
+    kinds = ["bound" if ("bound" in k or k.startswith("oracle")) else k for _, k, _ in levels]
+    ax.set_yticks(range(len(levels)), [f"{n}\n({k})" for n, k in zip(labels, kinds, strict=True)], fontsize=7)
     ax.invert_yaxis()
     ax.set_xlim(0, 100)
     ax.set_xlabel("RMS acceleration error reduction vs passive on the step tests (%), mean [95% interval]")
