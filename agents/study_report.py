@@ -360,6 +360,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
         study = open_study(name, storage)
         trials = study.get_trials(deepcopy=False)
     spec = spec_of(study)
+    flag = f" --suite {suite}" if suite is not None and suite != spec.suite else ""
     if suite is not None and suite != spec.suite:
         if suite != spec.report_suite:
             scored = [x for x in (spec.suite, spec.report_suite) if x]
@@ -380,7 +381,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
     lines = [
         f"# Study `{name}`",
         "",
-        f"Written by `python -m agents.study report {name}{where} --out {out}`. {spec.suite} suite; {budget} env steps "
+        f"Written by `python -m agents.study report {name}{where}{flag} --out {out}`. {spec.suite} suite; {budget} env steps "
         f"per trial; seeds {list(spec.seeds)}; {n_done} of {len(spec.slots())} planned trials complete ({len(rows)} "
         "trials in the storage, retries included: each is a row of results.csv).",
         "",

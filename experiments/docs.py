@@ -295,7 +295,7 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
     """The study's report on its report suite into ``out`` (``docs/studies/NAME``), then, in every page of ``pages``
     that has them, the blocks ``study-NAME`` (the aggregate table, which agent of each entry the choosing suite
     picked) and ``study-time-NAME`` (the status's projection of the whole study's wall time).  Returns the pages
-    it changed; a study whose blocks no page has is an error."""
+    it changed; a study whose block no page has is an error."""
     from agents.study import default_storage_url, open_storage, open_study, pick, spec_of, status
     from agents.study_report import report
 
@@ -305,7 +305,14 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
     suite = spec.report_suite or spec.suite
     report(name, open_storage(url), out, suite=suite)
     text = (out / "report.md").read_text().splitlines()
-    table = [line for line in text if line.startswith("|")]
+    # the report's tables, each after the first with the paragraph that explains it
+    tables: list[list[str]] = []
+    for i, line in enumerate(text):
+        if line.startswith("|") and not (i and text[i - 1].startswith("|")):
+            caption = [text[i - 2]] if tables and i >= 2 and text[i - 2] and not text[i - 2].startswith("|") else []
+            tables.append([*caption, *([""] if caption else [])])
+        if line.startswith("|"):
+            tables[-1].append(line)
     trials = study.get_trials(deepcopy=False)
     picked = []
     for e in spec.entries:
@@ -319,22 +326,22 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
         "Full report and figures: [{link}]({link})."
     )
     whole = next((line for line in status(name, url).splitlines() if line.startswith("the whole study")), "")
-    changed = []
+    changed, found = [], False
     for page in pages:
         link = Path(os.path.relpath(out / "report.md", page.parent)).as_posix()
         blocks = {
-            f"study-{name}": intro.format(link=link) + "\n\n" + "\n".join(table),
+            f"study-{name}": intro.format(link=link) + "\n\n" + "\n\n".join("\n".join(t) for t in tables),
             f"study-time-{name}": whole or "(no trial has completed yet)",
         }
         text = page.read_text()
         new = text
         for block, body in blocks.items():
             if f"<!-- results:{block} -->" in new:
-                new = replace_block(new, block, body)
+                new, found = replace_block(new, block, body), True
         if new != text:
             page.write_text(new)
             changed.append(page)
-    if not changed:
+    if not found:
         raise ValueError(f"no page has a <!-- results:study-{name} --> block: add one where the study's table belongs")
     return changed
 

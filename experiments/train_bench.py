@@ -131,11 +131,19 @@ def run(seeds: list[int], check_freq: int = 2000, max_steps: dict[str, int] | No
     return out
 
 
-def report(results: list[RaceResult]) -> str:
+def _interval(v: list[float], scale: float, digits: int, unit: str) -> str:
+    mean, lo, hi = v[:3]
+    return f"{scale * mean:+.{digits}f}{unit} [{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]"
+
+
+def report(results: list[RaceResult], command: str | None = None) -> str:
+    """Markdown: per run, the training wall time to its first winning check; then every check.  ``command``: the
+    command that ran it, named at the top."""
     lines = [
         "## 6. Training: wall time to the first validation check that beats the paper's controller",
         "",
-        "Both paired intervals (RMS acceleration error and apparent static friction against PI + fuzzy) below zero"
+        (f"Written by `{command}`. " if command else "")
+        + "Both paired intervals (RMS acceleration error and apparent static friction against PI + fuzzy) below zero"
         " and no jolt, on the validation suite; scoring off the clock.  A run that never beats it counts at its whole"
         " length, marked `no`.",
         "",
@@ -147,6 +155,20 @@ def report(results: list[RaceResult]) -> str:
             f"| {CONFIGS[r.config]['label']} | {r.seed} | {'yes' if r.beaten else 'no'} | {r.train_s:.0f} | {r.steps} | "
             f"{r.load[0]:.2f} / {r.load[1]:.2f} |"
         )
+    lines += [
+        "",
+        "Every check:",
+        "",
+        "| configuration | seed | env steps | training wall time (s) | RMS acc. error vs paper | static friction vs "
+        "paper (N) | jolts | beats |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        for c in r.checks:
+            lines.append(
+                f"| {r.config} | {r.seed} | {c['steps']} | {c['train_s']:.0f} | {_interval(c['acc_vs_paper'], 100, 1, '%')} | "
+                f"{_interval(c['friction_vs_paper'], 1, 4, '')} | {c['jolts']} | {'yes' if c['beats_paper'] else 'no'} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -259,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = run(args.seeds, args.check_freq, {"shipped": args.max_steps_shipped})
     args.out.mkdir(parents=True, exist_ok=True)
-    text = report(results)
+    command = " ".join(["python -m experiments.train_bench", *(argv if argv is not None else sys.argv[1:])])
+    text = report(results, command)
     (args.out / "train_bench.md").write_text(text)
     (args.out / "train_bench.json").write_text(json.dumps([r.__dict__ for r in results], indent=2, default=float))
     print(text)
