@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.study:
         pages = [args.readme, *sorted(args.docs.glob("*.md"))]
         changed = study_blocks(name, args.study_storage, args.docs / "studies" / name, pages)
-        print(f"study {name}: wrote {args.docs / 'studies' / name}/ and the blocks of {', '.join(map(str, changed))}")
+        print(f"study {name}: wrote {args.docs / 'studies' / name}/; blocks changed in: {', '.join(map(str, changed)) or 'none'}")
     print(f"wrote {args.docs / 'results.md'}, {images}/ and the generated blocks of {args.readme}")
     return 0
 
