@@ -50,11 +50,15 @@ def test_links_between_pages_resolve(page: str) -> None:
         assert (DOCS / target).is_file(), f"{page} links to {target}, which does not exist"
 
 
-@pytest.mark.parametrize("page", PAGES)
+#: a confidence level is a choice, not a measurement
+CONFIDENCE = re.compile(r"\s(stratified|bootstrap|interval|confidence)")
+
+
+@pytest.mark.parametrize("page", [*PAGES, "training.md", "safety.md", "studies.md"])
 def test_no_measured_figure_is_typed(page: str) -> None:
     """Generated blocks (``<!-- results:NAME -->`` ... written by ``python -m experiments.docs``) excepted."""
     text = re.sub(r"<!-- results:([\w-]+) -->.*?<!-- /results:\1 -->", "", (DOCS / page).read_text(), flags=re.S)
-    hits = [m.group(0) for m in MEASURED.finditer(text)]
+    hits = [m.group(0) for m in MEASURED.finditer(text) if not (m.group(0) == "95%" and CONFIDENCE.match(text, m.end()))]
     assert not hits, f"{page} types measured figures {hits}: say which command writes them instead"
 
 
