@@ -173,15 +173,25 @@ def test_train_cli_rejects_bad_arguments(capsys: pytest.CaptureFixture[str]) -> 
 
 
 def test_compare_quick_runs(tmp_path: Path) -> None:
+    """The main job end to end on the quick suite (two agents: every shipped one is in its default list, below)."""
     from experiments import compare
 
-    assert compare.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert compare.main(["--quick", "--out", str(tmp_path), "--no-progress", "--agents", "sac_recommended", "tqc_residual"]) == 0
     text = (tmp_path / "summary.md").read_text()
-    for name in ("passive", "PI + fuzzy (paper)", "oracle", *agents.PRETRAINED):
+    for name in ("passive", "PI + fuzzy (paper)", "oracle", "sac_recommended", "tqc_residual"):
         assert name in text
     assert "| jolts |" in text and "Stillness at rest" in text and "(n=" in text
     assert (tmp_path / "results.csv").exists() and (tmp_path / "bars.png").exists()
     shutil.rmtree(tmp_path)
+
+
+def test_compare_evaluates_every_shipped_agent_by_default() -> None:
+    from experiments import compare
+
+    names = [e.name for e in compare.controllers()]
+    assert set(agents.PRETRAINED) <= set(names) and len(agents.PRETRAINED) >= 5
+    assert names[:5] == ["passive", "PI", "PI + fuzzy (paper)", compare.KICK, compare.DAMPED]
+    assert names[-2:] == ["oracle", compare.DAMPED_ORACLE]
 
 
 def test_compare_suite_seed_draws_a_fresh_suite_of_the_same_design() -> None:
