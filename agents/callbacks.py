@@ -42,25 +42,37 @@ class WallClock(BaseCallback):
 
 
 class TimeLimit(BaseCallback):
-    """Stop training once ``seconds`` of wall time have passed since it started: a budget that holds on a slower or
-    busier machine.  ``stopped_at`` is the env step it stopped at (None: the run ended on its step budget)."""
+    """Stop training once ``seconds`` of wall time have passed since ``start`` (a ``time.perf_counter()`` reading;
+    default: when training starts): a budget that holds on a slower or busier machine.  ``stopped_at`` is the env
+    step it stopped at (None: the run ended on its step budget).
 
-    def __init__(self, seconds: float) -> None:
+    With ``evaluation`` (an ``EvalCallback`` placed after this one in the same ``CallbackList``), the model it stops
+    with is evaluated too, unless the last evaluation is less than half an evaluation period old: the cut never
+    throws away the steps since the last evaluation unseen."""
+
+    def __init__(self, seconds: float, evaluation: EvalCallback | None = None, start: float | None = None) -> None:
         super().__init__(verbose=0)
         if not seconds > 0:
             raise ValueError(f"TimeLimit needs a positive number of seconds, got {seconds!r}")
         self.seconds = float(seconds)
-        self.start: float | None = None
+        self.evaluation = evaluation
+        self.start: float | None = start
         self.stopped_at: int | None = None
 
     def _init_callback(self) -> None:
-        self.start = time.perf_counter()
+        if self.start is None:
+            self.start = time.perf_counter()
 
     def _on_step(self) -> bool:
         assert self.start is not None
         if time.perf_counter() - self.start < self.seconds:
             return True
         self.stopped_at = int(self.num_timesteps)
+        ev = self.evaluation
+        if ev is not None and ev.eval_freq > 0:
+            last = ev.n_calls - ev.n_calls % ev.eval_freq  # the calls at the last periodic evaluation
+            if 2 * (ev.n_calls + 1 - last) >= ev.eval_freq:
+                ev.eval_freq = ev.n_calls + 1  # its next call, in this step, evaluates (n_calls % eval_freq == 0)
         return False
 
 

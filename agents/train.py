@@ -64,8 +64,9 @@ class Args:
     timesteps: int | None = None
     """total environment steps (default: n_timesteps of the hyperparameter file)"""
     time_limit: float | None = None
-    """stop learning after this many seconds of wall time, keeping the best evaluation so far (default: time_limit
-    of the hyperparameter file, none if it has none); 0: no limit"""
+    """stop learning once the run (imports, envs and learning) has taken this many seconds of wall time, evaluate
+    the model it stops with and keep the best evaluation (default: time_limit of the hyperparameter file, none if
+    it has none); 0: no limit"""
     env: str = RESIDUAL_ENV_ID
     """env id: the residual env, or gc_env/GravityCompensation-v0 to train from scratch"""
     env_kwargs: dict[str, Any] | None = None
@@ -327,9 +328,6 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
     (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     callbacks = list(callbacks or [])
-    limit = TimeLimit(time_limit) if time_limit > 0 else None
-    if limit is not None:
-        callbacks.append(limit)
     eval_env = eval_callback = None
     wall_clock = WallClock()
     if args.eval_freq > 0:
@@ -363,6 +361,10 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         else:
             eval_callback = EvalCallback(eval_env, **evaluation)
         callbacks.append(eval_callback)
+    # the wall-time cap goes before the evaluation, which then scores the model it stops with
+    limit = TimeLimit(time_limit, eval_callback, start=started) if time_limit > 0 else None
+    if limit is not None:
+        callbacks.insert(len(callbacks) - (eval_callback is not None), limit)
     if args.checkpoint_freq > 0:
         callbacks.append(
             CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
@@ -385,7 +387,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         "seed": args.seed,
         "timesteps": timesteps,
         "timesteps_done": int(model.num_timesteps),
-        # the wall-time cap on learning (s; 0: none) and the step it stopped at (None: it finished its steps)
+        # the wall-time cap on the run (s from its start; 0: none) and the step it stopped at (None: all its steps)
         "time_limit_s": time_limit,
         "stopped_by_time_limit_at": None if limit is None else limit.stopped_at,
         "wall_time_s": round(wall, 1),
@@ -485,8 +487,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the YAML)")
     parser.add_argument(
         "--time-limit", type=float, default=None, metavar="SECONDS",
-        help="stop learning after this much wall time, keeping the best evaluation so far; 0: no limit (default: "
-        "time_limit of the YAML, 105 s for the recommended configuration, none if it has none)",
+        help="stop learning once the run has taken this much wall time (imports and envs included), evaluate the model "
+        "it stops with and keep the best evaluation; 0: no limit (default: time_limit of the YAML, 110 s for the "
+        "recommended configuration, none if it has none)",
     )  # fmt: skip
     parser.add_argument("--env", default=d.env, choices=(RESIDUAL_ENV_ID, BASE_ENV_ID), help="env id (default: %(default)s)")
     parser.add_argument(

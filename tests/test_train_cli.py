@@ -296,3 +296,20 @@ def test_time_limit_stops_learning_and_the_metadata_says_where(tmp_path: Path) -
     meta = json.loads(next((tmp_path / "free").glob("*/meta.json")).read_text())
     assert code == 0 and meta["time_limit_s"] == 0.0 and meta["stopped_by_time_limit_at"] is None
     assert meta["timesteps_done"] == 64
+
+
+@pytest.mark.parametrize(("calls", "forced"), [(1500, True), (999, True), (500, False), (3998, True)])
+def test_time_limit_evaluates_the_model_it_stops_with_unless_just_evaluated(calls: int, forced: bool) -> None:
+    """At the cut, the evaluation (after the cap in the callback list) scores the model in the same step, unless its
+    last periodic evaluation is under half a period old."""
+    import time
+    from types import SimpleNamespace
+
+    from agents.callbacks import TimeLimit
+
+    ev = SimpleNamespace(eval_freq=2000, n_calls=calls)
+    limit = TimeLimit(1.0, ev, start=time.perf_counter() - 5.0)
+    limit.init_callback(SimpleNamespace(num_timesteps=4 * calls, get_env=lambda: None))
+    assert limit.on_step() is False and limit.stopped_at == 4 * calls
+    assert ev.eval_freq == (calls + 1 if forced else 2000)
+    assert ((ev.n_calls + 1) % ev.eval_freq == 0) == forced  # the next call evaluates

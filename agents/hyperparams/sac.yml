@@ -9,9 +9,10 @@ gc_env/ResidualGravityCompensation-v0:
   # near-zero policy (also during warm-up) instead of uniform random torques, which ring the cable and fill the
   # buffer with useless chatter.
   n_timesteps: 40000
-  # and at most 105 s of learning (wall time; the steps take 80-100 s here alone): on a slower or busier machine the
-  # run stops there, keeping its best evaluation so far (agents.callbacks.TimeLimit)
-  time_limit: 105
+  # and a run of at most 110 s (wall time from its start, imports and envs included; the steps take 80-100 s here
+  # alone): on a slower or busier machine learning stops there, the model it stops with is evaluated, and the best
+  # evaluation is kept (agents.callbacks.TimeLimit)
+  time_limit: 110
   n_envs: 4
   terminal_penalty_cap: 50
   policy: 'MlpPolicy'
