@@ -51,6 +51,8 @@ __all__ = ["Args", "check_args", "main", "train"]
 
 ROOT = Path(__file__).resolve().parent.parent
 KEEP = ("best", "best-acc", "final")
+#: hyperparameter-file keys that configure the run, not the model
+RUN_KEYS = ("n_timesteps", "n_envs", "terminal_penalty_cap", "time_limit")
 
 
 @dataclass
@@ -157,7 +159,7 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
     from .libs import SBX_UNSUPPORTED, model_class
 
     hp = dict(hyper)
-    for key in ("n_timesteps", "n_envs", "terminal_penalty_cap", "time_limit"):  # the run's, not the model's
+    for key in RUN_KEYS:
         hp.pop(key, None)
     if lib == "sbx":
         for key in SBX_UNSUPPORTED:
@@ -286,7 +288,7 @@ def _hyperparam_keys(lib: str, algo: str) -> set[str]:
 
     cls = model_class(lib, algo)
     own = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "seed", "verbose", "tensorboard_log"}
-    return own | {"n_timesteps", "n_envs", "policy", "noise_type", "noise_std", "terminal_penalty_cap", "time_limit"}
+    return own | set(RUN_KEYS) | {"policy", "noise_type", "noise_std"}
 
 
 def train(args: Args, callbacks: list[Any] | None = None) -> Path:
@@ -360,11 +362,9 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             )
         else:
             eval_callback = EvalCallback(eval_env, **evaluation)
-        callbacks.append(eval_callback)
     # the wall-time cap goes before the evaluation, which then scores the model it stops with
     limit = TimeLimit(time_limit, eval_callback, start=started) if time_limit > 0 else None
-    if limit is not None:
-        callbacks.insert(len(callbacks) - (eval_callback is not None), limit)
+    callbacks += [c for c in (limit, eval_callback) if c is not None]
     if args.checkpoint_freq > 0:
         callbacks.append(
             CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
