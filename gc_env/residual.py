@@ -85,7 +85,9 @@ def check_history(history: int) -> None:
 RESIDUAL_OBS_NAMES = residual_obs_names(HISTORY)
 
 
-def check_residual_args(base: str, residual_torque: float, residual_time_constant: float, smoothness: float) -> None:
+def check_residual_args(
+    base: str, residual_torque: float, residual_time_constant: float, smoothness: float, history: int = HISTORY
+) -> None:
     """The residual envs' own arguments, with errors that name the argument, its value and the allowed range."""
     if base not in BASE_CONTROLLERS:
         if base in BASES:
@@ -98,6 +100,7 @@ def check_residual_args(base: str, residual_torque: float, residual_time_constan
         raise ValueError(f"smoothness={smoothness!r} must be a non-negative number")
     if not (isinstance(residual_time_constant, (int, float)) and 0 <= residual_time_constant <= 1.0):
         raise ValueError(f"residual_time_constant={residual_time_constant!r} must be a number in [0, 1] s")
+    check_history(history)
 
 
 _ONE = np.ones(1, dtype=bool)
@@ -121,8 +124,7 @@ class ResidualCore:
         smoothness: float,
         history: int = HISTORY,
     ) -> None:
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness)
-        check_history(history)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history)
         self.params = p = env.params
         if residual_torque > p.max_torque:
             raise ValueError(
@@ -375,8 +377,7 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
-        check_history(history)
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history)
         self.inner = GravityCompensationEnv(
             params=params,
             scenario=scenario,
@@ -463,8 +464,7 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         history: int = HISTORY,
         render_mode: str | None = None,
     ) -> None:
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness)
-        check_history(history)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history)
         self.inner = GravityCompensationVectorEnv(
             num_envs,
             params=params,
