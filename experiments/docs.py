@@ -110,10 +110,10 @@ def step_levels(
     return [*out, (OPTIMUM, "bound: knows the rig and the step (frictionless rig, `experiments.bound`)", suites.mean_ci(optimum))]
 
 
-def step_hierarchy(rows: list[dict[str, Any]], bound_rows: list[dict[str, Any]], names: list[str]) -> str:
+def step_hierarchy(levels: list[tuple[str, str, suites.Stat]]) -> str:
     """Markdown of :func:`step_levels`."""
     lines = ["| controller | what it is | RMS acc. error reduction vs passive, step tests |", "|---|---|---|"]
-    lines += [f"| {n} | {k} | {st.format(100, 1, '%')} |" for n, k, st in step_levels(rows, bound_rows, names)]
+    lines += [f"| {n} | {k} | {st.format(100, 1, '%')} |" for n, k, st in levels]
     return "\n".join(lines)
 
 
@@ -257,10 +257,11 @@ def main(argv: list[str] | None = None) -> int:
             "# Controller comparison on the test suite", "# Results: the controller comparison on the test suite", 1
         ),
     ]
+    names = story_names(test_rows)  # loads every shipped agent's metadata: once
     bound_csv = (args.bound or args.results.parent / "bound") / "bound.csv"
     if bound_csv.is_file():
         with open(bound_csv, newline="") as fh:
-            bound_rows = list(csv.DictReader(fh))
+            levels = step_levels(test_rows, list(csv.DictReader(fh)), names)
         parts += [
             "",
             "## The hierarchy on the step tests, up to each rig's best command sequence",
@@ -270,18 +271,18 @@ def main(argv: list[str] | None = None) -> int:
             "command sequence after the step (`python -m experiments.bound`: least squares on the commands, on the "
             "rig without friction) is what no controller, with any sensors, beats.",
             "",
-            step_hierarchy(test_rows, bound_rows, story_names(test_rows)),
+            step_hierarchy(levels),
             "",
             "![the step tests' hierarchy](images/results/step_hierarchy.png)",
         ]
-        plot_step_levels(step_levels(test_rows, bound_rows, story_names(test_rows)), images / "step_hierarchy.png")
+        plot_step_levels(levels, images / "step_hierarchy.png")
     else:
         print(f"no {bound_csv}: results.md leaves out the step tests' bound (python -m experiments.bound writes it)")
     val = args.results / "validation" / "results.csv"
     if val.is_file():
         parts += ["", "## The validation suite (where every choice was made)", "", headline_table(read_rows(val))]
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
-    readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, story_names(test_rows)))
+    readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, names))
     args.readme.write_text(readme)
     for name in args.study:
         pages = [args.readme, *sorted(args.docs.glob("*.md"))]
@@ -304,15 +305,10 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
     spec = spec_of(study)
     suite = spec.report_suite or spec.suite
     report(name, open_storage(url), out, suite=suite)
-    text = (out / "report.md").read_text().splitlines()
-    # the report's tables, each after the first with the paragraph that explains it
-    tables: list[list[str]] = []
-    for i, line in enumerate(text):
-        if line.startswith("|") and not (i and text[i - 1].startswith("|")):
-            caption = [text[i - 2]] if tables and i >= 2 and text[i - 2] and not text[i - 2].startswith("|") else []
-            tables.append([*caption, *([""] if caption else [])])
-        if line.startswith("|"):
-            tables[-1].append(line)
+    # the report's tables, each after the first with the paragraph before it (what it shows)
+    paragraphs = (out / "report.md").read_text().strip().split("\n\n")
+    at = [i for i, p in enumerate(paragraphs) if p.startswith("|")]
+    tables = [paragraphs[i] if k == 0 else f"{paragraphs[i - 1]}\n\n{paragraphs[i]}" for k, i in enumerate(at)]
     trials = study.get_trials(deepcopy=False)
     picked = []
     for e in spec.entries:
@@ -330,7 +326,7 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
     for page in pages:
         link = Path(os.path.relpath(out / "report.md", page.parent)).as_posix()
         blocks = {
-            f"study-{name}": intro.format(link=link) + "\n\n" + "\n\n".join("\n".join(t) for t in tables),
+            f"study-{name}": intro.format(link=link) + "\n\n" + "\n\n".join(tables),
             f"study-time-{name}": whole or "(no trial has completed yet)",
         }
         text = page.read_text()

@@ -75,13 +75,13 @@ def test_step_hierarchy_puts_each_rigs_optimum_after_the_controllers(tmp_path: P
     rows = _step_rows("PI + fuzzy (paper)", "classical", [0.7] * 6) + _step_rows("oracle", "oracle (bound)", [0.8] * 6)
     rows += [dict(rows[0], group="ramp", case="ramp", acc_reduction=0.0)]  # not a step: left out
     bound = [{"case": f"step {k}", "plant": "nominal", "bound": 0.05, "passive": 1.0} for k in range(6)]
-    table = docs.step_hierarchy(rows, bound, ["PI + fuzzy (paper)", "oracle"])
+    table = docs.step_hierarchy(docs.step_levels(rows, bound, ["PI + fuzzy (paper)", "oracle"]))
     lines = table.splitlines()
     assert lines[2].startswith("| PI + fuzzy (paper) | classical | 70.0% [70.0, 70.0] (n=6)")
     assert lines[3].startswith("| oracle | oracle (bound) | 80.0%")
     assert lines[4].startswith("| each rig's best command sequence") and "95.0% [95.0, 95.0] (n=6)" in lines[4]
     with pytest.raises(ValueError, match="covers 5 of the comparison's 6 step cases"):
-        docs.step_hierarchy(rows, bound[:5], ["oracle"])
+        docs.step_levels(rows, bound[:5], ["oracle"])
     levels = docs.step_levels(rows, bound, ["PI + fuzzy (paper)", "oracle"])
     assert [n for n, _, _ in levels] == ["PI + fuzzy (paper)", "oracle", docs.OPTIMUM]
     assert docs.plot_step_levels(levels, tmp_path / "h.png").stat().st_size > 1000
