@@ -7,9 +7,13 @@ from gc_env.cli import (
     USAGE_ERROR,
     UsageError,
     existing_file,
+    invocation,
     one_line,
     run_cli,
     usable_cores,
 )
 
-__all__ = ["HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "one_line", "run_cli", "usable_cores"]
+__all__ = [
+    "HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "invocation", "one_line", "run_cli",
+    "usable_cores",
+]  # fmt: skip

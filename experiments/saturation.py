@@ -25,7 +25,7 @@ from gc_env.suites import ACC_GROUPS
 
 from . import compare as cmp
 from . import evaluation as ev
-from .cli import run_cli
+from .cli import invocation, run_cli
 
 __all__ = ["saturation_rows", "threshold_error"]
 
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 0.0 < args.level < 1.0:
         parser.error(f"--level {args.level} must be in (0, 1)")
     rows = saturation_rows(args.agents, args.level, args.quick, args.agents_dir)
-    command = " ".join(["python -m experiments.saturation", *(argv if argv is not None else sys.argv[1:])])
+    command = invocation("python -m experiments.saturation", argv)
     lines = [
         f"Written by `{command}`: the share of the squared acceleration error on samples where the reward is at or "
         f"below -{args.level:g} (the test suite, {'quick' if args.quick else 'all'} cases that score acceleration; "

@@ -281,7 +281,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = run(args.seeds, args.check_freq, {"shipped": args.max_steps_shipped})
     args.out.mkdir(parents=True, exist_ok=True)
-    command = " ".join(["python -m experiments.train_bench", *(argv if argv is not None else sys.argv[1:])])
+    from experiments.cli import invocation
+
+    command = invocation("python -m experiments.train_bench", argv)
     text = report(results, command)
     (args.out / "train_bench.md").write_text(text)
     (args.out / "train_bench.json").write_text(json.dumps([r.__dict__ for r in results], indent=2, default=float))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import zipfile
 from collections.abc import Callable, Iterator, Sequence
@@ -31,7 +32,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, NoReturn
 
-__all__ = ["HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "one_line", "run_cli", "usable_cores"]
+__all__ = [
+    "HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "invocation", "one_line", "run_cli",
+    "usable_cores",
+]  # fmt: skip
 
 #: exit code of a handled error (argparse's own code for a usage error)
 USAGE_ERROR = 2
@@ -50,6 +54,12 @@ HANDLED_ERRORS: tuple[type[BaseException], ...] = (UsageError, ValueError, OSErr
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity; all of them where the OS does not say)."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def invocation(prog: str, argv: Sequence[str] | None = None) -> str:
+    """The command line that ran ``prog`` with ``argv`` (default: this process's arguments), quoted for a shell: what
+    a script writes beside its results so they can be made again."""
+    return " ".join([prog, *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
 
 
 def one_line(exc: BaseException) -> str:
