@@ -17,6 +17,7 @@ __all__ = [
     "DEFAULT_TRAINING",
     "EVAL_SEED",
     "HYPERPARAMS_DIR",
+    "KEEP",
     "RESIDUAL_ENV_ID",
     "REST_SEED",
     "TEST_SEED",
@@ -56,6 +57,10 @@ DEFAULT_ENV_KWARGS: dict[str, Any] = {
 #: ``--save-as`` keeps: ``best-acc``, the evaluation that moves the fewest resting payloads the base holds, then has
 #: the lowest RMS acceleration error over the base's on the same episodes (``agents.callbacks.AccuracyEval``; its
 #: own seeds, EVAL_SEED + k and REST_SEED + k, never a suite's)
+#: which model of a run ``agents.train --keep`` writes: the best evaluation's return, the best-acc evaluation (below)
+#: or the final model
+KEEP = ("best", "best-acc", "final")
+
 DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 8000, "eval_episodes": 5, "stop_after": 0, "keep": "best-acc"}
 
 

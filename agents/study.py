@@ -281,6 +281,8 @@ def train_job(job: TrialJob) -> TrainedAgent:
         # one budget for every entry: no early stop, the final model (an entry with only a name keeps the
         # recommended configuration's own choices)
         kwargs.update(stop_after=0, keep="final")
+    if job.spec.keep is not None and "keep" in available:  # the spec's one selection rule for every entry
+        kwargs["keep"] = job.spec.keep
     if "time_limit" in available:  # no wall-time cap: every trial its steps, on a busy machine as on an idle one
         kwargs["time_limit"] = 0.0
     if entry.lib is not None:

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from agents.config import ALGOS, BASE_ENV_ID, RESIDUAL_ENV_ID, load_hyperparams
+from agents.config import ALGOS, BASE_ENV_ID, KEEP, RESIDUAL_ENV_ID, load_hyperparams
 
 __all__ = ["SUITES", "Entry", "Search", "StudySpec", "load_spec", "parse_spec"]
 
@@ -71,6 +71,10 @@ class StudySpec:
     report_suite: str | None = None
     """a second suite every trial is also scored on, for reporting only (``"test"``: the spec's ``suite`` chooses,
     this one reports; ``agents.study report --suite test``)"""
+    keep: str | None = None
+    """which model of each trial is its agent, for every entry alike (``agents.train --keep``: ``best-acc``,
+    ``best`` or ``final``); None: the final model for an entry that names its ``algo``, the recommended
+    configuration's own choice (``best-acc``) for an entry with only a name"""
 
     def slots(self) -> list[tuple[str, str, int]]:
         """``(slot, entry, seed)`` of every planned trial, seed-major (early results cover every entry)."""
@@ -101,11 +105,12 @@ class StudySpec:
             "eval_freq": self.eval_freq,
             "eval_episodes": self.eval_episodes,
             "report_suite": self.report_suite,
+            "keep": self.keep,
             "entries": entries,
         }
 
 
-_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite"}
+_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite", "keep"}
 _ENTRY_KEYS = {"name", "algo", "lib", "env", "env_kwargs", "hyperparams", "search"}
 
 
@@ -201,6 +206,9 @@ def parse_spec(data: Any) -> StudySpec:
     report_suite = data.get("report_suite")
     if report_suite is not None and (report_suite not in SUITES or report_suite == suite):
         raise ValueError(f"report_suite {report_suite!r} must be one of {list(SUITES)} other than suite {suite!r}")
+    keep = data.get("keep")
+    if keep is not None and keep not in KEEP:
+        raise ValueError(f"keep {keep!r} is not one of {list(KEEP)}")
     timesteps = data.get("timesteps")
     if timesteps is not None:
         if isinstance(timesteps, float) and timesteps.is_integer():  # YAML's 3e4 is a float
@@ -214,6 +222,7 @@ def parse_spec(data: Any) -> StudySpec:
         eval_freq=_int(data.get("eval_freq", 5000), "eval_freq", 1),
         eval_episodes=_int(data.get("eval_episodes", 5), "eval_episodes", 1),
         report_suite=report_suite,
+        keep=keep,
     )
 
 

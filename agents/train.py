@@ -36,6 +36,7 @@ from agents.config import (
     DEFAULT_TRAINING,
     EVAL_SEED,
     HYPERPARAMS_DIR,
+    KEEP,
     RESIDUAL_ENV_ID,
     REST_SEED,
     default_env_kwargs,
@@ -50,7 +51,6 @@ from gc_env.suites import REST_STEPS
 __all__ = ["Args", "check_args", "main", "train"]
 
 ROOT = Path(__file__).resolve().parent.parent
-KEEP = ("best", "best-acc", "final")
 #: hyperparameter-file keys that configure the run, not the model
 RUN_KEYS = ("n_timesteps", "n_envs", "terminal_penalty_cap", "time_limit")
 
