@@ -20,6 +20,7 @@ import uuid
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -147,6 +148,31 @@ def test_shipped_study_compares_five_algorithms_on_one_env_and_budget() -> None:
     assert parse_spec(spec.to_dict()) == spec
     load_spec(ROOT / "agents" / "studies" / "smoke.yml")
 
+
+
+@pytest.mark.parametrize("keep", [None, "best-acc", "final"])
+def test_the_specs_keep_picks_every_entrys_model(keep: str | None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``keep`` applies to every entry alike; without it an entry naming its algo keeps its final model and an
+    entry with only a name the recommended configuration's own choice (Args.keep None: best-acc)."""
+    import agents.train
+    from agents.study import TrialJob, train_job
+
+    seen: dict[str, Any] = {}
+
+    def fake_train(args: Any) -> str:
+        seen[args.algo if args.save_as.startswith("named") else "recommended"] = args.keep
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    data = {"seeds": [0], "entries": [{"name": "named", "algo": "td3"}, {"name": "plain"}]}
+    spec = parse_spec({**data, "keep": keep} if keep else data)
+    assert spec.keep == keep and parse_spec(spec.to_dict()) == spec
+    for entry in spec.entries:
+        with pytest.raises(RuntimeError, match="stop here"):
+            train_job(TrialJob("s", f"{entry.name}/s0", entry, 0, spec, dict(entry.hyperparams), tmp_path))
+    assert seen == ({"td3": "final", "recommended": None} if keep is None else {"td3": keep, "recommended": keep})
+    with pytest.raises(ValueError, match="keep 'last'"):
+        parse_spec({**data, "keep": "last"})
 
 def test_create_queues_one_trial_per_entry_and_seed_plus_the_search_trials(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"
