@@ -676,13 +676,18 @@ PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", 
 
 def pick(trials: list[Any], entry: str) -> Any | None:
     """The trial of ``entry`` the spec's (choosing) suite picks: among its complete runs, those that beat the paper's
-    controller with no jolt first, then the highest mean RMS acceleration error reduction (the objective)."""
+    controller with no jolt first, then those with no jolt, then the highest mean RMS acceleration error reduction
+    (the objective)."""
     from agents.study_report import final_by_slot
 
     done = [t for t in final_by_slot(trials).values() if t.user_attrs.get("entry") == entry and t.state.name == "COMPLETE"]
     if not done:
         return None
-    return max(done, key=lambda t: (t.user_attrs.get("beats_paper", 0.0) > 0 and not t.user_attrs.get("jolts"), t.value))
+    def rank(t: Any) -> tuple[bool, bool, float]:
+        still = not t.user_attrs.get("jolts")
+        return (t.user_attrs.get("beats_paper", 0.0) > 0 and still, still, t.value)
+
+    return max(done, key=rank)
 
 
 def ship(
@@ -720,7 +725,8 @@ def ship(
             "trial": trial.number,
             "seed": trial.user_attrs["seed"],
             "picked": f"on the {spec.suite} suite: of the entry's {len(spec.seeds)} seeds, one that beats the paper's "
-            "controller with no jolt if any, then the highest mean RMS acceleration error reduction",
+            "controller with no jolt if any, else one with no jolt if any, then the highest mean RMS acceleration "
+            "error reduction",
             "scores": {k: trial.user_attrs[k] for k in PICKED_SCORES if k in trial.user_attrs},
         }
         save_pretrained(source, shipped, meta, directory, force=force)

@@ -464,6 +464,27 @@ def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) 
     assert pick(_trials(name, url), "nobody") is None
 
 
+
+def test_pick_prefers_a_win_with_no_jolt_then_no_jolt_then_the_objective() -> None:
+    """Of an entry's runs the choosing suite picks one that beats the paper with no jolt; where none does, one that
+    jolts no payload before one that scores higher but jolts."""
+    import optuna
+
+    from agents.study import pick
+
+    def run(seed: int, value: float, beats: float, jolts: float) -> optuna.trial.FrozenTrial:
+        attrs = {"slot": f"a/s{seed}", "entry": "a", "seed": seed, "beats_paper": beats, "jolts": jolts}
+        return optuna.trial.create_trial(value=value, user_attrs=attrs)
+
+    def seed(trials: list) -> int:
+        for number, t in enumerate(trials):
+            t.number = number
+        return pick(trials, "a").user_attrs["seed"]
+
+    assert seed([run(0, 0.70, 0.0, 0.0), run(1, 0.60, 1.0, 0.0), run(2, 0.65, 1.0, 0.0)]) == 2
+    assert seed([run(0, 0.61, 0.0, 15.0), run(1, 0.60, 0.0, 0.0)]) == 1
+    assert seed([run(0, 0.61, 1.0, 2.0), run(1, 0.50, 0.0, 3.0)]) == 0
+
 def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"
     name = _new_study(url)
