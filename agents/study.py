@@ -683,6 +683,7 @@ def pick(trials: list[Any], entry: str) -> Any | None:
     done = [t for t in final_by_slot(trials).values() if t.user_attrs.get("entry") == entry and t.state.name == "COMPLETE"]
     if not done:
         return None
+
     def rank(t: Any) -> tuple[bool, bool, float]:
         still = not t.user_attrs.get("jolts")
         return (t.user_attrs.get("beats_paper", 0.0) > 0 and still, still, t.value)

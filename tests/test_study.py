@@ -149,7 +149,6 @@ def test_shipped_study_compares_five_algorithms_on_one_env_and_budget() -> None:
     load_spec(ROOT / "agents" / "studies" / "smoke.yml")
 
 
-
 @pytest.mark.parametrize("keep", [None, "best-acc", "final"])
 def test_the_specs_keep_picks_every_entrys_model(keep: str | None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``keep`` applies to every entry alike; without it an entry naming its algo keeps its final model and an
@@ -173,6 +172,7 @@ def test_the_specs_keep_picks_every_entrys_model(keep: str | None, tmp_path: Pat
     assert seen == ({"td3": "final", "recommended": None} if keep is None else {"td3": keep, "recommended": keep})
     with pytest.raises(ValueError, match="keep 'last'"):
         parse_spec({**data, "keep": "last"})
+
 
 def test_create_queues_one_trial_per_entry_and_seed_plus_the_search_trials(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"
@@ -464,7 +464,6 @@ def test_a_report_suite_is_scored_apart_and_reported_on_request(tmp_path: Path) 
     assert pick(_trials(name, url), "nobody") is None
 
 
-
 def test_pick_prefers_a_win_with_no_jolt_then_no_jolt_then_the_objective() -> None:
     """Of an entry's runs the choosing suite picks one that beats the paper with no jolt; where none does, one that
     jolts no payload before one that scores higher but jolts."""
@@ -484,6 +483,7 @@ def test_pick_prefers_a_win_with_no_jolt_then_no_jolt_then_the_objective() -> No
     assert seed([run(0, 0.70, 0.0, 0.0), run(1, 0.60, 1.0, 0.0), run(2, 0.65, 1.0, 0.0)]) == 2
     assert seed([run(0, 0.61, 0.0, 15.0), run(1, 0.60, 0.0, 0.0)]) == 1
     assert seed([run(0, 0.61, 1.0, 2.0), run(1, 0.50, 0.0, 3.0)]) == 0
+
 
 def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"
