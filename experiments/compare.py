@@ -341,24 +341,60 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
         writer.writerows(rows)
 
 
-def story(summary: dict[str, dict[str, Any]], entries: list[Entry]) -> list[str]:
+#: the columns of results.csv that hold numbers
+NUMERIC = {
+    "rms_acc_error", "peak_vel_error", "peak_pos_error", "rms_torque", "static_friction", "jolt", "jolt_speed",
+    "max_speed", "drift", "terminated", "breakaway_force", "first_motion_force", "acc_scored", "friction_scored",
+    "acc_reduction", "friction_reduction",
+}  # fmt: skip
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The scored rows a comparison wrote (``results.csv``), numbers as numbers."""
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"no {path}: run python -m experiments.compare{'' if 'test' in str(path) else ' --suite validation'} first"
+        )
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for k in NUMERIC & r.keys():
+            r[k] = float(r[k]) if r[k] not in ("", "nan") else math.nan
+        r["jolt"] = int(r.get("jolt", 0) or 0)
+        r["terminated"] = int(r.get("terminated", 0) or 0)
+    return rows
+
+
+def story(
+    summary: dict[str, dict[str, Any]], entries: list[Entry], ranking: dict[str, dict[str, Any]] | None = None
+) -> list[str]:
     """The few controllers a figure shows: passive, the paper's, the best other classical one, the best agent of
-    each algorithm (by mean acceleration error reduction), and the oracles (the rest is in the CSV)."""
+    each algorithm (by mean acceleration error reduction on ``ranking``, the validation suite's summary, where it has
+    the controller; else on ``summary``), and the oracles (the rest is in the CSV)."""
     kinds = {e.name: e.kind for e in entries}
-    return story_names(summary, kinds, {e.name: str(e.meta.get("algo", "agent")) for e in entries})
+    return story_names(summary, kinds, {e.name: str(e.meta.get("algo", "agent")) for e in entries}, ranking)
 
 
-def story_names(summary: dict[str, dict[str, Any]], kinds: dict[str, str], algos: dict[str, str]) -> list[str]:
+def story_names(
+    summary: dict[str, dict[str, Any]],
+    kinds: dict[str, str],
+    algos: dict[str, str],
+    ranking: dict[str, dict[str, Any]] | None = None,
+) -> list[str]:
     """:func:`story` from each controller's kind and algorithm (``kinds`` in table order)."""
+
+    def score(name: str) -> float:
+        return (ranking if ranking is not None and name in ranking else summary)[name]["acc_reduction"].mean
+
     best: dict[str, tuple[float, str]] = {}
     for name, kind in kinds.items():
         if "agent" in kind:
             algo = algos.get(name, "agent")
-            m = summary[name]["acc_reduction"].mean
+            m = score(name)
             if algo not in best or m > best[algo][0]:
                 best[algo] = (m, name)
     classical = [n for n, k in kinds.items() if k == "classical" and n not in (scoring.PASSIVE, scoring.PAPER)]
-    top = max(classical, key=lambda n: summary[n]["acc_reduction"].mean, default=None)
+    top = max(classical, key=score, default=None)
     names = [scoring.PASSIVE, scoring.PAPER] + ([top] if top else []) + [n for _, n in sorted(best.values(), reverse=True)]
     return names + [n for n, k in kinds.items() if k.startswith("oracle")]
 
@@ -454,6 +490,17 @@ SUITE_NOTE = {
     "validation": "the **validation** suite: every choice (configurations, seeds, checkpoints, thresholds) is made on it",
     "quick": "the **quick** smoke suite: a handful of cases, for a smoke run only",
 }
+
+
+def _story_ranking(suite: str, out: Path) -> tuple[dict[str, dict[str, Any]] | None, str]:
+    """What the figures' "best" is chosen on: the validation suite's results beside ``out`` when this run is not
+    on validation (and they exist), else this run's own; and the phrase that says so."""
+    val = out.parent / "validation" / "results.csv"
+    if suite != "validation" and val.is_file():
+        return summarise(read_rows(val)), f"best on the validation suite ({val})"
+    if suite == "validation":
+        return None, "best on this suite (validation)"
+    return None, f"best on this {suite} suite (no {val} to choose on: run --suite validation first)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -561,8 +608,12 @@ def main(argv: list[str] | None = None) -> int:
         "",
     ]
     if not args.no_plots:
-        figures = plot_traces(traces, out, story(overall, entries)) + [plot_bars(overall, out)]
-        text += ["## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures] + [""]
+        ranking, chosen = _story_ranking(suite, out)
+        figures = plot_traces(traces, out, story(overall, entries, ranking)) + [plot_bars(overall, out)]
+        text += ["## Figures", "", f"The step figures show passive, the paper's controller, the best other classical "
+                 f"controller, the best agent of each algorithm ({chosen}) and the oracles; every controller is in "
+                 "the tables and results.csv.", ""]  # fmt: skip
+        text += [f"![{p.stem}]({p.name})" for p in figures] + [""]
         text += [STUDY_CURVES, ""]
     text.append(f"wall time {time.perf_counter() - start:.1f} s")
     summary = "\n".join(text)

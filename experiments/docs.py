@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import os
 import re
 import shutil
@@ -26,38 +25,20 @@ from gc_env import suites
 
 __all__ = ["headline_table", "main", "read_rows", "replace_block"]
 
-NUMERIC = {
-    "rms_acc_error", "peak_vel_error", "peak_pos_error", "rms_torque", "static_friction", "jolt", "jolt_speed",
-    "max_speed", "drift", "terminated", "breakaway_force", "first_motion_force", "acc_scored", "friction_scored",
-    "acc_reduction", "friction_reduction",
-}  # fmt: skip
+read_rows = compare.read_rows  # the scored rows a comparison wrote (results.csv), numbers as numbers
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
-    """The scored rows a comparison wrote (``results.csv``), numbers as numbers."""
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"no {path}: run python -m experiments.compare{'' if 'test' in str(path) else ' --suite validation'} first"
-        )
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for r in rows:
-        for k in NUMERIC & r.keys():
-            r[k] = float(r[k]) if r[k] not in ("", "nan") else math.nan
-        r["jolt"] = int(r.get("jolt", 0) or 0)
-        r["terminated"] = int(r.get("terminated", 0) or 0)
-    return rows
-
-
-def story_names(rows: list[dict[str, Any]]) -> list[str]:
+def story_names(rows: list[dict[str, Any]], chosen_on: list[dict[str, Any]] | None = None) -> list[str]:
     """The controllers a short table shows, as compare's figures do (:func:`experiments.compare.story`): passive, the
-    paper's, the best other classical one, the best agent of each algorithm, the oracles."""
+    paper's, the best other classical one, the best agent of each algorithm, the oracles; "best" on the rows of
+    ``chosen_on`` (the validation suite's) where they score the controller, else on ``rows``."""
     from agents.pretrained import available, load_pretrained
 
     kinds = {r["controller"]: r["kind"] for r in rows}
     shipped = set(available())
     algos = {n: str(load_pretrained(n).meta.get("algo", "agent")) if n in shipped else n for n in kinds}
-    return [n for n in compare.story_names(compare.summarise(rows), kinds, algos) if n in kinds]
+    ranking = compare.summarise(chosen_on) if chosen_on else None
+    return [n for n in compare.story_names(compare.summarise(rows), kinds, algos, ranking) if n in kinds]
 
 
 def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -> str:
@@ -257,7 +238,9 @@ def main(argv: list[str] | None = None) -> int:
             "# Controller comparison on the test suite", "# Results: the controller comparison on the test suite", 1
         ),
     ]
-    names = story_names(test_rows)  # loads every shipped agent's metadata: once
+    val = args.results / "validation" / "results.csv"
+    val_rows = read_rows(val) if val.is_file() else None
+    names = story_names(test_rows, val_rows)  # chosen on validation; loads every shipped agent's metadata: once
     bound_csv = (args.bound or args.results.parent / "bound") / "bound.csv"
     if bound_csv.is_file():
         with open(bound_csv, newline="") as fh:
@@ -278,9 +261,8 @@ def main(argv: list[str] | None = None) -> int:
         plot_step_levels(levels, images / "step_hierarchy.png")
     else:
         print(f"no {bound_csv}: results.md leaves out the step tests' bound (python -m experiments.bound writes it)")
-    val = args.results / "validation" / "results.csv"
-    if val.is_file():
-        parts += ["", "## The validation suite (where every choice was made)", "", headline_table(read_rows(val))]
+    if val_rows is not None:
+        parts += ["", "## The validation suite (where every choice was made)", "", headline_table(val_rows)]
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
     readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, names))
     args.readme.write_text(readme)

@@ -106,3 +106,24 @@ def test_docs_fills_the_fault_and_install_blocks_without_a_comparison(tmp_path: 
     assert not (tmp_path / "README.md").exists()  # no comparison: the README is left alone
     with pytest.raises(FileNotFoundError, match=r"experiments\.faults"):
         docs.main([*argv, "--faults", str(tmp_path / "nowhere")])
+
+
+def test_the_story_chooses_each_algorithms_agent_on_the_ranking_suite() -> None:
+    """The short tables and figures show per algorithm the agent best on the validation suite's summary where it has
+    the controller, whatever the reported suite says; without it, the reported suite's own best."""
+    from types import SimpleNamespace
+
+    from experiments import compare
+
+    def summary(**means: float) -> dict:
+        return {n: {"acc_reduction": SimpleNamespace(mean=m)} for n, m in means.items()}
+
+    kinds = {"passive": "classical", "PI + fuzzy (paper)": "classical", "damped": "classical", "kick": "classical",
+             "a1": "residual agent", "a2": "residual agent", "b1": "residual agent", "oracle": "oracle (bound)"}  # fmt: skip
+    algos = {"a1": "sac", "a2": "sac", "b1": "td3"}
+    reported = summary(**{"passive": 0.0, "PI + fuzzy (paper)": 0.6, "damped": 0.7, "kick": 0.65, "a1": 0.8, "a2": 0.7,
+                          "b1": 0.5, "oracle": 0.9})  # fmt: skip
+    validation = summary(damped=0.6, kick=0.68, a1=0.6, a2=0.75)  # b1 unscored there: its reported score ranks it
+    assert compare.story_names(reported, kinds, algos) == ["passive", "PI + fuzzy (paper)", "damped", "a1", "b1", "oracle"]
+    chosen = compare.story_names(reported, kinds, algos, validation)
+    assert chosen == ["passive", "PI + fuzzy (paper)", "kick", "a2", "b1", "oracle"]
