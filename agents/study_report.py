@@ -318,7 +318,10 @@ def _group_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray]) -
             cols = columns(ref, key, which)
             v = float(aggregate_iqm(paper[key][:, cols])) if cols else float("nan")
             cells.append(f"{(1 - v if ratio else v) * (1 if ratio else 100):.{3 if ratio else 1}f}{'' if ratio else '%'}")
-        lines.append("| " + " | ".join(cells) + " | | | |")
+        for metric in ("peak_vel_error", "peak_pos_error"):  # deterministic: every trial scored the same paper
+            v = [1000 * m[f"paper_{metric}"] for es in scores.values() for m in es.metrics if f"paper_{metric}" in m]
+            cells.append(f"{np.median(v):.0f}" if v else "")
+        lines.append("| " + " | ".join(cells) + " | |")
     for es in scores.values():
         cells = [es.name, f"{es.complete}/{len(es.slots)}"]
         for _, key, which, ratio in GROUPS:

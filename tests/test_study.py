@@ -526,6 +526,10 @@ def test_smoke_study_trains_saves_scores_and_reports(tmp_path: Path) -> None:
     (trial,) = _trials("smoke", f"sqlite:///{tmp_path / 'runs' / 'studies.db'}")
     assert trial.state.name == "COMPLETE" and trial.user_attrs["entry"] == "sac" and trial.user_attrs["seed"] == 0
     assert "acc_reduction" in trial.user_attrs and trial.user_attrs["learning_curve"]["wall_time_s"]
+    assert 0 < trial.user_attrs["paper_peak_vel_error"] < 1 and 0 < trial.user_attrs["paper_peak_pos_error"] < 1
+    paper_row = next(line for line in (tmp_path / "report" / "report.md").read_text().splitlines()
+                     if line.startswith("| paper's controller | 1 (deterministic)"))  # fmt: skip
+    assert f"| {1000 * trial.user_attrs['paper_peak_vel_error']:.0f} |" in paper_row
     for f in ("results.csv", "report.md", "aggregates.png", "performance_profile.png", "learning_curves.png"):
         assert (tmp_path / "report" / f).is_file()
 
@@ -573,6 +577,10 @@ def test_the_group_table_splits_the_cases_by_group_and_shows_random_motion_as_er
     ]
     paper = {"acc_reduction": np.array([[0.7, 0.7, 0.5]]), "friction_reduction": np.array([[0.8]])}
     lines = _group_table({"x": es}, paper)
-    assert lines[2] == "| paper's controller | 1 (deterministic) | 70.0% | 0.500 | 80.0% | | | |"
+    assert lines[2] == "| paper's controller | 1 (deterministic) | 70.0% | 0.500 | 80.0% |  |  | |"  # no paper peaks stored
+    for m in es.metrics:  # trials scored since they were: the paper's largest peaks over the same cases
+        m.update(paper_peak_vel_error=0.12, paper_peak_pos_error=0.075)
+    lines = _group_table({"x": es}, paper)
+    assert lines[2] == "| paper's controller | 1 (deterministic) | 70.0% | 0.500 | 80.0% | 120 | 75 | |"
     expected = "| x | 2/2 | 80.0% [80.0, 80.0] | 0.400 [0.400, 0.400] | 90.0% [90.0, 90.0] | 200 (100-300) | 60 (50-70) | 1 |"
     assert lines[3] == expected
