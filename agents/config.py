@@ -52,15 +52,15 @@ DEFAULT_ENV_KWARGS: dict[str, Any] = {
     "scenario": {"random": {"weights": [0.3, 0.2, 0.5], "ramp_period": [0.4, 4.0]}},
 }
 
+#: which model of a run ``agents.train --keep`` writes: the best evaluation's return, the best-acc evaluation (below)
+#: or the final model
+KEEP = ("best", "best-acc", "final")
+
 #: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each), early stop
 #: after ``stop_after`` evaluations without a new best (0: never; the budget is fixed and short), and which model
 #: ``--save-as`` keeps: ``best-acc``, the evaluation that moves the fewest resting payloads the base holds, then has
 #: the lowest RMS acceleration error over the base's on the same episodes (``agents.callbacks.AccuracyEval``; its
 #: own seeds, EVAL_SEED + k and REST_SEED + k, never a suite's)
-#: which model of a run ``agents.train --keep`` writes: the best evaluation's return, the best-acc evaluation (below)
-#: or the final model
-KEEP = ("best", "best-acc", "final")
-
 DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 8000, "eval_episodes": 5, "stop_after": 0, "keep": "best-acc"}
 
 
