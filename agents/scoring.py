@@ -21,7 +21,10 @@ import numpy as np
 from gc_env import evaluation as ev
 from gc_env import suites
 
-__all__ = ["PAPER", "PASSIVE", "LiveAgent", "Score", "agent_maker", "case_env", "classical_rows", "rollout_rows", "score"]
+__all__ = [
+    "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_maker", "case_env", "classical_rows", "peak_errors", "rollout_rows",
+    "score",
+]  # fmt: skip
 
 PASSIVE = "passive"
 PAPER = "PI + fuzzy (paper)"
@@ -158,11 +161,17 @@ class Score:
         out["acc_reduction_held_out"] = float(np.mean(held)) if held else math.nan
         out["rms_acc_error"] = float(np.mean([r["acc_scored"] for r in acc])) if acc else math.nan
         out["static_friction"] = float(np.mean([r["friction_scored"] for r in own if r["group"] == "ramp"] or [math.nan]))
-        out["peak_vel_error"] = float(np.nanmax([r["peak_vel_error"] for r in acc] or [math.nan]))
-        out["peak_pos_error"] = float(np.nanmax([r["peak_pos_error"] for r in acc] or [math.nan]))
+        out.update(peak_errors(self.rows, self.name))
         out["rest_max_speed"] = float(np.nanmax([r["max_speed"] for r in own if r["group"] == "rest"] or [math.nan]))
         out["jolts"], out["failures"], out["beats_paper"] = float(self.jolts), float(self.failures), float(self.beats_paper)
         return out
+
+
+def peak_errors(rows: list[dict[str, Any]], controller: str) -> dict[str, float]:
+    """``controller``'s largest peak velocity and position errors over its acceleration cases among ``rows``
+    (NaN where it has none)."""
+    acc = [r for r in rows if r["controller"] == controller and r["group"] in suites.ACC_GROUPS]
+    return {key: float(np.nanmax([r[key] for r in acc] or [math.nan])) for key in ("peak_vel_error", "peak_pos_error")}
 
 
 def score(agent: Any, suite: str = "validation", *, seed: int | None = None, name: str | None = None) -> Score:

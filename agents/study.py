@@ -332,15 +332,12 @@ def _case_scores(rows: list[dict[str, Any]], controller: str) -> dict[str, dict[
 def score_agent(agent: Any, suite: str) -> Evaluation:
     """``agents.scoring.score``: its flat ``metrics`` (every one becomes a user attribute of the trial) and the
     per-case reductions of the agent and of the paper's controller."""
-    from agents.scoring import PAPER, score
-    from gc_env.suites import ACC_GROUPS
+    from agents.scoring import PAPER, peak_errors, score
 
     result = score(agent, suite=suite, name="agent")
-    metrics = dict(result.metrics)
-    paper_acc = [r for r in result.rows if r["controller"] == PAPER and r["group"] in ACC_GROUPS]
-    for key in ("peak_vel_error", "peak_pos_error"):  # the paper's largest over the same cases, for the report's row
-        values = [float(r[key]) for r in paper_acc if math.isfinite(r[key])]
-        metrics[f"paper_{key}"] = max(values) if values else math.nan
+    # the paper's largest peaks over the same cases, for the report's row
+    paper = {f"paper_{key}": value for key, value in peak_errors(result.rows, PAPER).items()}
+    metrics = {**result.metrics, **paper}
     return Evaluation(metrics, _case_scores(result.rows, "agent"), _case_scores(result.rows, PAPER))
 
 
