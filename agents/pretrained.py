@@ -95,7 +95,33 @@ class PretrainedAgent:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        return self.policy.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        return batch_invariant_predict(self.policy, observation, state, episode_start, deterministic)
+
+
+#: a batch is padded to a multiple of this many rows (:func:`batch_invariant_predict`)
+BATCH_MULTIPLE = 8
+
+
+def batch_invariant_predict(
+    policy: Any, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+) -> tuple[np.ndarray, Any]:
+    """``policy.predict`` whose result for an observation does not depend on how many others share its batch.
+
+    Matrix products round a row differently by how the batch is cut into the kernel's blocks (one row takes torch's
+    matrix-vector path, a batch's last few rows a tail kernel): the same agent on the same case would score a hair
+    apart alone and in a batch of cases.  Every batch is padded to a multiple of :data:`BATCH_MULTIPLE` rows by
+    repeating its last row, so every row goes through the same kernel (measured with MKL on this project's
+    machines: rows agree bit for bit in batches of 1 to 3000; tests/test_batched.py checks it on a suite's cases)."""
+    obs = np.asarray(observation)
+    single = obs.ndim == 1
+    rows = obs.reshape(1, -1) if single else obs
+    n = rows.shape[0]
+    padded = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
+    if n and padded > n:
+        rows = np.concatenate([rows, np.repeat(rows[-1:], padded - n, axis=0)])
+    action, state = policy.predict(rows, state=state, episode_start=episode_start, deterministic=deterministic)
+    action = np.asarray(action)[:n]
+    return (action[0] if single else action), state
 
 
 def _policy_class(algo: str) -> type:

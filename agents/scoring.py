@@ -116,7 +116,9 @@ class LiveAgent:
         pass
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True):
-        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        from agents.pretrained import batch_invariant_predict
+
+        return batch_invariant_predict(self.model, observation, state, episode_start, deterministic)
 
 
 @dataclass

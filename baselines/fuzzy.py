@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from gc_env import PlantParams
+from gc_env._jit import njit
 
 from .base import BatchController
 
@@ -185,11 +186,8 @@ class FuzzyFrictionCompensator(BatchController):
         v = np.broadcast_to(velocity, shape).reshape(-1)
         t = np.broadcast_to(torque, shape).reshape(-1)
         act = self.rule_strengths(v, t)  # (n, 5)
-        agg = np.minimum(act[:, :, None], self._out_mf[None, :, :]).max(axis=1)  # (n, X): clip, then max
-        area = agg.sum(axis=1)
-        moment = agg @ self.universe
-        out = np.divide(moment, area, out=np.zeros_like(moment), where=area > 0)
-        out[np.abs(out) < self.zero_tolerance] = 0.0
+        out = np.empty(act.shape[0])
+        _centroid(act, self._out_mf, self.universe, self.zero_tolerance, out)
         return out.reshape(shape)
 
     def surface(self, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:
@@ -201,3 +199,24 @@ class FuzzyFrictionCompensator(BatchController):
     def _torque(self, obs: np.ndarray) -> np.ndarray:
         applied = self.params.pulley_radius * (obs[:, 1] - obs[:, 0])
         return self.params.imbalance_torque + self.compensate(obs[:, 3], applied)
+
+
+@njit()
+def _centroid(act: np.ndarray, out_mf: np.ndarray, universe: np.ndarray, zero_tolerance: float, out: np.ndarray) -> None:
+    """Mamdani's clip-and-max aggregation and the centroid over the sampled universe, row by row into ``out``: each
+    output set ``k`` (membership ``out_mf[k]`` on ``universe``) clipped at its activation ``act[:, k]``, the sets'
+    maximum, then its centre of area (0 where it is empty, and where its magnitude is below ``zero_tolerance``).
+    Compiled: the (n, 5, X) arrays of the numpy form cost most of the paper controller's time in a large batch."""
+    for b in range(act.shape[0]):
+        area = 0.0
+        moment = 0.0
+        for x in range(universe.shape[0]):
+            agg = 0.0
+            for k in range(out_mf.shape[0]):
+                m = min(act[b, k], out_mf[k, x])
+                if m > agg:
+                    agg = m
+            area += agg
+            moment += agg * universe[x]
+        c = moment / area if area > 0.0 else 0.0
+        out[b] = 0.0 if abs(c) < zero_tolerance else c

@@ -33,6 +33,7 @@ __all__ = [
     "rms_acceleration_error",
     "rms_torque",
     "rollout",
+    "rollout_batch",
     "saturated_error_share",
 ]
 
@@ -132,6 +133,87 @@ def rollout(
         termination_reason=reason,
         extras={"initial_info": info0},
     )
+
+
+def rollout_batch(
+    env: gym.vector.VectorEnv,
+    policy: Policy,
+    *,
+    seeds: list[int],
+    steps: list[int] | np.ndarray,
+    options: dict[str, Any] | None = None,
+) -> list[Trajectory]:
+    """:func:`rollout` of many episodes at once: one episode per rig of the native vector ``env`` (built with
+    ``max_episode_steps=None``), rig ``i`` seeded ``seeds[i]`` and cut at ``steps[i]`` steps or at its termination,
+    whichever comes first, as a single env with that time limit would end it.  ``policy`` gets the whole batch at
+    every step (its ``predict`` on (num_envs, obs) arrays).  Rig ``i``'s trajectory is the one :func:`rollout`
+    gives on a single env of the same plant and scenario seeded ``seeds[i]``.  The rigs run until the longest
+    episode ends (a rig past its end keeps running, ignored): batch episodes of similar lengths together."""
+    n = env.num_envs
+    steps = np.asarray(steps, dtype=np.int64).reshape(-1)
+    if len(seeds) != n or steps.shape != (n,) or (steps < 1).any():
+        raise ValueError(f"rollout_batch needs one seed and one positive length per rig ({n}); got {len(seeds)} and {steps}")
+    if getattr(env, "max_episode_steps", None):
+        raise ValueError("rollout_batch cuts each episode at its own length: build the vector env with max_episode_steps=None")
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+    obs, info0 = env.reset(seed=[int(s) for s in seeds], options=options)
+    sample_rate = env.unwrapped.params.sample_rate if hasattr(env, "unwrapped") else env.params.sample_rate
+    horizon = int(steps.max())
+    observations = np.empty((horizon, *obs.shape), dtype=obs.dtype)
+    actions: np.ndarray | None = None
+    rewards = np.empty((horizon, n))
+    infos = {k: np.empty((horizon, n)) for k in INFO_KEYS}
+    end = steps.copy()
+    reasons: list[str | None] = ["truncated"] * n
+    alive = np.ones(n, dtype=bool)
+    episode_start = np.ones(n, dtype=bool)
+    state = None
+    for k in range(horizon):
+        observations[k] = obs
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
+        episode_start = np.zeros(n, dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        a = np.asarray(action, dtype=np.float64).reshape(n, -1)
+        if actions is None:
+            actions = np.empty((horizon, n, a.shape[1]))
+        actions[k] = a
+        rewards[k] = reward
+        for key in INFO_KEYS:
+            infos[key][k] = info[key]
+        ended = alive & terminated
+        for i in np.flatnonzero(ended):
+            end[i] = k + 1
+            reasons[i] = info["termination_reason"][i]
+        alive &= ~terminated
+        alive &= k + 1 < steps
+        if not alive.any():
+            break
+    assert actions is not None
+    out = []
+    for i in range(n):
+        m = int(end[i])
+        out.append(
+            Trajectory(
+                time=(np.arange(m) + 1) / sample_rate,
+                observation=observations[:m, i].copy(),
+                action=actions[:m, i].copy(),
+                reward=rewards[:m, i].copy(),
+                info={key: v[:m, i].copy() for key, v in infos.items()},
+                termination_reason=reasons[i],
+                extras={"initial_info": {key: _item(v, i) for key, v in info0.items() if not key.startswith("_")}},
+            )
+        )
+    return out
+
+
+def _item(value: Any, i: int) -> Any:
+    """Rig ``i``'s entry of a vector env's info value (a per-rig array), as a single env's info holds it."""
+    if isinstance(value, np.ndarray) and value.ndim >= 1:
+        v = value[i]
+        return v.item() if isinstance(v, np.generic) else v
+    return value
 
 
 def _masked(x: np.ndarray, traj: Trajectory, start: float, duration: float | None) -> np.ndarray:

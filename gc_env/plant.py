@@ -112,7 +112,8 @@ class _FasterKernel:
 
 
 class PlantBatch:
-    """``num`` rigs sharing nominal parameters, scenario description, target gravity and reward weights."""
+    """``num`` rigs sharing nominal parameters, target gravity and reward weights.  ``true_params``: the simulated
+    plant of every rig, or a list with one per rig (an evaluation batch of different rigs)."""
 
     def __init__(
         self,
@@ -123,7 +124,7 @@ class PlantBatch:
         reward_weights: RewardWeights | Mapping[str, float] | None,
         randomization: Randomization | None,
         initial_position: float | None,
-        true_params: PlantParams | None = None,
+        true_params: PlantParams | list[PlantParams] | None = None,
     ) -> None:
         # checked here too, so the single and the vector env reject the same inputs with the same messages
         if randomization is not None and not isinstance(randomization, Randomization):
@@ -147,6 +148,8 @@ class PlantBatch:
         self.nominal = params
         self.target_gravity = target_gravity
         self.randomization = randomization
+        if isinstance(true_params, list) and len(true_params) != num:
+            raise ValueError(f"true_params has {len(true_params)} plants for {num} rigs: give one per rig")
         self.true_params = true_params
         self.initial_position = initial_position
         self.reward_weights = reward_weights
@@ -200,7 +203,9 @@ class PlantBatch:
 
     def _reset_plants(self, plants: list[int], rngs: list[np.random.Generator], scenarios: list[Scenario]) -> None:
         for b, rng, scenario in zip(plants, rngs, scenarios, strict=True):
-            if self.true_params is not None:
+            if isinstance(self.true_params, list):
+                p = self.true_params[b]
+            elif self.true_params is not None:
                 p = self.true_params
             elif self.randomization is not None:
                 p = self.randomization.sample(self.nominal, rng)

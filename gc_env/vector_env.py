@@ -60,8 +60,15 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
             raise ValueError("the vector env does not render; use gym.make for a rendered single env")
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} must be a positive integer or None")
+        per_rig = None
+        if isinstance(true_params, (list, tuple)):  # one plant per rig (an evaluation batch of different rigs)
+            if len(true_params) != num_envs:
+                raise ValueError(f"true_params has {len(true_params)} plants for num_envs={num_envs}: give one per env")
+            per_rig = [coerce_plant_args(params, p, randomization)[1] for p in true_params]
+            true_params = None
         params, true_params, randomization = coerce_plant_args(params, true_params, randomization)
-        check_true_params(params, true_params, randomize)
+        for p in per_rig or [true_params]:
+            check_true_params(params, p, randomize)
         self.params = params
         self.scenario = as_scenario(scenario)
         self.target_gravity = resolve_gravity(target_gravity)
@@ -81,7 +88,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
             reward_weights=reward_weights,
             randomization=(randomization or Randomization()) if randomize else None,
             initial_position=initial_position,
-            true_params=true_params,
+            true_params=per_rig if per_rig is not None else true_params,
         )
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(num_envs)]
         self._steps = np.zeros(num_envs, dtype=np.int64)
@@ -107,19 +114,27 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds given for {self.num_envs} envs")
         scenario = self.scenario
         if options:
-            unknown = set(options) - {"scenario", "reset_mask"}
+            unknown = set(options) - {"scenario", "scenarios", "reset_mask"}
             if unknown:
-                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['reset_mask', 'scenario']")
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['reset_mask', 'scenario', 'scenarios']")
+            if "scenario" in options and "scenarios" in options:
+                raise ValueError("reset options 'scenario' (one for every env) and 'scenarios' (one per env) exclude each other")
             if "scenario" in options:
                 scenario = as_scenario(options["scenario"])
         mask = np.ones(self.num_envs, dtype=bool)
         if options and "reset_mask" in options:
             mask = check_reset_mask(options["reset_mask"], self.num_envs)
         chosen = np.flatnonzero(mask)
+        per_env = None
+        if options and "scenarios" in options:
+            per_env = list(options["scenarios"])
+            if len(per_env) != self.num_envs:
+                raise ValueError(f"reset option 'scenarios' has {len(per_env)} scenarios for {self.num_envs} envs: one per env")
+            per_env = [as_scenario(s) for s in per_env]
         for i in chosen:
             if seeds[i] is not None or not self._started:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            self._scenarios[i] = scenario
+            self._scenarios[i] = scenario if per_env is None else per_env[i]
         self._reset_many(chosen)
         self._started = True
         return self._observations(), self._infos(None)
