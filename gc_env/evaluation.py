@@ -174,7 +174,7 @@ def rollout_batch(
         observations[k] = obs
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
         episode_start = np.zeros(n, dtype=bool)
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, _, info = env.step(action)  # no truncation: max_episode_steps=None
         a = np.asarray(action, dtype=np.float64).reshape(n, -1)
         if actions is None:
             actions = np.empty((horizon, n, a.shape[1]))
