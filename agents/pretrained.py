@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import weakref
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -119,9 +120,51 @@ def batch_invariant_predict(
     padded = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
     if n and padded > n:
         rows = np.concatenate([rows, np.repeat(rows[-1:], padded - n, axis=0)])
-    action, state = policy.predict(rows, state=state, episode_start=episode_start, deterministic=deterministic)
+    torch_policy = _torch_policy(policy)
+    if torch_policy is not None:
+        action = _predict_torch(torch_policy, rows, deterministic)
+    else:
+        action, state = policy.predict(rows, state=state, episode_start=episode_start, deterministic=deterministic)
     action = np.asarray(action)[:n]
     return (action[0] if single else action), state
+
+
+#: each torch policy's modules, listed once (the eval-mode check runs at every step)
+_MODULES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _torch_policy(policy: Any) -> Any:
+    """The Stable-Baselines3 torch policy behind ``policy`` (a policy, or an algorithm holding one), else None
+    (e.g. SBX's JAX policies, which keep their own ``predict``)."""
+    from stable_baselines3.common.policies import BasePolicy
+
+    inner = getattr(policy, "policy", policy)
+    if isinstance(inner, BasePolicy) and not getattr(inner, "_recurrent", False) and not hasattr(inner, "lstm_actor"):
+        return inner
+    return None
+
+
+def _predict_torch(policy: Any, rows: np.ndarray, deterministic: bool) -> np.ndarray:
+    """Stable-Baselines3's ``BasePolicy.predict`` on a batch, the same operations in the same order, without its
+    per-call ``set_training_mode`` walk over every module (a third of an agent's time in the batched main job)."""
+    import torch as th
+    from gymnasium import spaces
+
+    modules = _MODULES.get(policy)
+    if modules is None:
+        modules = _MODULES[policy] = list(policy.modules())
+    if any(m.training for m in modules):  # as predict: eval mode (batch norm, dropout), a cheap check first
+        policy.set_training_mode(False)
+    obs_tensor, _ = policy.obs_to_tensor(rows)
+    with th.no_grad():
+        actions = policy._predict(obs_tensor, deterministic=deterministic)
+    actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
+    if isinstance(policy.action_space, spaces.Box):
+        if policy.squash_output:
+            actions = policy.unscale_action(actions)
+        else:
+            actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
+    return actions
 
 
 def _policy_class(algo: str) -> type:

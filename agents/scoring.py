@@ -22,8 +22,8 @@ from gc_env import evaluation as ev
 from gc_env import suites
 
 __all__ = [
-    "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_maker", "case_env", "classical_rows", "peak_errors", "rollout_rows",
-    "score",
+    "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_batch_maker", "agent_maker", "batched_rows", "case_env",
+    "case_vec_env", "classical_batch_maker", "classical_maker", "classical_rows", "peak_errors", "rollout_rows", "score",
 ]  # fmt: skip
 
 PASSIVE = "passive"
@@ -64,6 +64,64 @@ def rollout_rows(
     return rows, kept
 
 
+def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Case]) -> gym.vector.VectorEnv:
+    """One native vector env of ``env_id`` (with the agent's or controller's ``env_kwargs``) holding ``cases``, one
+    rig each: their true plants, and their gravity (which must be the same; :func:`batched_rows` groups by it).
+    Scenarios and seeds are given at reset (:func:`gc_env.evaluation.rollout_batch`)."""
+    import gc_env  # noqa: F401  (registers the envs)
+
+    gravity = {c.target_gravity for c in cases}
+    if len(gravity) != 1:
+        raise ValueError(f"one vector env runs one target gravity; these cases have {sorted(gravity)}")
+    kwargs = {**env_kwargs, "randomize": False, "true_params": [c.true_params for c in cases],
+              "target_gravity": cases[0].target_gravity, "max_episode_steps": None}  # fmt: skip
+    return gym.make_vec(env_id, num_envs=len(cases), vectorization_mode="vector_entry_point", **kwargs)
+
+
+def batched_rows(
+    cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None
+) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
+    """:func:`rollout_rows` with every case of the same length and gravity in one batch: ``make_batch(cases) ->
+    (vector env, policy)``.  The rows are the same, bit for bit, and in the order of ``cases``."""
+    groups: dict[tuple[float, int], list[int]] = {}
+    for i, case in enumerate(cases):
+        groups.setdefault((case.target_gravity, case.steps), []).append(i)
+    rows: list[dict[str, Any] | None] = [None] * len(cases)
+    kept = {}
+    for index in groups.values():
+        batch = [cases[i] for i in index]
+        env, policy = make_batch(batch)
+        trajs = ev.rollout_batch(env, policy, seeds=[c.seed for c in batch], steps=[c.steps for c in batch],
+                                 options={"scenarios": [c.scenario for c in batch]})  # fmt: skip
+        env.close()
+        for i, case, traj in zip(index, batch, trajs, strict=True):
+            rows[i] = {"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
+                       **suites.case_metrics(case, traj)}  # fmt: skip
+            if keep is not None and keep(case):
+                kept[(case.name, name)] = traj
+    return [r for r in rows if r is not None], kept
+
+
+def classical_batch_maker(cls: type, **kwargs: Any) -> Any:
+    """``make_batch(cases) -> (vector env, cls(env, **kwargs))`` of a classical controller (or an oracle)."""
+
+    def make(cases: list[suites.Case]) -> tuple[gym.vector.VectorEnv, Any]:
+        env = case_vec_env("gc_env/GravityCompensation-v0", {}, cases)
+        return env, cls(env, **kwargs)
+
+    return make
+
+
+def agent_batch_maker(agent: Any) -> Any:
+    """``make_batch(cases) -> (vector env, agent)`` of an agent: its own env (``env_id`` and kwargs), batched."""
+
+    def make(cases: list[suites.Case]) -> tuple[gym.vector.VectorEnv, Any]:
+        kwargs = agent.meta.get("env_kwargs", {}) if hasattr(agent, "meta") else agent.env_kwargs
+        return case_vec_env(agent.env_id, dict(kwargs), cases), agent
+
+    return make
+
+
 def classical_maker(cls: type) -> Any:
     def make(case: suites.Case) -> tuple[gym.Env, Any]:
         env = case_env(base_make_env, case)
@@ -93,7 +151,7 @@ def classical_rows(suite: str, seed: int | None = None) -> list[dict[str, Any]]:
         cases = suites.build_suite(suite, seed)
         rows: list[dict[str, Any]] = []
         for name, cls in ((PASSIVE, baselines.PassiveController), (PAPER, baselines.PaperController)):
-            rows += rollout_rows(cases, name, "classical", classical_maker(cls))[0]
+            rows += batched_rows(cases, name, "classical", classical_batch_maker(cls))[0]
         _CLASSICAL[key] = rows
     return [dict(r) for r in _CLASSICAL[key]]
 
@@ -126,12 +184,16 @@ class Score:
     """An agent on a suite.  ``acc_vs_paper``: relative change of the RMS acceleration error against the paper's
     controller, case by case; ``friction_vs_paper``: change of the apparent static friction, N (both negative is
     better, failures scored as the worst outcome); ``jolts``: ramps and rests on which it moved the payload by
-    itself; ``beats_paper``: both intervals below zero and no jolt."""
+    itself (a rest on which it moved the payload is one); ``position_vs_paper``: relative change of the peak position
+    error; ``beats_paper``: :func:`gc_env.suites.better_than` (the rig-level intervals of the acceleration error and
+    the static friction below zero, the position error's not above it, and no jolt or rest motion on any rig).  Every
+    interval resamples rigs."""
 
     name: str
     suite: str
     acc_vs_paper: suites.Stat
     friction_vs_paper: suites.Stat
+    position_vs_paper: suites.Stat
     acc_reduction: suites.Stat
     friction_reduction: suites.Stat
     jolts: int
@@ -141,12 +203,8 @@ class Score:
 
     @property
     def beats_paper(self) -> bool:
-        return (
-            self.jolts == 0
-            and self.acc_vs_paper.has_interval
-            and self.friction_vs_paper.has_interval
-            and self.acc_vs_paper.hi < 0
-            and self.friction_vs_paper.hi < 0
+        return suites.better_than(
+            {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper}, self.jolts
         )
 
     @property
@@ -157,7 +215,8 @@ class Score:
         held = [r["acc_reduction"] for r in acc if r["plant"].startswith("held-out")]
         out: dict[str, float] = {}
         for key, stat in (("acc_vs_paper", self.acc_vs_paper), ("friction_vs_paper", self.friction_vs_paper),
-                          ("acc_reduction", self.acc_reduction), ("friction_reduction", self.friction_reduction)):  # fmt: skip
+                          ("position_vs_paper", self.position_vs_paper), ("acc_reduction", self.acc_reduction),
+                          ("friction_reduction", self.friction_reduction)):  # fmt: skip
             out[key], out[f"{key}_lo"], out[f"{key}_hi"], out[f"{key}_n"] = stat.mean, stat.lo, stat.hi, float(stat.n)
         out["acc_reduction_iqm"] = suites.iqm(r["acc_reduction"] for r in acc)
         out["acc_reduction_held_out"] = float(np.mean(held)) if held else math.nan
@@ -183,7 +242,7 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
     if name in (PASSIVE, PAPER):
         raise ValueError(f"name={name!r} is taken by a reference controller")
     cases = suites.build_suite(suite, seed)
-    own, _ = rollout_rows(cases, name, "agent", agent_maker(agent))
+    own, _ = batched_rows(cases, name, "agent", agent_batch_maker(agent))
     rows = suites.score_rows(classical_rows(suite, seed) + own)
     mine = [r for r in rows if r["controller"] == name]
     paired = suites.paired_differences(rows, PAPER, [name])[name]
@@ -192,8 +251,9 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
         suite=suite,
         acc_vs_paper=paired["acc"],
         friction_vs_paper=paired["friction"],
-        acc_reduction=suites.mean_ci(r["acc_reduction"] for r in mine if r["group"] in suites.ACC_GROUPS),
-        friction_reduction=suites.mean_ci(r["friction_reduction"] for r in mine if r["group"] == "ramp"),
+        position_vs_paper=paired["position"],
+        acc_reduction=suites.rig_mean(mine, "acc_reduction", lambda r: r["group"] in suites.ACC_GROUPS),
+        friction_reduction=suites.rig_mean(mine, "friction_reduction", lambda r: r["group"] == "ramp"),
         jolts=sum(int(r["jolt"]) for r in mine),
         jolt_cases=sum(1 for r in mine if r["group"] in ("ramp", "rest")),
         failures=sum(1 for r in mine if r["note"]),

@@ -169,16 +169,23 @@ class FuzzyFrictionCompensator(BatchController):
             raise ValueError(f"resolution={resolution!r} must be an odd integer >= 11 (a symmetric universe with 0)")
         self.universe = self.sets.output_universe(resolution)
         self._out_mf = self.sets.output_membership(self.universe)  # (5, X)
-        self._rule_masks = [RULES == k for k in range(5)]  # (3, 5) each
+        w = self.sets.velocity_width
+        self._velocity_bp = np.array([(-np.inf, -np.inf, -w, 0.0), (-w, 0.0, 0.0, w), (0.0, w, np.inf, np.inf)])
+        self._torque_bp = np.array(self.sets.torque_breakpoints())
         #: outputs with a magnitude below this count as zero (the offset adaptation waits for "zero" output)
         self.zero_tolerance = 1e-9 * self.params.static_friction
 
     def rule_strengths(self, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """(n, 5) activation of each output set: max over its rules of min(velocity membership, torque membership)."""
-        mv = self.sets.velocity_membership(np.asarray(velocity, dtype=np.float64).reshape(-1))
-        mt = self.sets.torque_membership(np.asarray(torque, dtype=np.float64).reshape(-1))
-        w = np.minimum(mv[:, :, None], mt[:, None, :])  # (n, 3, 5): one strength per rule
-        return np.stack([w[:, m].max(axis=1) for m in self._rule_masks], axis=-1)
+        v = np.ascontiguousarray(velocity, dtype=np.float64).reshape(-1)
+        t = np.ascontiguousarray(torque, dtype=np.float64).reshape(-1)
+        mv = np.empty((v.size, 3))
+        mt = np.empty((t.size, 5))
+        _memberships(v, self._velocity_bp, mv)
+        _memberships(t, self._torque_bp, mt)
+        out = np.empty((v.size, 5))
+        _rule_strengths(mv, mt, RULES, out)  # max over each set's rules of min(velocity, torque membership)
+        return out
 
     def compensate(self, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """Compensation torque (N m) for velocities (m/s) and applied torques (N m) of any matching shape."""
@@ -220,3 +227,41 @@ def _centroid(act: np.ndarray, out_mf: np.ndarray, universe: np.ndarray, zero_to
             moment += agg * universe[x]
         c = moment / area if area > 0.0 else 0.0
         out[b] = 0.0 if abs(c) < zero_tolerance else c
+
+
+@njit()
+def _memberships(x: np.ndarray, breakpoints: np.ndarray, out: np.ndarray) -> None:
+    """:func:`trapezoid` of ``x`` (n,) for each row (a, b, c, d) of ``breakpoints`` (k, 4) into ``out`` (n, k),
+    compiled: the same operations, so the same numbers."""
+    for j in range(breakpoints.shape[0]):
+        a, b, c, d = breakpoints[j, 0], breakpoints[j, 1], breakpoints[j, 2], breakpoints[j, 3]
+        for i in range(x.shape[0]):
+            v = x[i]
+            if a == -np.inf:
+                up = 1.0
+            elif b > a:
+                up = min(max((v - a) / (b - a), 0.0), 1.0)
+            else:
+                up = 1.0 if v >= a else 0.0
+            if d == np.inf:
+                down = 1.0
+            elif d > c:
+                down = min(max((d - v) / (d - c), 0.0), 1.0)
+            else:
+                down = 1.0 if v <= d else 0.0
+            out[i, j] = min(up, down)
+
+
+@njit()
+def _rule_strengths(mv: np.ndarray, mt: np.ndarray, rules: np.ndarray, out: np.ndarray) -> None:
+    """Mamdani min inference with max aggregation per output set: ``out[n, k]`` = the largest
+    ``min(mv[n, i], mt[n, j])`` over the rules ``(i, j)`` whose output is ``k`` (0 for a set no rule fires)."""
+    for n in range(mv.shape[0]):
+        for k in range(out.shape[1]):
+            out[n, k] = 0.0
+        for i in range(rules.shape[0]):
+            for j in range(rules.shape[1]):
+                w = min(mv[n, i], mt[n, j])
+                k = rules[i, j]
+                if w > out[n, k]:
+                    out[n, k] = w

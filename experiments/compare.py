@@ -42,7 +42,6 @@ from gc_env.suites import (
     Case,
     Stat,
     held_out_plants,
-    mean_ci,
 )
 
 __all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "summarise"]
@@ -76,6 +75,8 @@ class Entry:
     kind: str  # "classical", "residual agent", "agent", "oracle"
     make: Callable[[Case], tuple[gym.Env, Any]]
     meta: dict[str, Any] = field(default_factory=dict)
+    #: ``make_batch(cases) -> (vector env, policy)``: every case of a batch at once (``agents.scoring.batched_rows``)
+    make_batch: Callable[[list[Case]], tuple[Any, Any]] | None = None
 
 
 def _base_env(case: Case) -> gym.Env:
@@ -93,13 +94,15 @@ def controllers(
     ones unless ``shipped=False``, plus those in ``directory``; only ``names`` if given) and the two oracles."""
     import baselines
 
-    classical = scoring.classical_maker
+    def classical(name: str, cls: type) -> Entry:
+        return Entry(name, "classical", scoring.classical_maker(cls), make_batch=scoring.classical_batch_maker(cls))
+
     entries = [
-        Entry(scoring.PASSIVE, "classical", classical(baselines.PassiveController)),
-        Entry("PI", "classical", classical(baselines.PIController)),
-        Entry(scoring.PAPER, "classical", classical(baselines.PaperController)),
-        Entry(KICK, "classical", classical(baselines.BreakawayKickController)),
-        Entry(DAMPED, "classical", classical(baselines.CableDampingController)),
+        classical(scoring.PASSIVE, baselines.PassiveController),
+        classical("PI", baselines.PIController),
+        classical(scoring.PAPER, baselines.PaperController),
+        classical(KICK, baselines.BreakawayKickController),
+        classical(DAMPED, baselines.CableDampingController),
     ]
     if include_agents:
         import agents
@@ -119,7 +122,7 @@ def controllers(
         for name in sorted(sources) if names is None else names:
             agent = agents.load_pretrained(name, sources[name])
             kind = "residual agent" if "Residual" in agent.env_id else "agent (from scratch)"
-            entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta))
+            entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta, scoring.agent_batch_maker(agent)))
 
     def oracle(**kw: Any) -> Callable[[Case], tuple[gym.Env, Any]]:
         def make(case: Case) -> tuple[gym.Env, Any]:
@@ -128,8 +131,11 @@ def controllers(
 
         return make
 
-    entries.append(Entry("oracle", "oracle (bound: knows the true state)", oracle()))
-    entries.append(Entry(DAMPED_ORACLE, "oracle (bound: knows the true state)", oracle(cable_damping=ORACLE_CABLE_DAMPING)))
+    bound = "oracle (bound: knows the true state)"
+    batch = scoring.classical_batch_maker
+    entries.append(Entry("oracle", bound, oracle(), make_batch=batch(baselines.OracleController)))
+    entries.append(Entry(DAMPED_ORACLE, bound, oracle(cable_damping=ORACLE_CABLE_DAMPING),
+                         make_batch=batch(baselines.OracleController, cable_damping=ORACLE_CABLE_DAMPING)))  # fmt: skip
     return entries
 
 
@@ -138,8 +144,11 @@ TRACED = ("step +1.03 N", "step +0.286 N")
 
 
 def _rollouts(cases: list[Case], entry: Entry) -> tuple[list[dict[str, Any]], dict]:
-    """One controller on every case: its raw rows and the step traces the figures overlay."""
-    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, lambda c: c.plant == "nominal" and c.name in TRACED)
+    """One controller on every case (batched where it can be): its raw rows and the step traces the figures overlay."""
+    keep = lambda c: c.plant == "nominal" and c.name in TRACED  # noqa: E731
+    if entry.make_batch is not None:
+        return scoring.batched_rows(cases, entry.name, entry.kind, entry.make_batch, keep)
+    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, keep)
 
 
 @dataclass(frozen=True)
@@ -152,10 +161,12 @@ class SuiteSpec:
     directory: Path | None = None
     seed: int | None = None
     shipped: bool = True
+    rigs: int | None = None
 
     def build(self) -> tuple[list[Case], list[Entry]]:
         names = None if self.names is None else list(self.names)
-        return suites.build_suite(self.suite, self.seed), controllers(self.include_agents, names, self.directory, self.shipped)
+        cases = suites.build_suite(self.suite, self.seed, self.rigs)
+        return cases, controllers(self.include_agents, names, self.directory, self.shipped)
 
 
 _WORKER: dict[str, Any] = {}
@@ -212,8 +223,8 @@ def evaluate(
 COLUMNS = (
     ("acc_reduction", "RMS acc. error reduction vs passive", "acc", 100, 1, "%"),
     ("acc_scored", "RMS acc. error (m/s^2)", "acc", 1, 3, ""),
-    ("peak_vel_error", "peak vel. error (m/s)", "acc", 1, 3, ""),
-    ("peak_pos_error", "peak pos. error (m)", "acc", 1, 3, ""),
+    ("vel_scored", "peak vel. error (m/s)", "acc", 1, 3, ""),
+    ("pos_scored", "peak pos. error (m)", "acc", 1, 3, ""),
     ("friction_scored", "apparent static friction (N)", "ramp", 1, 3, ""),
     ("friction_reduction", "static friction reduction", "ramp", 100, 1, "%"),
 )
@@ -226,20 +237,20 @@ _ROWS = {
 
 def summarise(rows: list[dict[str, Any]], subset: Callable[[dict], bool] = lambda r: True) -> dict[str, dict[str, Any]]:
     """controller -> column -> :class:`gc_env.suites.Stat` over the rows in ``subset`` (each column over its own
-    groups: acceleration metrics over the acceleration cases, friction over the ramps), plus ``jolts`` (ramps and
-    rests on which the controller moved the payload itself, of how many), ``failures`` and the rests' stillness."""
+    groups: acceleration metrics over the acceleration cases, friction over the ramps; intervals resample rigs),
+    plus ``jolts`` (ramps and rests on which the controller moved the payload itself, of how many), ``jolt_rigs``
+    (the rigs it did that on), ``failures`` and the rests' stillness."""
     out: dict[str, dict[str, Any]] = {}
     names = list(dict.fromkeys(r["controller"] for r in rows))
     for name in names:
         mine = [r for r in rows if r["controller"] == name and subset(r)]
         cols: dict[str, Any] = {}
         for key, _, which, *_ in COLUMNS:
-            values = [r[key] for r in mine if _ROWS[which](r)]
-            if key.startswith("peak"):  # raw metrics of a terminated case are left out, and the count says so
-                values = [v for v in values if not math.isnan(v)]
-            cols[key] = mean_ci(values)
+            cols[key] = suites.rig_mean(mine, key, _ROWS[which])
         tests = [r for r in mine if r["group"] in ("ramp", "rest")]
         cols["jolts"] = (sum(int(r["jolt"]) for r in tests), len(tests))
+        cols["jolt_rigs"] = sorted({r["plant"] for r in tests if r["jolt"]})
+        cols["rigs"] = len({r["plant"] for r in mine})
         cols["failures"] = sum(1 for r in mine if r["note"] and not r["jolt"])
         rest = [r for r in mine if r["group"] == "rest"]
         cols["rest_max_speed"] = max((r["max_speed"] for r in rest), default=math.nan)
@@ -300,8 +311,8 @@ def protocol_table(rows: list[dict[str, Any]]) -> str:
         old = [(r["first_motion_force"], r["breakaway_force"]) for r in ramps if not math.isnan(r["first_motion_force"])]
         old_f = f"{np.mean([f for f, _ in old]):.4f} N (n={len(old)} of {len(ramps)})" if old else f"n/a (n=0 of {len(ramps)})"
         old_r = f"{100 * np.mean([1 - f / b for f, b in old]):.1f}%" if old else "n/a"
-        new = mean_ci(r["friction_scored"] for r in ramps)
-        red = mean_ci(r["friction_reduction"] for r in ramps)
+        new = suites.rig_mean(ramps, "friction_scored")
+        red = suites.rig_mean(ramps, "friction_reduction")
         jolts = sum(int(r["jolt"]) for r in ramps)
         lines.append(f"| {name} | {old_f} | {new.format(1, 4, ' N')} | {jolts} | {old_r} | {red.format(100, 1, '%')} |")
     return "\n".join(lines)
@@ -317,19 +328,21 @@ def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFER
 
 
 def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> str:
-    """Markdown: each controller against ``reference``, case by case; "better on both" when both intervals are
-    below zero and the controller never moved the payload itself."""
+    """Markdown: each controller against ``reference``, case by case, with rig-level intervals; "better than the
+    paper" by :func:`gc_env.suites.better_than`."""
     paired = paired_differences(rows, reference)
-    jolts = summarise(rows)
+    summary = summarise(rows)
     lines = [
-        f"| controller | RMS acc. error vs {reference} | apparent static friction vs {reference} (N) | jolts | better on both |",
-        "|---|---|---|---|---|",
+        f"| controller | RMS acc. error vs {reference} | apparent static friction vs {reference} (N) | peak position error "
+        f"vs {reference} | jolts (rigs) | better than the paper |",
+        "|---|---|---|---|---|---|",
     ]
     for name, d in paired.items():
-        acc, fric = d["acc"], d["friction"]
-        j, n = jolts[name]["jolts"]
-        better = acc.has_interval and fric.has_interval and acc.hi < 0 and fric.hi < 0 and j == 0
-        lines.append(f"| {name} | {acc.format(100, 1, '%', True)} | {fric.format(1, 4, '', True)} | {j} of {n} | "
+        acc, fric, pos = d["acc"], d["friction"], d["position"]
+        j, n = summary[name]["jolts"]
+        better = suites.better_than(d, j)
+        lines.append(f"| {name} | {acc.format(100, 1, '%', True)} | {fric.format(1, 4, '', True)} | "
+                     f"{pos.format(100, 1, '%', True)} | {j} of {n} ({len(summary[name]['jolt_rigs'])}) | "
                      f"{'yes' if better else 'no'} |")  # fmt: skip
     return "\n".join(lines)
 
@@ -345,7 +358,7 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
 NUMERIC = {
     "rms_acc_error", "peak_vel_error", "peak_pos_error", "rms_torque", "static_friction", "jolt", "jolt_speed",
     "max_speed", "drift", "terminated", "breakaway_force", "first_motion_force", "acc_scored", "friction_scored",
-    "acc_reduction", "friction_reduction",
+    "acc_reduction", "friction_reduction", "vel_scored", "pos_scored",
 }  # fmt: skip
 
 
@@ -506,14 +519,18 @@ def _story_ranking(suite: str, out: Path) -> tuple[dict[str, dict[str, Any]] | N
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m experiments.compare",
-        description="Compare every controller (classical, shipped agents, oracles) on an evaluation suite.",
+        description="Compare every controller (classical, shipped agents, oracles) on the evaluation suites: choose on "
+        "validation, report on test (both by default; --suite runs one alone).",
     )
-    parser.add_argument("--suite", choices=("validation", "test"), default="test",
-                        help="validation: choose on it; test: report on it (default %(default)s)")  # fmt: skip
+    parser.add_argument("--suite", choices=("validation", "test"), default=None,
+                        help="run this suite alone (default: validation, then test, choosing on validation)")  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="a handful of cases only (smoke run; its own output folder)")
     parser.add_argument(
-        "--out", type=Path, default=None, help="output folder (default results/compare/<suite>, or results/compare/quick)"
-    )
+        "--out", type=Path, default=None,
+        help="output folder (default results/compare/<suite> for each suite run; with both suites: <out>/<suite>)",
+    )  # fmt: skip
+    parser.add_argument("--rigs", type=int, default=None,
+                        help=f"held-out rigs per suite (default {suites.RIGS}; quick {suites.QUICK_RIGS})")  # fmt: skip
     parser.add_argument("--no-agents", action="store_true", help="classical controllers and the oracles only")
     parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents (default: all of them)")
     parser.add_argument(
@@ -528,48 +545,97 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
     parser.add_argument("--suite-seed", type=int, default=None,
                         help="first seed of the suite's plants and motions (default: the suite's own, gc_env.suites.SUITE_SEEDS; "
-                             "another value >= 100000: a fresh suite of the same design)")  # fmt: skip
+                             "another value >= 100000: a fresh suite of the same design; needs --suite)")  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.jobs < 1:  # before anything is written
         parser.error(f"--jobs {args.jobs} must be at least 1")
+    if args.rigs is not None and not 1 <= args.rigs <= suites.MAX_RIGS:
+        parser.error(f"--rigs {args.rigs} must be in [1, {suites.MAX_RIGS}]")
     if args.no_agents and (args.agents or args.agents_dir):
         parser.error("--no-agents cannot be combined with --agents or --agents-dir")
     if args.no_shipped and args.agents_dir is None:
         parser.error("--no-shipped needs --agents-dir (else there is no agent to compare)")
-    suite = "quick" if args.quick else args.suite
-    out = args.out if args.out is not None else Path("results/compare") / suite
-    start = time.perf_counter()
+    if args.suite_seed is not None and args.suite is None and not args.quick:
+        parser.error("--suite-seed draws a fresh suite of one design: name it with --suite validation or --suite test")
+    if args.quick:
+        plan = ["quick"]
+    elif args.suite is not None:
+        plan = [args.suite]
+    else:
+        plan = ["validation", "test"]
+    if args.out is None:
+        outs = {s: Path("results/compare") / s for s in plan}
+    elif len(plan) == 1:
+        outs = {plan[0]: args.out}
+    else:
+        outs = {s: args.out / s for s in plan}
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
     names = None if args.agents is None else tuple(args.agents)
-    spec = SuiteSpec(suite, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped)
-    cases, entries = spec.build()  # raises on unknown agents before anything is written
-    out.mkdir(parents=True, exist_ok=True)
-    rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=spec)
+    specs = {s: SuiteSpec(s, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped, args.rigs)
+             for s in plan}  # fmt: skip
+    built = {s: spec.build() for s, spec in specs.items()}  # raises on unknown agents before anything is written
+    chosen_on: dict[str, dict[str, Any]] | None = None
+    takeaways = []
+    for suite in plan:
+        cases, entries = built[suite]
+        out = outs[suite]
+        out.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=specs[suite])
+        overall = summarise(rows)
+        if suite == "validation":
+            chosen_on = overall
+        ranking, chosen = (chosen_on, "best on the validation suite, run first in this command") if chosen_on is not None \
+            and suite != "validation" else _story_ranking(suite, out)  # fmt: skip
+        text = suite_report(suite, args.suite_seed, cases, entries, rows, traces, out, ranking, chosen, not args.no_plots)
+        text.append(f"wall time {time.perf_counter() - start:.1f} s")
+        (out / "summary.md").write_text("\n".join(text) + "\n")
+        write_csv(rows, out / "results.csv")
+        takeaways.append(takeaway(suite, rows, entries, ranking, out))
+    print("\n\n".join(takeaways))
+    return 0
+
+
+def suite_report(
+    suite: str,
+    suite_seed: int | None,
+    cases: list[Case],
+    entries: list[Entry],
+    rows: list[dict[str, Any]],
+    traces: dict,
+    out: Path,
+    ranking: dict[str, dict[str, Any]] | None,
+    chosen: str,
+    plots: bool,
+) -> list[str]:
+    """The lines of one suite's ``summary.md`` (and its figures, written to ``out``)."""
     overall = summarise(rows)
     held_out = summarise(rows, lambda r: r["plant"].startswith("held-out"))
     nominal = summarise(rows, lambda r: r["plant"] == "nominal")
-    write_csv(rows, out / "results.csv")
-    first = suites.suite_seed(suite) if args.suite_seed is None else args.suite_seed
+    first = suites.suite_seed(suite) if suite_seed is None else suite_seed
     groups = {g: sum(1 for c in cases if c.group == g) for g in dict.fromkeys(c.group for c in cases)}
+    rigs = len({c.plant for c in cases})
     moving = [n for n, c in overall.items() if c["jolts"][0]]
     text = [
         f"# Controller comparison on the {suite} suite",
         "",
-        f"{SUITE_NOTE[suite]} (first seed {first}). {len(cases)} cases x {len(entries)} controllers "
-        f"({', '.join(f'{n} {g}' for g, n in groups.items())}). Each figure is the mean [95% bootstrap interval] (n = the "
-        f"cases it rests on; no interval below {suites.MIN_INTERVAL_CASES} cases). Step metrics over 1 s after the step. "
+        f"{SUITE_NOTE[suite]} (first seed {first}). {len(cases)} cases on {rigs} rigs (the nominal one and {rigs - 1} "
+        f"held-out rigs drawn from the training randomisation) x {len(entries)} controllers "
+        f"({', '.join(f'{n} {g}' for g, n in groups.items())}). Each figure is the mean [95% cluster-bootstrap interval: "
+        f"the resamples draw **rigs**, each with all its cases] (n = the cases it rests on, and on how many rigs; no "
+        f"interval below {suites.MIN_INTERVAL_RIGS} rigs). Step metrics over 1 s after the step. "
         f"Apparent static friction from {suites.RAMP_RATE} N/s ramps after {suites.RAMP_START} s at rest: the force at which "
         f"the payload starts moving in the force's direction and keeps moving faster than {1e3 * ev.MOVE_THRESHOLD:g} mm/s "
         f"for {1e3 * ev.SUSTAIN_TIME:g} ms; reductions against the rig's own static friction. A **jolt** (the payload "
-        "moves faster than that before any force acts, or against the force) counts as no friction reduction on that "
-        "ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
+        "moves faster than that before any force acts, or against the force, or at rest) counts as no friction "
+        "reduction on that ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
         "",
         "**Jolts (moved the payload before any force, against it, or at rest; see the stillness table for rests):** "
-        + (", ".join(moving) if moving else "none"),
+        + (", ".join(f"{n} ({overall[n]['jolts'][0]} on {len(overall[n]['jolt_rigs'])} rigs)" for n in moving) or "none"),
         "",
         "## All cases",
         "",
@@ -577,9 +643,10 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"## Case by case against {PAIRED_REFERENCE}",
         "",
-        "Mean [95% bootstrap interval] over the cases of each controller's change against the paper's controller on the "
-        "same case (RMS acceleration error relative, static friction in N; negative is better). Better on both: both "
-        "intervals below zero and no jolt.",
+        "Mean [95% cluster-bootstrap interval over rigs] of each controller's change against the paper's controller on "
+        "the same case (RMS acceleration error and peak position error relative, static friction in N; negative is "
+        "better). **Better than the paper**: the acceleration and friction intervals below zero, the position "
+        "interval not above zero, and no jolt or rest motion on any rig.",
         "",
         paired_table(rows),
         "",
@@ -587,11 +654,11 @@ def main(argv: list[str] | None = None) -> int:
         "",
         stillness_table(overall),
         "",
-        "## Held-out randomised plants",
+        "## Held-out randomised rigs",
         "",
         markdown_table(held_out),
         "",
-        "## Nominal plant (incl. lunar gravity and truss share)",
+        "## Nominal rig (incl. lunar gravity and truss share)",
         "",
         markdown_table(nominal),
         "",
@@ -607,20 +674,40 @@ def main(argv: list[str] | None = None) -> int:
         failures_table(rows),
         "",
     ]
-    if not args.no_plots:
-        ranking, chosen = _story_ranking(suite, out)
+    if plots:
         figures = plot_traces(traces, out, story(overall, entries, ranking)) + [plot_bars(overall, out)]
         text += ["## Figures", "", f"The step figures show passive, the paper's controller, the best other classical "
                  f"controller, the best agent of each algorithm ({chosen}) and the oracles; every controller is in "
                  "the tables and results.csv.", ""]  # fmt: skip
         text += [f"![{p.stem}]({p.name})" for p in figures] + [""]
         text += [STUDY_CURVES, ""]
-    text.append(f"wall time {time.perf_counter() - start:.1f} s")
-    summary = "\n".join(text)
-    (out / "summary.md").write_text(summary + "\n")
-    print(summary)
-    print(f"\nwrote {out}/summary.md, results.csv and figures")
-    return 0
+    return text
+
+
+def takeaway(
+    suite: str, rows: list[dict[str, Any]], entries: list[Entry], ranking: dict[str, dict[str, Any]] | None, out: Path
+) -> str:
+    """The few lines the terminal gets: the story's rows, which controllers are better than the paper, where the
+    files went (the tables are in summary.md)."""
+    overall = summarise(rows)
+    paired = paired_differences(rows)
+    names = story(overall, entries, ranking)
+    rigs = len({r["plant"] for r in rows})
+    lines = [f"{suite} suite: {len({(r['case'], r['plant']) for r in rows})} cases on {rigs} rigs "
+             "(95% intervals resample rigs)"]  # fmt: skip
+    width = max(len(n) for n in names)
+    for name in names:
+        cols = overall[name]
+        j, n = cols["jolts"]
+        vs = paired.get(name)
+        rel = f"  vs paper {vs['acc'].format(100, 1, '%', True).split(' (')[0]}" if vs else ""
+        lines.append(f"  {name:<{width}}  acc. error -{cols['acc_reduction'].format(100, 1, '%').split(' (')[0]} of passive"
+                     f"{rel}  jolts {j}/{n}")  # fmt: skip
+    better = [n for n, d in paired.items() if suites.better_than(d, overall[n]["jolts"][0])]
+    lines.append("  better than the paper (acc. and friction intervals below zero, no worse on position, no jolt): "
+                 + (", ".join(better) or "none"))  # fmt: skip
+    lines.append(f"  tables and figures: {out}/summary.md, every case: {out}/results.csv")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

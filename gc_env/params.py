@@ -159,6 +159,16 @@ class PlantParams:
         metadata={"unit": "counts/rev", "src": "assumed 2000-line quadrature encoder (x4)", **_range(4, 10_000_000)},
     )
 
+    sensing_delay: int = field(
+        default=0,
+        metadata={
+            "unit": "samples",
+            "src": "extra delay of the sensor readings (gauge, encoder) beyond the loop's one sample; 0 on the paper's "
+            "rig (a robustness axis: a slower A/D or bus)",
+            **_range(0, 10),
+        },
+    )
+
     # --- loop and simulation ---
     sample_rate: float = field(default=230.0, metadata={"unit": "Hz", "src": "section VII: 230 Hz loop", **_range(10, 10_000)})
     substeps: int = field(

@@ -31,6 +31,12 @@ BLOCK = 256
 #: batches at least this large may use the multi-threaded kernel (when it is the faster one, see _FasterKernel)
 PARALLEL_THRESHOLD = 256
 
+#: the observation entries that are sensor readings (gauge, encoder position, encoder velocity), which
+#: PlantParams.sensing_delay delays
+SENSED = np.array([0, 2, 3])
+#: the longest sensing delay, samples (PlantParams.sensing_delay's upper bound)
+MAX_DELAY = 10
+
 #: the INFO_KEYS entries of a state row given as a list
 _info_values = operator.itemgetter(*dyn._INFO_SLOTS)
 
@@ -185,6 +191,11 @@ class PlantBatch:
         self._extra_mass = np.zeros((num, BLOCK))  # the load at each step of the block, kg
         self._own_mass = np.zeros(num)  # the payload's own mass, kg
         self._kernel = _FasterKernel() if num >= PARALLEL_THRESHOLD else dyn.step_batch
+        # the extra sensing delay (PlantParams.sensing_delay): the readings of the last MAX_DELAY + 1 samples, newest
+        # at index 0 (rigs with no delay skip it)
+        self._delay = np.zeros(num, dtype=np.int64)
+        self._readings = np.zeros((num, MAX_DELAY + 1, len(SENSED)))
+        self._any_delayed = False
 
     # --- episodes ---
 
@@ -200,6 +211,7 @@ class PlantBatch:
         finally:  # even after a bad argument: the flags must describe the plants as they are
             self._any_faulty = bool(self._faulty.any())
             self._any_loaded = bool(self._loaded.any())
+            self._any_delayed = bool(self._delay.any())
 
     def _reset_plants(self, plants: list[int], rngs: list[np.random.Generator], scenarios: list[Scenario]) -> None:
         for b, rng, scenario in zip(plants, rngs, scenarios, strict=True):
@@ -242,6 +254,8 @@ class PlantBatch:
             if self._faulty[b]:
                 self._prev_counts[b] = self.state[b, dyn.S_COUNTS]
                 self._apply_faults(b)  # faults from t = 0 show in the first observation too
+            self._delay[b] = p.sensing_delay
+            self._readings[b] = self.obs[b, SENSED]  # at rest before the episode: every past reading is the first
 
     def _fill_many(self, plants: np.ndarray) -> None:
         """Precompute the next BLOCK control steps of the signals of ``plants`` (from their ``block_start``)."""
@@ -335,6 +349,16 @@ class PlantBatch:
             if faulty:
                 for b in np.flatnonzero(self._faulty):
                     self._apply_faults(int(b))
+        if self._any_delayed:
+            self._delay_readings()
+
+    def _delay_readings(self) -> None:
+        """Hand the controller the readings of ``sensing_delay`` samples ago (the reference and its own pending
+        command are not sensed: they stay current)."""
+        self._readings[:, 1:] = self._readings[:, :-1]
+        self._readings[:, 0] = self.obs[:, SENSED]
+        rigs = np.flatnonzero(self._delay)
+        self.obs[np.ix_(rigs, SENSED)] = self._readings[rigs, self._delay[rigs]]
 
     def _refill(self, b: int) -> None:
         self._refill_many(np.array([b]))

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -60,12 +60,19 @@ STEP_START = 0.1
 STEP_WINDOW = 1.0  # s: metrics of a step test are taken over 1 s after the step
 RAMP_RATE = 0.25  # N/s
 RAMP_START = 0.5  # s of rest before the ramp: a controller that jolts a resting payload shows it here
+STEP_STEPS = int(1.2 * 230)  # 1.2 s: 0.1 s at rest, the step, its 1 s window and a margin
 RAMP_STEPS = int(6.5 * 230)  # 6.5 s (1.5 N): the passive payload breaks away near 3.3 s, at 1.6x friction near 5 s
 REST_STEPS = 3 * 230
 #: groups whose cases score the acceleration error (ramps score friction, rests stillness)
 ACC_GROUPS = ("step", "random", "lunar", "truss")
 #: an aggregate over fewer cases than this is shown as a mean only, without an interval
 MIN_INTERVAL_CASES = 5
+#: the peak errors a failed case scores where neither it nor the reference measured one: the end stops' span (m),
+#: and the speed a payload reaches falling that far under the push of a large step (m/s)
+WORST_POSITION_ERROR = 2 * PlantParams().half_stroke
+WORST_VELOCITY_ERROR = 1.0
+#: the most held-out rigs a suite can have (their seeds stay inside the suite's own range)
+MAX_RIGS = 500  # case seeds then stay below the second rig's plant seed (seed + 7919)
 
 
 @dataclass(frozen=True)
@@ -103,16 +110,32 @@ def suite_seed(name: str) -> int:
     return SUITE_SEEDS[name]
 
 
-def build_suite(name: str = "validation", seed: int | None = None) -> list[Case]:
+#: held-out rigs per suite (``build_suite(rigs=...)``, ``compare --rigs``): enough that no single rig decides a result
+RIGS = 40
+QUICK_RIGS = 2
+#: the held-out rigs (after the nominal one) that also get the lunar-gravity and truss-share cases
+GRAVITY_RIGS = 2
+
+
+def build_suite(name: str = "validation", seed: int | None = None, rigs: int | None = None) -> list[Case]:
     """The cases of suite ``name`` (``"validation"``, ``"test"`` or ``"quick"``).  ``seed`` overrides the suite's
-    first seed (at least 100000): a fresh suite of the same design, e.g. to check a result chosen on validation."""
+    first seed (at least 100000): a fresh suite of the same design, e.g. to check a result chosen on validation.
+    ``rigs``: the held-out rigs drawn from the training randomisation (default :data:`RIGS`, quick
+    :data:`QUICK_RIGS`), besides the nominal one.
+
+    Every rig gets the cases that tell the story: steps of both signs and two amplitudes (the paper's 1.03 N and
+    0.286 N) and a third amplitude (0.6 N, its sign alternating from rig to rig), slow force ramps both ways, a rest
+    and random robot motion.  The nominal rig has both signs of every amplitude and two random motions; it and the
+    first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share."""
     quick = name == "quick"
     seed = suite_seed(name) if seed is None else seed
     if not isinstance(seed, (int, np.integer)) or seed < MIN_SUITE_SEED:
         raise ValueError(f"seed={seed!r} must be an integer of at least {MIN_SUITE_SEED} (below: training and evaluation seeds)")
+    rigs = (QUICK_RIGS if quick else RIGS) if rigs is None else rigs
+    if isinstance(rigs, bool) or not isinstance(rigs, (int, np.integer)) or not 1 <= rigs <= MAX_RIGS:
+        raise ValueError(f"rigs={rigs!r} must be an integer in [1, {MAX_RIGS}]")
     nominal = PlantParams()
     win = (STEP_START, STEP_WINDOW)
-    steps = [1.03, -1.03, 0.286, -0.286, 0.6, -0.6] if not quick else [1.03, 0.286]
     cases: list[Case] = []
     case_seed = int(seed)
 
@@ -121,24 +144,38 @@ def build_suite(name: str = "validation", seed: int | None = None) -> list[Case]
         case_seed += 1
         cases.append(Case(name, group, plant, p, scenario, case_seed, **kw))
 
-    drawn = held_out_plants(1 if quick else 4, seed=int(seed))
+    def step(label: str, p: PlantParams, a: float, **kw: Any) -> None:
+        add(f"step {a:+.3g} N", "step", label, p, sc.step(a, start=STEP_START), steps=STEP_STEPS, window=win, **kw)
+
+    drawn = held_out_plants(int(rigs), seed=int(seed))
     plants = [("nominal", nominal)] + [(f"held-out #{k + 1}", p) for k, p in enumerate(drawn)]
-    for label, p in plants:
-        amps = steps if label == "nominal" else ([1.03, -0.286] if not quick else [1.03])
+    for k, (label, p) in enumerate(plants):
+        if quick:
+            amps = [1.03, 0.286] if k == 0 else [1.03, -0.286]
+        elif k == 0:
+            amps = [1.03, -1.03, 0.286, -0.286, 0.6, -0.6]
+        else:
+            amps = [1.03, -1.03, 0.286, -0.286, 0.6 if k % 2 else -0.6]
         for a in amps:
-            add(f"step {a:+.3g} N", "step", label, p, sc.step(a, start=STEP_START), steps=int(1.2 * 230), window=win)
-        for r in [RAMP_RATE, -RAMP_RATE] if not quick else [RAMP_RATE]:
+            step(label, p, a)
+        for r in [RAMP_RATE, -RAMP_RATE] if not (quick and k == 0) else [RAMP_RATE]:
             add(f"ramp {r:+.2g} N/s", "ramp", label, p, sc.ramp(r, start=RAMP_START), steps=RAMP_STEPS)
         add("rest", "rest", label, p, sc.rest(), steps=REST_STEPS)
-        for k in range(1 if quick else 2):
-            add(f"random motion {k + 1}", "random", label, p, sc.RandomMotion())
-    add("lunar random motion", "lunar", "nominal", nominal, sc.RandomMotion(), target_gravity=1.62)
-    add("lunar step +1.03 N", "lunar", "nominal", nominal, sc.step(1.03, start=STEP_START), steps=int(1.2 * 230),
-        window=win, target_gravity=1.62)  # fmt: skip
-    if not quick:
-        add("truss share, random motion", "truss", "nominal", nominal, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
-        add("truss share, rest", "truss", "nominal", nominal, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
+        for j in range(2 if k == 0 and not quick else 1):
+            add(f"random motion {j + 1}", "random", label, p, sc.RandomMotion())
+        if k <= (0 if quick else GRAVITY_RIGS):
+            add("lunar random motion", "lunar", label, p, sc.RandomMotion(), target_gravity=1.62)
+            step(label, p, 1.03, target_gravity=1.62)
+            cases[-1] = replace(cases[-1], name="lunar step +1.03 N", group="lunar")
+            if not quick:
+                add("truss share, random motion", "truss", label, p, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
+                add("truss share, rest", "truss", label, p, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
     return cases
+
+
+def rig_of(row_or_case: Any) -> str:
+    """The rig a case (or a result row) belongs to: the unit every interval resamples."""
+    return row_or_case.plant if isinstance(row_or_case, Case) else row_or_case["plant"]
 
 
 def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
@@ -197,6 +234,10 @@ def score_rows(rows: list[dict[str, Any]], reference: str = "passive") -> list[d
     * a ramp that jolted, never broke free or terminated before: the rig's full static friction, or the measured
       one where higher (no reduction at all);
     * an acceleration case that terminated early: the reference's error, or the measured one where worse.
+
+    ``vel_scored`` / ``pos_scored``: the peak velocity and position errors of an acceleration case (the rest of the
+    state deviation the paper's objective weighs), a failure scored as the reference's, or the measured one where
+    worse (:data:`WORST_POSITION_ERROR` / :data:`WORST_VELOCITY_ERROR` where neither was measured).
     """
     ref = {(r["case"], r["plant"]): r for r in rows if r["controller"] == reference}
     missing = {(r["case"], r["plant"]) for r in rows if r["group"] in ACC_GROUPS} - set(ref)
@@ -204,6 +245,7 @@ def score_rows(rows: list[dict[str, Any]], reference: str = "passive") -> list[d
         raise ValueError(f"score_rows needs the {reference!r} row of every acceleration case; missing: {sorted(missing)[:3]}")
     for r in rows:
         r["acc_scored"] = r["friction_scored"] = r["acc_reduction"] = r["friction_reduction"] = math.nan
+        r["vel_scored"] = r["pos_scored"] = math.nan
         if r["group"] == "ramp":
             full = r["breakaway_force"]
             ok = not r["jolt"] and not math.isnan(r["static_friction"])
@@ -214,18 +256,28 @@ def score_rows(rows: list[dict[str, Any]], reference: str = "passive") -> list[d
             failed = bool(r["terminated"]) or math.isnan(e)
             r["acc_scored"] = (e0 if math.isnan(e) else max(e, e0)) if failed else e
             r["acc_reduction"] = 1.0 - r["acc_scored"] / e0
+            base = ref[(r["case"], r["plant"])]
+            for key, scored, worst in (("peak_vel_error", "vel_scored", WORST_VELOCITY_ERROR),
+                                       ("peak_pos_error", "pos_scored", WORST_POSITION_ERROR)):  # fmt: skip
+                v, v0 = r.get(key, math.nan), base.get(key, math.nan)
+                if failed or math.isnan(v):
+                    known = [x for x in (v, v0) if not math.isnan(x)]
+                    v = max(known) if known else worst
+                r[scored] = v
     return rows
 
 
 @dataclass(frozen=True)
 class Stat:
-    """An aggregate over ``n`` cases: the mean and a 95% bootstrap interval (NaN below :data:`MIN_INTERVAL_CASES`
-    cases: too few for an interval)."""
+    """An aggregate over ``n`` cases on ``rigs`` rigs: the mean and a 95% bootstrap interval that resamples rigs
+    (NaN below :data:`MIN_INTERVAL_RIGS` rigs: too few for an interval).  ``rigs=0``: an aggregate whose units are
+    the cases themselves (independent runs, not cases of rigs), with no interval below :data:`MIN_INTERVAL_CASES`."""
 
     mean: float
     lo: float
     hi: float
     n: int
+    rigs: int = 0
 
     def __iter__(self):  # (mean, lo, hi, n) unpacking
         return iter((self.mean, self.lo, self.hi, self.n))
@@ -234,32 +286,59 @@ class Stat:
     def has_interval(self) -> bool:
         return not math.isnan(self.lo)
 
+    def count(self) -> str:
+        """``n=N`` or ``n=N on R rigs``."""
+        return f"n={self.n}" + (f" on {self.rigs} rigs" if self.rigs else "")
+
     def format(self, scale: float = 1.0, digits: int = 3, unit: str = "", signed: bool = False) -> str:
-        """``mean [lo, hi] (n=N)``, or ``mean (n=N)`` below :data:`MIN_INTERVAL_CASES` cases; ``n/a`` without."""
+        """``mean [lo, hi] (n=N on R rigs)``, or ``mean (n=...)`` without an interval; ``n/a`` without cases."""
         if self.n == 0 or math.isnan(self.mean):
             return "n/a (n=0)"
         f = f"{{:{'+' if signed else ''}.{digits}f}}"
         m = f.format(scale * self.mean) + unit
         if not self.has_interval:
-            return f"{m} (n={self.n})"
-        return f"{m} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}] (n={self.n})"
+            return f"{m} ({self.count()})"
+        return f"{m} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}] ({self.count()})"
 
 
-def mean_ci(values: Iterable[float], resamples: int = 2000, seed: int = 0) -> Stat:
-    """Mean and 95% bootstrap percentile interval over the cases.  A NaN is refused: scored values never are
-    (:func:`score_rows`), and a silently dropped case is what this protocol exists to prevent."""
+#: an aggregate over fewer rigs than this is shown as a mean only, without an interval
+MIN_INTERVAL_RIGS = 5
+
+
+def mean_ci(values: Iterable[float], resamples: int = 2000, seed: int = 0, rigs: Iterable[Any] | None = None) -> Stat:
+    """Mean and 95% bootstrap percentile interval.  A NaN is refused: scored values never are
+    (:func:`score_rows`), and a silently dropped case is what this protocol exists to prevent.
+
+    ``rigs`` (one label per value): a cluster bootstrap, the rig the unit.  Cases of one rig share its friction,
+    trim and cable, so they are not independent: each resample draws rigs with replacement and takes the mean over
+    all the cases of the rigs drawn (each rig weighted by its number of cases, as the point estimate).  Without
+    ``rigs``, the values are the units (independent runs)."""
     x = np.asarray(list(values), dtype=float)
     if np.isnan(x).any():
         raise ValueError(f"mean_ci got {int(np.isnan(x).sum())} NaN of {x.size} values: score the failures first (score_rows)")
+    labels = None if rigs is None else list(rigs)
+    if labels is not None and len(labels) != x.size:
+        raise ValueError(f"mean_ci got {x.size} values and {len(labels)} rig labels: one label per value")
     if x.size == 0:
-        return Stat(math.nan, math.nan, math.nan, 0)
+        return Stat(math.nan, math.nan, math.nan, 0, 0)
     m = float(x.mean())
-    if x.size < MIN_INTERVAL_CASES:
-        return Stat(m, math.nan, math.nan, int(x.size))
     rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+    if labels is None:
+        if x.size < MIN_INTERVAL_CASES:
+            return Stat(m, math.nan, math.nan, int(x.size))
+        means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+        lo, hi = np.percentile(means, [2.5, 97.5])
+        return Stat(m, float(lo), float(hi), int(x.size))
+    _, index = np.unique(np.asarray(labels, dtype=object).astype(str), return_inverse=True)
+    k = int(index.max()) + 1
+    sums = np.bincount(index, weights=x, minlength=k)
+    counts = np.bincount(index, minlength=k).astype(float)
+    if k < MIN_INTERVAL_RIGS:
+        return Stat(m, math.nan, math.nan, int(x.size), k)
+    draw = rng.integers(0, k, size=(resamples, k))
+    means = sums[draw].sum(axis=1) / counts[draw].sum(axis=1)
     lo, hi = np.percentile(means, [2.5, 97.5])
-    return Stat(m, float(lo), float(hi), int(x.size))
+    return Stat(m, float(lo), float(hi), int(x.size), k)
 
 
 def iqm(values: Iterable[float]) -> float:
@@ -283,17 +362,40 @@ def paired_differences(
     for name in names:
         if name == reference:
             continue
-        acc, fric = [], []
+        acc, fric, pos = [], [], []
         for r in rows:
             if r["controller"] != name:
                 continue
             base = ref[(r["case"], r["plant"])]
             if r["group"] in ACC_GROUPS:
-                acc.append(r["acc_scored"] / base["acc_scored"] - 1.0)
+                acc.append((r["acc_scored"] / base["acc_scored"] - 1.0, r["plant"]))
+                pos.append((r["pos_scored"] / base["pos_scored"] - 1.0, r["plant"]))
             elif r["group"] == "ramp":
-                fric.append(r["friction_scored"] - base["friction_scored"])
-        out[name] = {"acc": mean_ci(acc), "friction": mean_ci(fric)}
+                fric.append((r["friction_scored"] - base["friction_scored"], r["plant"]))
+        out[name] = {key: mean_ci((v for v, _ in pairs), rigs=[p for _, p in pairs])
+                     for key, pairs in (("acc", acc), ("friction", fric), ("position", pos))}  # fmt: skip
     return out
+
+
+def rig_mean(rows: list[dict[str, Any]], key: str, where: Callable[[dict[str, Any]], bool] = lambda r: True) -> Stat:
+    """:func:`mean_ci` of ``key`` over the ``rows`` that ``where`` selects, resampling their rigs."""
+    chosen = [r for r in rows if where(r)]
+    return mean_ci((r[key] for r in chosen), rigs=[r["plant"] for r in chosen])
+
+
+def better_than(paired: dict[str, Stat], jolts: int) -> bool:
+    """ "Better than the paper": the rig-level intervals of the paired change of the RMS acceleration error and of the
+    apparent static friction both below zero, the peak position error's not above zero (no worse on position), and
+    no jolt and no motion at rest on any rig (``jolts``)."""
+    acc, fric, pos = paired["acc"], paired["friction"], paired.get("position")
+    return (
+        jolts == 0
+        and acc.has_interval
+        and fric.has_interval
+        and acc.hi < 0
+        and fric.hi < 0
+        and (pos is None or not pos.has_interval or pos.lo <= 0)
+    )
 
 
 def select(rows: list[dict[str, Any]], predicate: Callable[[dict[str, Any]], bool]) -> list[dict[str, Any]]:
