@@ -48,7 +48,7 @@ def base_make_env(**kwargs: Any) -> gym.Env:
 
 
 def rollout_rows(
-    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None
+    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None, metrics: Any = suites.case_metrics
 ) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
     """One controller on every case: ``make(case) -> (env, policy)``; its raw rows (``gc_env.suites.case_metrics``)
     and the trajectories of the cases ``keep(case)`` selects."""
@@ -58,7 +58,7 @@ def rollout_rows(
         traj = ev.rollout(env, policy, seed=case.seed)
         env.close()
         rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
-                     **suites.case_metrics(case, traj)})  # fmt: skip
+                     **metrics(case, traj)})  # fmt: skip
         if keep is not None and keep(case):
             kept[(case.name, name)] = traj
     return rows, kept
@@ -79,10 +79,11 @@ def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Cas
 
 
 def batched_rows(
-    cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None
+    cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None, metrics: Any = suites.case_metrics
 ) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
     """:func:`rollout_rows` with every case of the same length and gravity in one batch: ``make_batch(cases) ->
-    (vector env, policy)``.  The rows are the same, bit for bit, and in the order of ``cases``."""
+    (vector env, policy)``.  The rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case,
+    trajectory)`` makes a row's numbers (default ``gc_env.suites.case_metrics``)."""
     groups: dict[tuple[float, int], list[int]] = {}
     for i, case in enumerate(cases):
         groups.setdefault((case.target_gravity, case.steps), []).append(i)
@@ -96,7 +97,7 @@ def batched_rows(
         env.close()
         for i, case, traj in zip(index, batch, trajs, strict=True):
             rows[i] = {"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
-                       **suites.case_metrics(case, traj)}  # fmt: skip
+                       **metrics(case, traj)}  # fmt: skip
             if keep is not None and keep(case):
                 kept[(case.name, name)] = traj
     return [r for r in rows if r is not None], kept

@@ -143,12 +143,12 @@ def controllers(
 TRACED = ("step +1.03 N", "step +0.286 N")
 
 
-def _rollouts(cases: list[Case], entry: Entry) -> tuple[list[dict[str, Any]], dict]:
+def _rollouts(cases: list[Case], entry: Entry, metrics: Callable = suites.case_metrics) -> tuple[list[dict[str, Any]], dict]:
     """One controller on every case (batched where it can be): its raw rows and the step traces the figures overlay."""
     keep = lambda c: c.plant == "nominal" and c.name in TRACED  # noqa: E731
     if entry.make_batch is not None:
-        return scoring.batched_rows(cases, entry.name, entry.kind, entry.make_batch, keep)
-    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, keep)
+        return scoring.batched_rows(cases, entry.name, entry.kind, entry.make_batch, keep, metrics)
+    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, keep, metrics)
 
 
 @dataclass(frozen=True)
@@ -172,24 +172,32 @@ class SuiteSpec:
 _WORKER: dict[str, Any] = {}
 
 
-def _worker_start(spec: SuiteSpec) -> None:
+def _worker_start(spec: Any, metrics: Callable) -> None:
     import torch
 
     torch.set_num_threads(1)  # one core per worker (and the same numbers as a serial run, which sets the same)
     _WORKER["cases"], _WORKER["entries"] = spec.build()
+    _WORKER["metrics"] = metrics
 
 
 def _worker_run(index: int) -> tuple[int, list[dict[str, Any]], dict]:
-    rows, traces = _rollouts(_WORKER["cases"], _WORKER["entries"][index])
+    rows, traces = _rollouts(_WORKER["cases"], _WORKER["entries"][index], _WORKER["metrics"])
     return index, rows, traces
 
 
 def evaluate(
-    cases: list[Case], entries: list[Entry], progress: bool = True, jobs: int = 1, spec: SuiteSpec | None = None
+    cases: list[Case],
+    entries: list[Entry],
+    progress: bool = True,
+    jobs: int = 1,
+    spec: Any = None,
+    metrics: Callable = suites.case_metrics,
 ) -> tuple[list[dict[str, Any]], dict]:
     """Roll out every controller on every case; returns one scored row per (case, controller), case by case
     (``gc_env.suites.score_rows``), and the step traces.  ``jobs > 1`` spreads the controllers over that many
-    worker processes, which rebuild ``cases`` and ``entries`` from ``spec`` (the rollouts are seeded by their
+    worker processes, which rebuild ``cases`` and ``entries`` from ``spec`` (anything with ``build() -> (cases,
+    entries)``, e.g. a :class:`SuiteSpec`; ``metrics``, a module-level function, makes each row's numbers; the
+    rollouts are seeded by their
     case, so the numbers do not depend on ``jobs``).  The workers are spawned: a script that calls this with
     ``jobs > 1`` needs ``if __name__ == "__main__":``."""
     from tqdm.auto import tqdm
@@ -203,7 +211,9 @@ def evaluate(
         if spec is None:
             raise ValueError("evaluate(jobs > 1) needs the SuiteSpec the workers rebuild cases and entries from")
         ctx = mp.get_context("spawn")  # no fork of a process holding torch and numba threads
-        with ProcessPoolExecutor(min(jobs, len(entries)), mp_context=ctx, initializer=_worker_start, initargs=(spec,)) as pool:
+        with ProcessPoolExecutor(
+            min(jobs, len(entries)), mp_context=ctx, initializer=_worker_start, initargs=(spec, metrics)
+        ) as pool:
             futures = [pool.submit(_worker_run, i) for i in range(len(entries))]
             for future in as_completed(futures):
                 i, rows, traces = future.result()
@@ -211,7 +221,7 @@ def evaluate(
                 bar.update(len(cases))
     else:
         for i, entry in enumerate(entries):
-            per_entry[i] = _rollouts(cases, entry)
+            per_entry[i] = _rollouts(cases, entry, metrics)
             bar.update(len(cases))
     bar.close()
     rows = [per_entry[e][0][c] for c in range(len(cases)) for e in range(len(entries))]  # case by case

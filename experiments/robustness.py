@@ -1,0 +1,527 @@
+"""Robustness sweeps: how each controller holds up as the rig departs from its model.
+
+    python -m experiments.robustness                          # every axis, every controller and shipped agent
+    python -m experiments.robustness --quick                  # three values an axis, two rigs a point (smoke run)
+    python -m experiments.robustness --axes static_friction sensing_delay --agents sac_damped
+    python -m experiments.robustness --axes "trim_error=-1,0,1"   # an axis at values of your own
+
+One axis at a time, the controller keeps its nominal design (it is built from the nominal ``PlantParams``, as on a
+real rig whose owner tuned it to the datasheet) and the rig's truth moves.  An axis is a name, its values and a way
+to change the true parameters (:data:`AXES`, the one table the sweep, the docs and the tests read): ``scale``
+multiplies the rig's own value, ``offset`` adds to it, ``set`` replaces it.  Every point (axis, value) is measured on
+a set of rigs drawn from the training randomisation (``--rigs``, from seeds of the sweep's own range), each with
+the cases that tell the story (:data:`CASES`: two steps, a ramp, a rest, random motion), so that at the nominal
+value a point is those rigs as they are.
+
+Each point gives the suite's metrics (``gc_env.suites``: failures scored as the worst outcome, never dropped):
+RMS acceleration error reduction against passive, static friction reduction, peak velocity and position errors,
+motion at rest, jolts, and failures (slack cable, end stop, and a diverging oscillation, detected as such before it
+turns into NaN: :func:`oscillation`).  The **robustness score** of a controller on an axis is the fraction of the
+axis's values at which it has no failure, no jolt and no motion at rest, and keeps at least half of its nominal
+acceleration error reduction.
+
+Writes ``robustness.csv`` (axis x value x controller), ``scores.csv`` (axis x controller), ``cases.csv`` (every
+case), one figure per axis group and the score heatmap to ``results/robustness/`` (``--out``);
+``python -m experiments.docs --robustness results/robustness`` turns them into docs/robustness.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from experiments import compare
+from experiments.cli import usable_cores
+from gc_env import PlantParams, suites
+from gc_env import evaluation as ev
+from gc_env import scenarios as sc
+from gc_env.params import GRAVITY_PRESETS
+
+__all__ = ["AXES", "CASES", "Axis", "RobustnessSpec", "build_cases", "main", "oscillation", "score_axis", "sweep"]
+
+#: first seed of the sweep's rigs and episodes: its own range, apart from the suites' (gc_env.suites.SUITE_SEEDS)
+SEED = 400_000
+#: rigs per point by default (the intervals resample them; at least suites.MIN_INTERVAL_RIGS for an interval)
+RIGS = 6
+QUICK_RIGS = 2
+#: a point keeps this share of the controller's nominal acceleration error reduction to count as robust
+KEEP_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A way the rig departs from its model: ``apply(true params, value)`` for each of ``values``."""
+
+    name: str
+    group: str
+    label: str  # what the value means, with its unit
+    kind: str  # "scale" (x the rig's own), "offset" (+ the rig's own), "set" (the value itself)
+    field: str  # the PlantParams field it changes ("target_gravity": the env's, not a field)
+    values: tuple[float, ...]
+    nominal: float
+    integer: bool = False
+
+    def apply(self, p: PlantParams, value: float) -> PlantParams:
+        """The rig ``p`` with this axis at ``value`` (the rig itself at the nominal value)."""
+        if self.name == "target_gravity" or (value == self.nominal and self.kind != "set"):
+            return p
+        if self.name == "static_friction":  # friction as a whole: Coulomb keeps its ratio to breakaway
+            return p.replace(static_friction=p.static_friction * value, coulomb_friction=p.coulomb_friction * value)
+        if self.name == "coulomb_ratio":
+            return p.replace(coulomb_friction=min(p.coulomb_friction * value, p.static_friction))
+        if self.name == "payload_mass":  # the truss / counterweight re-trimmed to the new mass: inertia changes alone
+            extra = p.payload_mass * (value - 1.0)
+            return p.replace(payload_mass=p.payload_mass + extra, counterweight_mass=p.counterweight_mass + extra)
+        if self.name == "trim_error":  # +F: the counterweight lighter by F/g, the payload pulled down by F
+            return p.replace(counterweight_mass=p.counterweight_mass - value / p.gravity)
+        own = getattr(p, self.field)
+        if self.kind == "scale":
+            new: float = own * value
+        elif self.kind == "offset":
+            new = own + value
+        else:
+            new = value
+        return p.replace(**{self.field: round(new) if self.integer else new})
+
+    def gravity(self, value: float) -> float | None:
+        """The target gravity this point runs at (None: the case's own)."""
+        return value if self.name == "target_gravity" else None
+
+    def with_values(self, values: tuple[float, ...]) -> Axis:
+        return Axis(self.name, self.group, self.label, self.kind, self.field, tuple(values), self.nominal, self.integer)
+
+
+def _geo(lo: float, hi: float) -> tuple[float, ...]:
+    """11 values from ``lo`` to ``hi``, evenly spaced in log, with 1 among them (lo < 1 < hi)."""
+    below = np.geomspace(lo, 1.0, 6)[:-1]
+    above = np.geomspace(1.0, hi, 6)
+    return tuple(float(f"{v:.3g}") for v in (*below, *above))
+
+
+def _lin(lo: float, hi: float) -> tuple[float, ...]:
+    return tuple(float(f"{v:.4g}") for v in np.linspace(lo, hi, 11))
+
+
+_P = PlantParams()
+_BREAKAWAY = _P.static_friction / _P.pulley_radius  # N at the payload
+#: every axis of the default sweep, by group; the ranges reach where the paper's controller or the passive rig fail
+AXES: tuple[Axis, ...] = (
+    Axis("static_friction", "friction", "static (and Coulomb) friction, x the rig's", "scale", "static_friction",
+         (0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0, 2.5), 1.0),
+    Axis("coulomb_ratio", "friction", "Coulomb / static friction ratio, x the rig's", "scale", "coulomb_friction",
+         (0.2, 0.4, 0.6, 0.8, 0.9, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0), 1.0),
+    Axis("stribeck_velocity", "friction", "Stribeck velocity, x the rig's", "scale", "stribeck_velocity", _geo(0.1, 10.0), 1.0),
+    Axis("payload_mass", "weight and trim", "payload mass (re-trimmed), x the rig's", "scale", "payload_mass",
+         (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0), 1.0),
+    Axis("trim_error", "weight and trim", "counterweight trim error, N at the payload (+: pulled down)", "offset",
+         "counterweight_mass", _lin(-1.5 * _BREAKAWAY, 1.5 * _BREAKAWAY), 0.0),
+    Axis("servo_offset", "weight and trim", "torque-servo offset added, N m", "offset", "servo_offset",
+         _lin(-1.5 * _P.static_friction, 1.5 * _P.static_friction), 0.0),
+    Axis("pulley_damping", "mechanics", "pulley damping, x the rig's", "scale", "pulley_damping", _geo(0.1, 10.0), 1.0),
+    Axis("pulley_inertia", "mechanics", "pulley inertia, x the rig's", "scale", "pulley_inertia", _geo(0.25, 4.0), 1.0),
+    Axis("cable_stiffness", "mechanics", "cable axial stiffness, x the rig's", "scale", "cable_axial_stiffness",
+         _geo(0.3, 2.0), 1.0),
+    Axis("cable_loss_time", "mechanics", "cable loss time, x the rig's", "scale", "cable_loss_time", _geo(0.1, 4.0), 1.0),
+    Axis("motor_time_constant", "actuation and sensing", "motor (torque) time constant, s", "set", "motor_time_constant",
+         (0.0, 0.5e-3, 1e-3, 2e-3, 3e-3, 5e-3, 7e-3, 10e-3, 15e-3, 20e-3, 30e-3), _P.motor_time_constant),
+    Axis("gauge_gain_error", "actuation and sensing", "strain-gauge gain, x the nominal the controller assumes", "scale",
+         "gauge_gain", (0.8, 0.85, 0.9, 0.95, 0.98, 1.0, 1.02, 1.05, 1.1, 1.15, 1.2), 1.0),
+    Axis("gauge_offset_error", "actuation and sensing", "strain-gauge offset error, V", "offset", "gauge_offset",
+         _lin(-0.2, 0.2), 0.0),
+    Axis("gauge_noise", "actuation and sensing", "strain-gauge noise, x the rig's", "scale", "gauge_noise",
+         (0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0), 1.0),
+    Axis("adc_bits", "actuation and sensing", "A/D resolution, bits", "set", "adc_bits",
+         (8, 9, 10, 11, 12, 13, 14, 15, 16, 18, 20), _P.adc_bits, integer=True),
+    Axis("encoder_counts", "actuation and sensing", "encoder counts per revolution", "set", "encoder_counts",
+         (500, 1000, 2000, 3000, 4000, 6000, 8000, 12000, 16000, 32000, 64000), _P.encoder_counts, integer=True),
+    Axis("sensing_delay", "delay and gravity", "extra sensing delay, samples", "set", "sensing_delay",
+         (0, 1, 2, 3), 0, integer=True),
+    Axis("target_gravity", "delay and gravity", "target gravity, m/s^2 (0, lunar, Mars)", "set", "target_gravity",
+         (0.0, GRAVITY_PRESETS["lunar"], GRAVITY_PRESETS["mars"]), 0.0),
+)  # fmt: skip
+AXIS_NAMES = tuple(a.name for a in AXES)
+GROUPS = tuple(dict.fromkeys(a.group for a in AXES))
+
+
+@dataclass(frozen=True)
+class CaseTemplate:
+    name: str
+    group: str
+    scenario: Callable[[int], sc.Scenario]  # of the rig's index (ramps alternate their sign)
+    steps: int
+    window: tuple[float, float] | None = None
+
+
+_WIN = (suites.STEP_START, suites.STEP_WINDOW)
+#: the cases of every rig at every point
+CASES: tuple[CaseTemplate, ...] = (
+    CaseTemplate("step +1.03 N", "step", lambda k: sc.step(1.03, start=suites.STEP_START), suites.STEP_STEPS, _WIN),
+    CaseTemplate("step -0.286 N", "step", lambda k: sc.step(-0.286, start=suites.STEP_START), suites.STEP_STEPS, _WIN),
+    CaseTemplate("ramp", "ramp", lambda k: sc.ramp(suites.RAMP_RATE * (1 if k % 2 == 0 else -1), start=suites.RAMP_START),
+                 suites.RAMP_STEPS),
+    CaseTemplate("rest", "rest", lambda k: sc.rest(), suites.REST_STEPS),
+    CaseTemplate("random motion", "random", lambda k: sc.RandomMotion(), 1150),
+)  # fmt: skip
+
+
+def point_label(axis: Axis, value: float) -> str:
+    return f"{axis.name}={value:g}"
+
+
+def build_cases(axes: tuple[Axis, ...], rigs: int, seed: int = SEED) -> list[suites.Case]:
+    """Every case of the sweep: for each axis and value, ``rigs`` rigs of the randomisation (the same rigs at every
+    point) with the axis applied, each with :data:`CASES`.  A case's ``plant`` is ``"<axis>=<value> rig #k"``."""
+    drawn = suites.held_out_plants(rigs, seed)
+    cases: list[suites.Case] = []
+    for axis in axes:
+        for value in axis.values:
+            for k, rig in enumerate(drawn):
+                try:
+                    p = axis.apply(rig, value)
+                except ValueError as err:
+                    raise ValueError(f"axis {axis.name} at {value:g} gives an invalid rig: {err}") from None
+                gravity = axis.gravity(value)
+                for j, t in enumerate(CASES):
+                    # the same episode seed at every point: a point differs from the nominal by the axis alone
+                    case_seed = seed + 1 + (k * len(CASES) + j)
+                    cases.append(suites.Case(t.name, t.group, f"{point_label(axis, value)} rig #{k + 1}", p, t.scenario(k),
+                                             case_seed, steps=t.steps, window=t.window,
+                                             target_gravity=0.0 if gravity is None else gravity))  # fmt: skip
+    return cases
+
+
+def oscillation(traj: ev.Trajectory, window: float = 0.5) -> float:
+    """How fast the acceleration error's oscillation grows: the RMS of its last ``window`` seconds over the RMS of
+    the ``window`` before (>1: growing).  0 for an episode shorter than two windows."""
+    n = round(window * (len(traj.time) / traj.time[-1])) if len(traj) else 0
+    if n == 0 or len(traj) < 2 * n:
+        return 0.0
+    e = traj.acc_error
+    last, before = np.sqrt(np.mean(e[-n:] ** 2)), np.sqrt(np.mean(e[-2 * n : -n] ** 2))
+    return float(last / before) if before > 0 else (math.inf if last > 0 else 0.0)
+
+
+#: an acceleration error whose RMS grows this much over half a second, and is at least DIVERGED_ACC, diverges
+DIVERGED_GROWTH = 3.0
+DIVERGED_ACC = 1.0  # m/s^2
+
+
+def diverged(traj: ev.Trajectory) -> bool:
+    """A diverging oscillation: the episode ended on non-finite numbers, or its acceleration error grows
+    (:func:`oscillation` above :data:`DIVERGED_GROWTH`) to at least :data:`DIVERGED_ACC` RMS."""
+    if traj.termination_reason == "non_finite":
+        return True
+    n = max(1, round(0.5 * len(traj.time) / traj.time[-1])) if len(traj) else 1
+    tail = float(np.sqrt(np.mean(traj.acc_error[-n:] ** 2))) if len(traj) else 0.0
+    return oscillation(traj) > DIVERGED_GROWTH and tail >= DIVERGED_ACC
+
+
+def _metrics(case: suites.Case, traj: ev.Trajectory) -> dict[str, Any]:
+    out = suites.case_metrics(case, traj)
+    out["diverged"] = int(diverged(traj))
+    if out["diverged"] and "diverging" not in out["note"]:
+        out["note"] = "; ".join(x for x in (out["note"], "diverging oscillation") if x)
+    return out
+
+
+@dataclass(frozen=True)
+class RobustnessSpec:
+    """What a worker process rebuilds the sweep's cases and controllers from (as :class:`compare.SuiteSpec`)."""
+
+    axes: tuple[Axis, ...]
+    rigs: int
+    include_agents: bool = True
+    names: tuple[str, ...] | None = None
+    directory: Path | None = None
+    controllers: tuple[str, ...] | None = None
+    seed: int = SEED
+
+    def build(self) -> tuple[list[suites.Case], list[compare.Entry]]:
+        entries = compare.controllers(self.include_agents, None if self.names is None else list(self.names), self.directory)
+        if self.controllers is not None:
+            entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == "passive"]
+        return build_cases(self.axes, self.rigs, self.seed), entries
+
+
+def sweep(spec: RobustnessSpec, jobs: int = 1, progress: bool = True) -> list[dict[str, Any]]:
+    """Every controller on every case of the sweep: the scored rows (``gc_env.suites.score_rows``), with ``axis``,
+    ``value`` and ``rig`` columns."""
+    cases, entries = spec.build()
+    rows, _ = compare.evaluate(cases, entries, progress=progress, jobs=jobs, spec=spec, metrics=_metrics)
+    by_label = {point_label(a, v): (a.name, v) for a in spec.axes for v in a.values}
+    for r in rows:
+        point, rig = r["plant"].rsplit(" rig #", 1)
+        r["axis"], r["value"] = by_label[point]
+        r["rig"] = int(rig)
+    return rows
+
+
+def point_table(rows: list[dict[str, Any]], axes: tuple[Axis, ...]) -> list[dict[str, Any]]:
+    """One row per axis x value x controller: the point's metrics over its rigs (rig-level intervals)."""
+    out = []
+    groups: dict[tuple[str, float, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["axis"], r["value"], r["controller"]), []).append(r)
+    for axis in axes:
+        for value in axis.values:
+            for name in dict.fromkeys(r["controller"] for r in rows):
+                mine = groups.get((axis.name, value, name), [])
+                if not mine:
+                    continue
+                acc = suites.rig_mean(mine, "acc_reduction", lambda r: r["group"] in suites.ACC_GROUPS)
+                fric = suites.rig_mean(mine, "friction_reduction", lambda r: r["group"] == "ramp")
+                vel = suites.rig_mean(mine, "vel_scored", lambda r: r["group"] in suites.ACC_GROUPS)
+                pos = suites.rig_mean(mine, "pos_scored", lambda r: r["group"] in suites.ACC_GROUPS)
+                rests = [r for r in mine if r["group"] == "rest"]
+                out.append({
+                    "axis": axis.name, "value": value, "controller": name, "kind": mine[0]["kind"],
+                    "acc_reduction": acc.mean, "acc_lo": acc.lo, "acc_hi": acc.hi,
+                    "friction_reduction": fric.mean, "friction_lo": fric.lo, "friction_hi": fric.hi,
+                    "peak_vel_error": vel.mean, "peak_pos_error": pos.mean,
+                    "rest_motion": sum(int(r["jolt"]) for r in rests),
+                    "rest_max_speed": max((r["max_speed"] for r in rests), default=math.nan),
+                    "jolts": sum(int(r["jolt"]) for r in mine if r["group"] == "ramp"),
+                    "failures": sum(1 for r in mine if r["terminated"] or r.get("diverged")),
+                    "rigs": acc.rigs, "cases": len(mine),
+                })  # fmt: skip
+    return out
+
+
+def score_axis(points: list[dict[str, Any]], axis: Axis, controller: str) -> dict[str, Any]:
+    """The robustness score of ``controller`` on ``axis`` (module docstring) and which values pass."""
+    mine = {p["value"]: p for p in points if p["axis"] == axis.name and p["controller"] == controller}
+    nominal = mine.get(axis.nominal)
+    if nominal is None:
+        raise ValueError(f"axis {axis.name} has no point at its nominal value {axis.nominal:g}")
+    need = KEEP_SHARE * max(nominal["acc_reduction"], 0.0)
+    passing = [
+        v for v, p in mine.items()
+        if p["failures"] == 0 and p["jolts"] == 0 and p["rest_motion"] == 0 and p["acc_reduction"] >= need
+    ]  # fmt: skip
+    worst = min(mine.values(), key=lambda p: p["acc_reduction"])
+    return {
+        "axis": axis.name, "group": axis.group, "controller": controller, "kind": nominal["kind"],
+        "score": len(passing) / len(mine), "passing": len(passing), "values": len(mine),
+        "failing_values": " ".join(f"{v:g}" for v in mine if v not in passing),
+        "nominal_acc_reduction": nominal["acc_reduction"], "worst_acc_reduction": worst["acc_reduction"],
+        "worst_value": worst["value"],
+    }  # fmt: skip
+
+
+def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def plot_axes(points: list[dict[str, Any]], axes: tuple[Axis, ...], out: Path, metric: str = "acc_reduction") -> list[Path]:
+    """One figure per axis group: a panel per axis, the metric against the value, a line per controller with its
+    rig-level interval as a band, the nominal value marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(p["controller"] for p in points))
+    colors = {n: plt.get_cmap("tab20")(i % 20) for i, n in enumerate(names)}
+    paths = []
+    for group in dict.fromkeys(a.group for a in axes):
+        mine = [a for a in axes if a.group == group]
+        cols = min(3, len(mine))
+        rows_ = math.ceil(len(mine) / cols)
+        fig, grid = plt.subplots(rows_, cols, figsize=(5.2 * cols, 3.6 * rows_ + 1.0), squeeze=False)
+        for ax, axis in zip(grid.flat, mine, strict=False):
+            for name in names:
+                pts = sorted((p for p in points if p["axis"] == axis.name and p["controller"] == name), key=lambda p: p["value"])
+                if not pts:
+                    continue
+                x = np.array([p["value"] for p in pts])
+                y = 100 * np.array([p[metric] for p in pts])
+                style = "--" if name.startswith("oracle") else "-"
+                ax.plot(x, y, style, marker=".", lw=1.2, color=colors[name], label=name)
+                if metric == "acc_reduction":
+                    lo, hi = 100 * np.array([p["acc_lo"] for p in pts]), 100 * np.array([p["acc_hi"] for p in pts])
+                    if np.isfinite(lo).all():
+                        ax.fill_between(x, lo, hi, color=colors[name], alpha=0.12, lw=0)
+            ax.axvline(axis.nominal, color="k", lw=0.8, ls=":")
+            if axis.kind == "scale" and min(axis.values) > 0:
+                ax.set_xscale("log")
+            ax.set_title(axis.name, fontsize=10)
+            ax.set_xlabel(axis.label, fontsize=8)
+            ax.set_ylabel("RMS acc. error reduction vs passive (%)" if metric == "acc_reduction" else metric, fontsize=8)
+            ax.grid(alpha=0.3)
+        for ax in list(grid.flat)[len(mine) :]:
+            ax.set_visible(False)
+        handles, labels = grid.flat[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=7)
+        fig.suptitle(f"Robustness: {group} (dotted: nominal; bands: 95% interval over rigs)", fontsize=11)
+        fig.tight_layout(rect=(0, 0.12 if len(labels) > 6 else 0.08, 1, 0.96))
+        path = out / f"robustness_{group.replace(' ', '_')}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def plot_heatmap(scores: list[dict[str, Any]], out: Path) -> Path:
+    """The robustness scores, controllers x axes, the number of passing values in each cell."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(s["controller"] for s in scores))
+    axes = list(dict.fromkeys(s["axis"] for s in scores))
+    grid = np.full((len(names), len(axes)), np.nan)
+    for s in scores:
+        grid[names.index(s["controller"]), axes.index(s["axis"])] = s["score"]
+    fig, ax = plt.subplots(figsize=(0.55 * len(axes) + 3.5, 0.38 * len(names) + 2.2))
+    im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+    for s in scores:
+        i, j = names.index(s["controller"]), axes.index(s["axis"])
+        ax.text(j, i, f"{s['passing']}/{s['values']}", ha="center", va="center", fontsize=6)
+    ax.set_xticks(range(len(axes)), axes, rotation=60, ha="right", fontsize=8)
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.set_title("Robustness score: share of an axis's values with no failure, jolt or rest motion\n"
+                 f"and at least {KEEP_SHARE:.0%} of the nominal acceleration error reduction", fontsize=9)  # fmt: skip
+    fig.colorbar(im, ax=ax, fraction=0.03)
+    fig.tight_layout()
+    path = out / "scores.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def parse_axes(items: list[str] | None) -> tuple[Axis, ...]:
+    """``--axes``: names of :data:`AXES`, each optionally ``name=v1,v2,...`` (its nominal value is added)."""
+    if not items:
+        return AXES
+    by_name = {a.name: a for a in AXES}
+    chosen = []
+    for item in items:
+        name, _, values = item.partition("=")
+        if name not in by_name:
+            raise ValueError(f"unknown axis {name!r}; known: {', '.join(AXIS_NAMES)}")
+        axis = by_name[name]
+        if values:
+            try:
+                vals = [float(v) for v in values.split(",") if v.strip()]
+            except ValueError:
+                raise ValueError(f"axis {name}: values must be numbers separated by commas, got {values!r}") from None
+            if axis.integer and any(v != int(v) for v in vals):
+                raise ValueError(f"axis {name} takes integers, got {values!r}")
+            axis = axis.with_values(tuple(sorted({*vals, float(axis.nominal)})))
+        chosen.append(axis)
+    return tuple(chosen)
+
+
+def quick_axes(axes: tuple[Axis, ...]) -> tuple[Axis, ...]:
+    """Each axis at its two ends and its nominal value."""
+    return tuple(a.with_values(tuple(sorted({a.values[0], float(a.nominal), a.values[-1]}))) for a in axes)
+
+
+CLASSICAL_ALIASES = {
+    "passive": "passive", "pi": "PI", "paper": "PI + fuzzy (paper)", "kick": compare.KICK, "damped": compare.DAMPED,
+    "oracle": "oracle", "oracle_damped": compare.DAMPED_ORACLE,
+}  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m experiments.robustness",
+        description="Sweep the rig's truth one axis at a time, each controller kept at its nominal design.",
+    )
+    parser.add_argument("--controllers", nargs="+", metavar="NAME",
+                        help=f"classical controllers and oracles ({', '.join(CLASSICAL_ALIASES)}; default all; "
+                             "passive is always run: the reductions are against it)")  # fmt: skip
+    parser.add_argument("--agents", nargs="*", metavar="NAME", default=None,
+                        help="shipped agents (default: every one; give none, --agents with no name, for none)")  # fmt: skip
+    parser.add_argument("--agents-dir", type=compare._existing_agents_dir, default=None,
+                        help="a folder of agents in the shipped format, swept in addition to the shipped ones")  # fmt: skip
+    parser.add_argument(
+        "--axes", nargs="+", metavar="AXIS[=V1,V2,...]", help=f"axes to sweep (default all: {', '.join(AXIS_NAMES)})"
+    )
+    parser.add_argument("--rigs", type=int, default=None, help=f"rigs per point (default {RIGS}; --quick {QUICK_RIGS})")
+    parser.add_argument("--quick", action="store_true", help="each axis at its ends and nominal, on two rigs (smoke run)")
+    parser.add_argument("--out", type=Path, default=Path("results/robustness"), help="output folder (default %(default)s)")
+    parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default %(default)s)")
+    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    axes = parse_axes(args.axes)
+    if args.quick:
+        axes = quick_axes(axes)
+    rigs = args.rigs if args.rigs is not None else (QUICK_RIGS if args.quick else RIGS)
+    if not 1 <= rigs <= 100:
+        parser.error(f"--rigs {rigs} must be in [1, 100]")
+    if args.jobs < 1:
+        parser.error(f"--jobs {args.jobs} must be at least 1")
+    controllers = None
+    if args.controllers:
+        unknown = [c for c in args.controllers if c not in CLASSICAL_ALIASES and c not in CLASSICAL_ALIASES.values()]
+        if unknown:
+            parser.error(f"unknown controller(s) {unknown}; known: {', '.join(CLASSICAL_ALIASES)}")
+        controllers = tuple(CLASSICAL_ALIASES.get(c, c) for c in args.controllers)
+    include_agents = args.agents is None or bool(args.agents) or args.agents_dir is not None
+    names = tuple(args.agents) if args.agents else None
+    spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers)
+    build_cases(axes, rigs)  # an invalid value fails here, before anything runs or is written
+    spec.build()  # unknown agents too
+    import torch
+
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    rows = sweep(spec, jobs=args.jobs, progress=not args.no_progress)
+    points = point_table(rows, axes)
+    names_run = list(dict.fromkeys(p["controller"] for p in points))
+    scores = [score_axis(points, a, n) for a in axes for n in names_run]
+    elapsed = time.perf_counter() - start
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_rows(rows, args.out / "cases.csv")
+    write_rows(points, args.out / "robustness.csv")
+    write_rows(scores, args.out / "scores.csv")
+    cases = len({(r["case"], r["plant"]) for r in rows})
+    meta = {
+        "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "axes": len(axes), "points": sum(len(a.values) for a in axes), "rigs_per_point": rigs,
+        "cases_per_controller": cases, "controllers": len(names_run), "wall_time_s": round(elapsed, 1),
+        "jobs": args.jobs,
+    }  # fmt: skip
+    write_rows([meta], args.out / "run.csv")
+    if not args.no_plots:
+        plot_axes(points, axes, args.out)
+        plot_heatmap(scores, args.out)
+    print(takeaway(scores, names_run, axes))
+    print(f"{len(axes)} axes, {meta['points']} points x {rigs} rigs, {cases} cases per controller x {len(names_run)} "
+          f"controllers in {elapsed:.0f} s; wrote {args.out}/robustness.csv, scores.csv, cases.csv and figures")  # fmt: skip
+    return 0
+
+
+def takeaway(scores: list[dict[str, Any]], names: list[str], axes: tuple[Axis, ...]) -> str:
+    """Per controller: its mean score and the axes it is least robust on."""
+    lines = ["robustness score (share of an axis's values passed), mean over axes; least robust axes:"]
+    width = max(len(n) for n in names)
+    for name in names:
+        mine = [s for s in scores if s["controller"] == name]
+        mean = float(np.mean([s["score"] for s in mine]))
+        low = sorted(mine, key=lambda s: s["score"])[:3]
+        worst = ", ".join(f"{s['axis']} {s['passing']}/{s['values']}" for s in low if s["score"] < 1) or "none below 1"
+        lines.append(f"  {name:<{width}}  {mean:.2f}  {worst}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    from experiments.cli import run_cli
+
+    sys.exit(run_cli(main))
