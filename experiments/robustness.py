@@ -290,10 +290,16 @@ def point_table(rows: list[dict[str, Any]], axes: tuple[Axis, ...]) -> list[dict
                     "rest_motion": sum(int(r["jolt"]) for r in rests),
                     "rest_max_speed": max((r["max_speed"] for r in rests), default=math.nan),
                     "jolts": sum(int(r["jolt"]) for r in mine if r["group"] == "ramp"),
-                    "failures": sum(1 for r in mine if r["terminated"] or r.get("diverged")),
+                    "failures": sum(1 for r in mine if is_failure(r)),
                     "rigs": acc.rigs, "cases": len(mine),
                 })  # fmt: skip
     return out
+
+
+def is_failure(row: dict[str, Any]) -> bool:
+    """A case the controller failed: ended early (slack cable, end stop, non-finite numbers: a ramp only before the
+    payload broke free, after which the pushed payload runs to the end stop by design) or a diverging oscillation."""
+    return "terminated" in row["note"] or bool(row.get("diverged"))
 
 
 def score_axis(points: list[dict[str, Any]], axis: Axis, controller: str) -> dict[str, Any]:
@@ -421,14 +427,15 @@ def parse_axes(items: list[str] | None) -> tuple[Axis, ...]:
                 raise ValueError(f"axis {name}: values must be numbers separated by commas, got {values!r}") from None
             if axis.integer and any(v != int(v) for v in vals):
                 raise ValueError(f"axis {name} takes integers, got {values!r}")
-            axis = axis.with_values(tuple(sorted({*vals, float(axis.nominal)})))
+            typed = [int(v) for v in vals] if axis.integer else vals
+            axis = axis.with_values(tuple(sorted({*typed, axis.nominal})))
         chosen.append(axis)
     return tuple(chosen)
 
 
 def quick_axes(axes: tuple[Axis, ...]) -> tuple[Axis, ...]:
     """Each axis at its two ends and its nominal value."""
-    return tuple(a.with_values(tuple(sorted({a.values[0], float(a.nominal), a.values[-1]}))) for a in axes)
+    return tuple(a.with_values(tuple(sorted({a.values[0], a.nominal, a.values[-1]}))) for a in axes)
 
 
 CLASSICAL_ALIASES = {
