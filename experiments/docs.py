@@ -42,31 +42,75 @@ def story_names(rows: list[dict[str, Any]], chosen_on: list[dict[str, Any]] | No
 
 
 def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -> str:
-    """Per controller (``names``, default all, in the rows' order): the reductions against passive, jolts, and the
-    paired change against the paper's."""
+    """Per controller (``names``, default all, in the rows' order): the reductions against passive, the three state
+    deviations (RMS acceleration error, peak velocity and position error), jolts and the rigs they were on, and the
+    paired change against the paper's, every interval over rigs; "better than the paper" as
+    :func:`gc_env.suites.better_than`."""
     summary = compare.summarise(rows)
     paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
     kinds = {r["controller"]: r["kind"] for r in rows}
     if names is not None:
         summary = {n: summary[n] for n in names}
     lines = [
-        "| controller | what it is | RMS acc. error reduction vs passive | static friction reduction | jolts | "
-        "RMS acc. error vs the paper, paired | static friction vs the paper, paired (N) | better on both |",
-        "|---|---|---|---|---|---|---|---|",
+        "| controller | what it is | RMS acc. error reduction vs passive | static friction reduction | peak vel. error "
+        "(mm/s) | peak pos. error (mm) | jolts (rigs) | RMS acc. error vs the paper, paired | static friction vs the "
+        "paper, paired (N) | peak pos. error vs the paper, paired | better than the paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, cols in summary.items():
         j, n = cols["jolts"]
         if name in paired:
-            acc, fric = paired[name]["acc"], paired[name]["friction"]
-            better = acc.has_interval and fric.has_interval and acc.hi < 0 and fric.hi < 0 and j == 0
-            pa, pf, b = acc.format(100, 1, "%", True), fric.format(1, 4, "", True), "yes" if better else "no"
+            d = paired[name]
+            pa, pf, pp = d["acc"].format(100, 1, "%", True), d["friction"].format(1, 4, "", True), d["position"].format(
+                100, 1, "%", True
+            )
+            b = "yes" if suites.better_than(d, j) else "no"
         else:
-            pa, pf, b = "(reference)", "(reference)", ""
+            pa = pf = pp = "(reference)"
+            b = ""
+        vel, pos = cols["vel_scored"], cols["pos_scored"]
         lines.append(
             f"| {name} | {kinds[name]} | {cols['acc_reduction'].format(100, 1, '%')} | "
-            f"{cols['friction_reduction'].format(100, 1, '%')} | {j} of {n} | {pa} | {pf} | {b} |"
+            f"{cols['friction_reduction'].format(100, 1, '%')} | {1e3 * vel.mean:.0f} | {1e3 * pos.mean:.0f} | "
+            f"{j} of {n} ({len(cols['jolt_rigs'])}) | {pa} | {pf} | {pp} | {b} |"
         )
     return "\n".join(lines)
+
+
+def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] | None, names: list[str]) -> str:
+    """The README's words about its headline table, from the rows: how its controllers were chosen, how many cases
+    and rigs it rests on, which controllers are better than the paper on each suite, and which moved a payload."""
+
+    def verdict(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[str, Any]], int, int]:
+        summary = compare.summarise(rows)
+        paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
+        better = [n for n, d in paired.items() if suites.better_than(d, summary[n]["jolts"][0])]
+        cases = len({(r["case"], r["plant"]) for r in rows})
+        return better, summary, cases, len({r["plant"] for r in rows})
+
+    better, summary, cases, rigs = verdict(test_rows)
+    everyone = list(summary)
+    shown = len(names)
+    text = [
+        f"The table rests on the test suite's {cases} cases on {rigs} rigs (the nominal one and {rigs - 1} held-out "
+        "rigs); every interval is a 95% cluster bootstrap that resamples rigs. It shows "
+        f"{shown} of the {len(everyone)} controllers compared, by one rule: passive, the paper's controller, the best "
+        "other classical controller, the best agent of each algorithm (best: the mean RMS acceleration error "
+        "reduction on the validation suite) and the two oracles; every controller is in "
+        "[docs/results.md](docs/results.md).",
+        "",
+        "**Better than the paper** (the rig-level intervals of the paired change of the RMS acceleration error and of "
+        "the static friction below zero, the peak position error's not above zero, and no jolt or motion at rest on "
+        "any rig), on the test suite: " + (", ".join(better) if better else "no controller") + ".",
+    ]
+    if val_rows is not None:
+        val_better = verdict(val_rows)[0]
+        text[-1] += " On the validation suite: " + (", ".join(val_better) if val_better else "no controller") + "."
+    moving = [f"{n} ({summary[n]['jolts'][0]} cases on {len(summary[n]['jolt_rigs'])} rigs)" for n in everyone
+              if summary[n]["jolts"][0]]  # fmt: skip
+    text += ["", "Moved a payload by itself (a jolt before or against the force, or motion at rest) on the test suite: "
+             + (", ".join(moving) if moving else "none") + "."]  # fmt: skip
+    return "\n".join(text)
 
 
 #: the last row of the step tests' hierarchy
@@ -191,7 +235,21 @@ def main(argv: list[str] | None = None) -> int:
             f"--{name}", type=Path, default=None, metavar="DIR",
             help=f"also the {name} block of docs/{page} from DIR/{file} ({command} writes it; default: leave it)",
         )  # fmt: skip
+    parser.add_argument(
+        "--robustness", type=Path, default=None, metavar="DIR",
+        help="also docs/robustness.md and the README's robustness block from what python -m experiments.robustness "
+        "wrote into DIR (default: results/robustness if it has scores.csv)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--timing", type=Path, default=Path("results/compare_bench"), metavar="DIR",
+        help="python -m experiments.compare_bench's timing.md, for docs/results.md (default %(default)s; left out if absent)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    robustness_dir = args.robustness or Path("results/robustness")
+    if (robustness_dir / "scores.csv").is_file():
+        robustness_page(robustness_dir, args.docs, args.readme, args.timing)
+    elif args.robustness is not None:
+        raise FileNotFoundError(f"no {robustness_dir / 'scores.csv'}: run python -m experiments.robustness first")
     for name in PAGE_BLOCKS:
         if getattr(args, name) is not None:
             fill_page_block(args.docs, name, getattr(args, name))
@@ -261,10 +319,15 @@ def main(argv: list[str] | None = None) -> int:
         plot_step_levels(levels, images / "step_hierarchy.png")
     else:
         print(f"no {bound_csv}: results.md leaves out the step tests' bound (python -m experiments.bound writes it)")
+    timing = args.timing / "timing.md"
+    if timing.is_file():
+        parts += ["", "## How long the main job takes", "", timing.read_text().strip()]
     if val_rows is not None:
         parts += ["", "## The validation suite (where every choice was made)", "", headline_table(val_rows)]
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
     readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, names))
+    if "<!-- results:story -->" in readme:
+        readme = replace_block(readme, "story", story_block(test_rows, val_rows, names))
     args.readme.write_text(readme)
     for name in args.study:
         pages = [args.readme, *sorted(args.docs.glob("*.md"))]
@@ -272,6 +335,131 @@ def main(argv: list[str] | None = None) -> int:
         print(f"study {name}: wrote {args.docs / 'studies' / name}/; blocks changed in: {', '.join(map(str, changed)) or 'none'}")
     print(f"wrote {args.docs / 'results.md'}, {images}/ and the generated blocks of {args.readme}")
     return 0
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) -> Path:
+    """docs/robustness.md from ``folder`` (``python -m experiments.robustness`` wrote it): the definition, the score
+    table (controllers x axes), each controller's least robust axes, where learned residuals and the paper's
+    controller part ways, and the figures; and the README block ``robustness`` (the heatmap and the command)."""
+    from experiments import robustness as rb
+
+    scores = _read_csv(folder / "scores.csv")
+    run = _read_csv(folder / "run.csv")[0] if (folder / "run.csv").is_file() else {}
+    images = docs / "images" / "robustness"
+    images.mkdir(parents=True, exist_ok=True)
+    for png in folder.glob("*.png"):
+        shutil.copy2(png, images / png.name)
+    names = list(dict.fromkeys(s["controller"] for s in scores))
+    axes = list(dict.fromkeys(s["axis"] for s in scores))
+    cell = {(s["controller"], s["axis"]): s for s in scores}
+    table = ["| controller | " + " | ".join(axes) + " | mean |", "|---|" + "---|" * (len(axes) + 1)]
+    for n in names:
+        vals = [float(cell[(n, a)]["score"]) for a in axes]
+        table.append(f"| {n} | " + " | ".join(f"{cell[(n, a)]['passing']}/{cell[(n, a)]['values']}" for a in axes)
+                     + f" | {sum(vals) / len(vals):.2f} |")  # fmt: skip
+    least = ["| controller | least robust axes (passing values / values; the values that fail) |", "|---|---|"]
+    for n in names:
+        low = sorted((cell[(n, a)] for a in axes), key=lambda s: float(s["score"]))[:3]
+        text = "; ".join(f"{s['axis']} {s['passing']}/{s['values']} (fails at {s['failing_values']})" for s in low
+                         if float(s["score"]) < 1) or "none: every value of every axis passes"  # fmt: skip
+        least.append(f"| {n} | {text} |")
+    paper = "PI + fuzzy (paper)"
+    residuals = [n for n in names if cell[(n, axes[0])]["kind"] == "residual agent"]
+    parting = ["| axis | the paper's controller | residual agents that fail where it passes | residual agents that "
+               "pass where it fails |", "|---|---|---|---|"]  # fmt: skip
+    if paper in names:
+        for a in axes:
+            mine = set(cell[(paper, a)]["failing_values"].split())
+            worse, better = [], []
+            for n in residuals:
+                theirs = set(cell[(n, a)]["failing_values"].split())
+                if theirs - mine:
+                    worse.append(f"{n} ({' '.join(sorted(theirs - mine, key=float))})")
+                if mine - theirs:
+                    better.append(f"{n} ({' '.join(sorted(mine - theirs, key=float))})")
+            p = cell[(paper, a)]
+            parting.append(f"| {a} | {p['passing']}/{p['values']} | {', '.join(worse) or 'none'} | "
+                           f"{', '.join(better) or 'none'} |")  # fmt: skip
+    axis_rows = ["| axis | group | what the value is | how it changes the rig | values |", "|---|---|---|---|---|"]
+    chosen = {a.name: a for a in rb.AXES}
+    how = {"scale": "x the rig's own value", "offset": "+ the rig's own value", "set": "replaces the value"}
+    for a in axes:
+        ax = chosen[a]
+        axis_rows.append(f"| {a} | {ax.group} | {ax.label} | {how[ax.kind]} | {', '.join(f'{v:g}' for v in ax.values)} |")
+    timing = timing_dir / "timing.md"
+    figures = sorted(p.name for p in folder.glob("robustness_*.png"))
+    parts = [
+        "<!-- generated by python -m experiments.docs from results/robustness/: do not edit by hand -->",
+        "",
+        "# Robustness: how each controller holds up as the rig departs from its model",
+        "",
+        f"Written by `{run.get('command', 'python -m experiments.robustness')}` ({run.get('axes', '?')} axes, "
+        f"{run.get('points', '?')} points, {run.get('rigs_per_point', '?')} rigs a point, "
+        f"{run.get('cases_per_controller', '?')} cases per controller, {run.get('controllers', '?')} controllers, "
+        f"{run.get('wall_time_s', '?')} s on {run.get('jobs', '?')} worker(s)) and `python -m experiments.docs`.",
+        "",
+        "One axis at a time, every controller keeps its nominal design (built from the nominal `PlantParams`, as a "
+        "rig owner tunes to the datasheet) and the rig's truth moves. Each point is measured on the same rigs drawn from "
+        "the training randomisation (the sweep's own seeds), each with two steps (+1.03 N and -0.286 N), a slow force "
+        "ramp (its sign alternating from rig to rig), a rest and random robot motion; at the nominal value a point is "
+        "those rigs as they are (`tests/test_robustness.py` holds it to the suite's own rows). Failures count as the "
+        "worst outcome, never as gaps: a case ended early (slack cable, end stop; a ramp only before the payload broke "
+        f"free) or a diverging oscillation (the acceleration error's RMS growing more than {rb.DIVERGED_GROWTH:g}x "
+        f"over half a second to at least {rb.DIVERGED_ACC:g} m/s^2, caught before it turns into NaN).",
+        "",
+        f"**Robustness score**: the share of an axis's values at which the controller has no failure, no jolt (a ramp "
+        f"on which it moved the payload before or against the force) and no motion at rest, and keeps at least "
+        f"{rb.KEEP_SHARE:.0%} of its own nominal RMS acceleration error reduction against passive.",
+        "",
+        "![robustness scores](images/robustness/scores.png)",
+        "",
+        "## The scores (passing values / values)",
+        "",
+        *table,
+        "",
+        "## Where each controller is least robust",
+        "",
+        *least,
+        "",
+        "## Where the learned residuals and the paper's controller part ways",
+        "",
+        "The values of each axis at which a residual agent fails and the paper's controller passes, and the reverse.",
+        "",
+        *parting,
+        "",
+        "## The axes",
+        "",
+        *axis_rows,
+        "",
+        "## Figures",
+        "",
+        "One panel per axis: the RMS acceleration error reduction against passive, a line per controller with its 95% "
+        "interval over the rigs as a band, the nominal value dotted. Every number is in `robustness.csv` (axis x value x "
+        "controller, with the friction reduction, peak velocity and position errors, motion at rest, jolts and "
+        "failures), `scores.csv` and `cases.csv`.",
+        "",
+        *(f"![{f}](images/robustness/{f})" for f in figures),
+    ]
+    if timing.is_file():
+        parts += ["", "## How long the sweep takes", "", timing.read_text().strip()]
+    page = docs / "robustness.md"
+    page.write_text("\n".join(parts) + "\n")
+    mean = {n: sum(float(cell[(n, a)]["score"]) for a in axes) / len(axes) for n in names}
+    block = (
+        "![robustness scores, controllers x axes](docs/images/robustness/scores.png)\n\n"
+        f"Mean robustness score over {len(axes)} axes (`{run.get('command', 'python -m experiments.robustness')}`): "
+        + ", ".join(f"{n} {mean[n]:.2f}" for n in sorted(names, key=lambda n: -mean[n]))
+        + ". Per axis, the least robust axes and where the learned residuals break: [docs/robustness.md](docs/robustness.md)."
+    )
+    text = readme.read_text()
+    if "<!-- results:robustness -->" in text:
+        readme.write_text(replace_block(text, "robustness", block))
+    return page
 
 
 def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path]) -> list[Path]:
