@@ -42,7 +42,9 @@ def time_command(argv: list[str]) -> tuple[float, float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.compare_bench", description=__doc__.split("\n")[0])
-    parser.add_argument("--rigs", type=int, nargs="+", default=[10, 40, 160], help="held-out rigs per suite (default %(default)s)")
+    parser.add_argument(
+        "--rigs", type=int, nargs="+", default=[10, 40, 160], help="held-out rigs per suite (default %(default)s)"
+    )
     parser.add_argument("--repeat", type=int, default=1, help="runs of each command (median quoted; default %(default)s)")
     parser.add_argument("--no-sweep", action="store_true", help="leave out the robustness sweeps")
     parser.add_argument("--out", type=Path, default=Path("results/compare_bench"))
@@ -57,8 +59,12 @@ def main(argv: list[str] | None = None) -> int:
             commands.append((shown, [py, "-m", "experiments.compare", "--rigs", str(rigs), "--no-progress", "--out",
                                      f"{tmp}/compare{rigs}"]))  # fmt: skip
         if not args.no_sweep:
-            commands.append(("python -m experiments.robustness --quick",
-                             [py, "-m", "experiments.robustness", "--quick", "--no-progress", "--out", f"{tmp}/rq"]))
+            commands.append(
+                (
+                    "python -m experiments.robustness --quick",
+                    [py, "-m", "experiments.robustness", "--quick", "--no-progress", "--out", f"{tmp}/rq"],
+                )
+            )
             commands.append(("python -m experiments.robustness",
                              [py, "-m", "experiments.robustness", "--no-progress", "--out", f"{tmp}/rf"]))  # fmt: skip
         rows = []

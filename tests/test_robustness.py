@@ -9,10 +9,10 @@ import pytest
 
 pytest.importorskip("torch")
 
-from agents import scoring  # noqa: E402
-from experiments import robustness as rb  # noqa: E402
-from experiments.cli import USAGE_ERROR, run_cli  # noqa: E402
-from gc_env import PlantParams, suites  # noqa: E402
+from agents import scoring
+from experiments import robustness as rb
+from experiments.cli import USAGE_ERROR, run_cli
+from gc_env import PlantParams, suites
 
 
 def _axes(*items: str) -> tuple[rb.Axis, ...]:
