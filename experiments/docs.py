@@ -106,8 +106,11 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     if val_rows is not None:
         val_better = verdict(val_rows)[0]
         text[-1] += " On the validation suite: " + (", ".join(val_better) if val_better else "no controller") + "."
-    moving = [f"{n} ({summary[n]['jolts'][0]} cases on {len(summary[n]['jolt_rigs'])} rigs)" for n in everyone
-              if summary[n]["jolts"][0]]  # fmt: skip
+    def count(k: int, what: str) -> str:
+        return f"{k} {what}" + ("" if k == 1 else "s")
+
+    moving = [f"{n} ({count(summary[n]['jolts'][0], 'case')} on {count(len(summary[n]['jolt_rigs']), 'rig')})"
+              for n in everyone if summary[n]["jolts"][0]]  # fmt: skip
     text += ["", "Moved a payload by itself (a jolt before or against the force, or motion at rest) on the test suite: "
              + (", ".join(moving) if moving else "none") + "."]  # fmt: skip
     return "\n".join(text)
@@ -346,7 +349,7 @@ def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) ->
     """docs/robustness.md from ``folder`` (``python -m experiments.robustness`` wrote it): the definition, the score
     table (controllers x axes), each controller's least robust axes, where learned residuals and the paper's
     controller part ways, and the figures; and the README block ``robustness`` (the heatmap and the command)."""
-    from experiments import robustness as rb
+    from agents import robustness as rb
 
     scores = _read_csv(folder / "scores.csv")
     run = _read_csv(folder / "run.csv")[0] if (folder / "run.csv").is_file() else {}
