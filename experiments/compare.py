@@ -1,18 +1,25 @@
-"""Compare every controller on an evaluation suite: the project's main job.
+"""Compare every controller on the evaluation suites: the project's main job.
 
-    python -m experiments.compare                      # the test suite: what the README reports (about two minutes)
-    python -m experiments.compare --suite validation   # the suite every choice is made on
+    python -m experiments.compare                      # validation (every choice is made on it), then test (report)
+    python -m experiments.compare --suite test         # one suite alone (--suite-seed S: a fresh draw of its design)
+    python -m experiments.compare --rigs 160           # more held-out rigs per suite (default gc_env.suites.RIGS)
     python -m experiments.compare --quick              # smoke run (its own cases and output folder)
 
 Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), the paper's controller with
-the breakaway kick (a hand rule), every shipped agent (``agents.PRETRAINED``) and any in ``--agents-dir``, and the
-two oracles (the paper's ideal torque with the true force and friction, limited only by the sampling delay; the
-second also damps the cable modes with the true stretch rate: bounds that know the true state, not controllers).
+the breakaway kick (a hand rule), the paper's with the cable damping, every shipped agent (``agents.PRETRAINED``)
+and any in ``--agents-dir``, and the two oracles (the paper's ideal torque with the true force and friction, limited
+only by the sampling delay; the second also damps the cable modes with the true stretch rate: bounds that know the
+true state, not controllers).
 
-Suites (``gc_env.suites``): validation and test have the same design and disjoint plants, motions and seeds.  Every
+Each controller runs on all the cases of a suite at once, one native vector env per episode length and gravity
+(``agents.scoring.batched_rows``: the rows are those of a case-by-case run, bit for bit), the controllers spread
+over ``--jobs`` worker processes.
+
+Suites (``gc_env.suites``): validation and test have the same design and disjoint rigs, motions and seeds.  Every
 case counts: a ramp on which a controller jolts the payload, or that it cannot score, is its worst outcome (no
-friction reduction), an acceleration case it ends early is no better than passive, and every mean says how many
-cases it rests on (``n``).  Writes ``summary.md``, ``results.csv`` and PNG figures to ``results/compare/<suite>/``.
+friction reduction), an acceleration case it ends early is no better than passive, and every aggregate says how
+many cases and rigs it rests on; every interval resamples rigs.  Writes ``summary.md``, ``results.csv`` and PNG
+figures to ``results/compare/<suite>/`` and prints a short takeaway.
 """
 
 from __future__ import annotations
