@@ -32,12 +32,14 @@ PAPER = "PI + fuzzy (paper)"
 
 def case_env(make_env: Any, case: suites.Case) -> gym.Env:
     """``make_env(**overrides)`` for one case: its true plant, scenario, gravity and length."""
+    model = {} if case.model is None else {"params": case.model}
     return make_env(
         randomize=False,
         true_params=case.true_params,
         scenario=case.scenario,
         target_gravity=case.target_gravity,
         max_episode_steps=case.steps,
+        **model,
     )
 
 
@@ -73,8 +75,12 @@ def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Cas
     gravity = {c.target_gravity for c in cases}
     if len(gravity) != 1:
         raise ValueError(f"one vector env runs one target gravity; these cases have {sorted(gravity)}")
+    models = {c.model for c in cases}
+    if len(models) != 1:
+        raise ValueError("one vector env runs controllers designed on one model: these cases have several")
+    model = {} if cases[0].model is None else {"params": cases[0].model}
     kwargs = {**env_kwargs, "randomize": False, "true_params": [c.true_params for c in cases],
-              "target_gravity": cases[0].target_gravity, "max_episode_steps": None}  # fmt: skip
+              "target_gravity": cases[0].target_gravity, "max_episode_steps": None, **model}  # fmt: skip
     return gym.make_vec(env_id, num_envs=len(cases), vectorization_mode="vector_entry_point", **kwargs)
 
 

@@ -88,6 +88,8 @@ class Case:
     steps: int = 1150
     window: tuple[float, float] | None = None  # (start, duration) of the metrics, else the whole episode
     target_gravity: float = 0.0
+    #: the nominal parameters the controllers are designed on (the env's ``params``); None: the paper's rig
+    model: PlantParams | None = None
 
     @property
     def breakaway_force(self) -> float:
@@ -117,11 +119,15 @@ QUICK_RIGS = 2
 GRAVITY_RIGS = 2
 
 
-def build_suite(name: str = "validation", seed: int | None = None, rigs: int | None = None) -> list[Case]:
+def build_suite(
+    name: str = "validation", seed: int | None = None, rigs: int | None = None, nominal: PlantParams | None = None
+) -> list[Case]:
     """The cases of suite ``name`` (``"validation"``, ``"test"`` or ``"quick"``).  ``seed`` overrides the suite's
     first seed (at least 100000): a fresh suite of the same design, e.g. to check a result chosen on validation.
     ``rigs``: the held-out rigs drawn from the training randomisation (default :data:`RIGS`, quick
-    :data:`QUICK_RIGS`), besides the nominal one.
+    :data:`QUICK_RIGS`), besides the nominal one.  ``nominal``: the rig the suite is built around (default: the
+    paper's, Table 2), e.g. one identified from a log (``gc_env.identify``); the held-out rigs are drawn around it,
+    and the controllers are designed on it (``Case.model``).
 
     Every rig gets the cases that tell the story: steps of both signs and two amplitudes (the paper's 1.03 N and
     0.286 N) and a third amplitude (0.6 N, its sign alternating from rig to rig), slow force ramps both ways, a rest
@@ -134,7 +140,8 @@ def build_suite(name: str = "validation", seed: int | None = None, rigs: int | N
     rigs = (QUICK_RIGS if quick else RIGS) if rigs is None else rigs
     if isinstance(rigs, bool) or not isinstance(rigs, (int, np.integer)) or not 1 <= rigs <= MAX_RIGS:
         raise ValueError(f"rigs={rigs!r} must be an integer in [1, {MAX_RIGS}]")
-    nominal = PlantParams()
+    model = nominal
+    nominal = PlantParams() if nominal is None else nominal
     win = (STEP_START, STEP_WINDOW)
     cases: list[Case] = []
     case_seed = int(seed)
@@ -142,12 +149,12 @@ def build_suite(name: str = "validation", seed: int | None = None, rigs: int | N
     def add(name: str, group: str, plant: str, p: PlantParams, scenario: sc.Scenario, **kw: Any) -> None:
         nonlocal case_seed
         case_seed += 1
-        cases.append(Case(name, group, plant, p, scenario, case_seed, **kw))
+        cases.append(Case(name, group, plant, p, scenario, case_seed, model=model, **kw))
 
     def step(label: str, p: PlantParams, a: float, **kw: Any) -> None:
         add(f"step {a:+.3g} N", "step", label, p, sc.step(a, start=STEP_START), steps=STEP_STEPS, window=win, **kw)
 
-    drawn = held_out_plants(int(rigs), seed=int(seed))
+    drawn = held_out_plants(int(rigs), seed=int(seed), nominal=nominal)
     plants = [("nominal", nominal)] + [(f"held-out #{k + 1}", p) for k, p in enumerate(drawn)]
     for k, (label, p) in enumerate(plants):
         if quick:
