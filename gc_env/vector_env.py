@@ -29,7 +29,9 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
     """``gym.make_vec("gc_env/GravityCompensation-v0", num_envs=N)``: N independent rigs, batched.
 
     Same arguments as :class:`gc_env.GravityCompensationEnv`, plus ``num_envs`` and ``max_episode_steps``
-    (truncation, 1150 = 5 s by default from the registration).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
+    (truncation, 1150 = 5 s by default from the registration); ``true_params`` may also be a list of one plant per
+    rig, and ``reset(options={"scenarios": [...]})`` gives each rig its own scenario (an evaluation batch of different
+    cases, ``gc_env.evaluation.rollout_batch``).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
     as ``SyncVectorEnv`` does, so rig ``i`` reproduces a single env seeded ``s + i`` step for step.
     Autoreset: ``NEXT_STEP`` (the step after an episode ends returns the new episode's first observation, with
     reward 0).  ``info`` holds an array per key of the single env's info, ``termination_reason`` (object array)
@@ -48,7 +50,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
         target_gravity: float | str = 0.0,
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | Mapping[str, Any] | None = None,
+        true_params: PlantParams | Mapping[str, Any] | list[PlantParams] | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
@@ -61,7 +63,8 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} must be a positive integer or None")
         per_rig = None
-        if isinstance(true_params, (list, tuple)):  # one plant per rig (an evaluation batch of different rigs)
+        if isinstance(true_params, (list, tuple)) and all(isinstance(p, (PlantParams, Mapping)) for p in true_params):
+            # one plant per rig (an evaluation batch of different rigs)
             if len(true_params) != num_envs:
                 raise ValueError(f"true_params has {len(true_params)} plants for num_envs={num_envs}: give one per env")
             per_rig = [coerce_plant_args(params, p, randomization)[1] for p in true_params]
