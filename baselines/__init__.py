@@ -11,6 +11,10 @@ on one observation (5,) or a batch (n, 5).
 * :class:`BreakawayKickController`: the paper's controller plus a breakaway kick for static friction (not the paper's).
 * :class:`CableDampingController`: the paper's controller plus active damping of the cable modes (its design:
   :mod:`baselines.damping_design`).
+* :class:`StateDeviationEstimator`: the payload's acceleration, velocity and position deviation from the ideal body
+  (section III), and the external force, from the sensors.
+* :class:`StateFeedbackController`: the cable damping controller plus feedback of the estimated velocity and position
+  deviation (its design: :func:`design_state_feedback`).
 * :class:`OracleController`: the ideal torque of section III with the true force, parameters and friction.
 * :mod:`baselines.design`: the root-locus gain design.
 """
@@ -23,6 +27,7 @@ from .base import BatchController
 from .cable_damping import CableDampingController
 from .damping_design import DampingDesign, DampingGains, default_damping, design_damping
 from .design import PIDesign, PIGains, default_gains, design_pi
+from .estimator import DEVIATION_NAMES, StateDeviationEstimator
 from .filters import BatchBiquad, butterworth_coefficients
 from .fuzzy import RULES, FuzzyFrictionCompensator, FuzzySets
 from .kick import BreakawayKickController, CableDampingKickController
@@ -31,6 +36,14 @@ from .oracle import OracleController
 from .paper import PaperController
 from .passive import PassiveController
 from .pi import INTERNAL_STATE_NAMES, PIController
+from .state_feedback import (
+    StateDesign,
+    StateFeedbackController,
+    StateGains,
+    default_state_design,
+    default_state_gains,
+    design_state_feedback,
+)
 
 # the residual envs' base controllers (gc_env gets them passed in; gym.make of the residual ids imports this module)
 register_base("pi", PIController)
@@ -38,8 +51,10 @@ register_base("pi_fuzzy", PaperController)
 register_base("pi_fuzzy_kick", BreakawayKickController)
 register_base("pi_fuzzy_damped", CableDampingController)
 register_base("pi_fuzzy_damped_kick", CableDampingKickController)
+register_base("pi_fuzzy_state", StateFeedbackController)
 
 __all__ = [
+    "DEVIATION_NAMES",
     "INTERNAL_STATE_NAMES",
     "RULES",
     "BatchBiquad",
@@ -60,9 +75,16 @@ __all__ = [
     "PassiveController",
     "ResidualGravityCompensationEnv",
     "ResidualGravityCompensationVectorEnv",
+    "StateDesign",
+    "StateDeviationEstimator",
+    "StateFeedbackController",
+    "StateGains",
     "butterworth_coefficients",
     "default_damping",
     "default_gains",
+    "default_state_design",
+    "default_state_gains",
     "design_damping",
     "design_pi",
+    "design_state_feedback",
 ]

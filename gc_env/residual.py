@@ -37,8 +37,9 @@ VELOCITY_SCALE = 0.2  # m/s
 HISTORY = 4
 #: the base controllers ``baselines`` provides: the paper's PI (with filter and offset buffer), the paper's complete
 #: controller, that with the breakaway kick of :class:`baselines.BreakawayKickController` (not the paper's), and that
-#: with the cable damping of :class:`baselines.CableDampingController` (the paper's closing suggestion)
-BASES = ("pi", "pi_fuzzy", "pi_fuzzy_kick", "pi_fuzzy_damped", "pi_fuzzy_damped_kick")
+#: with the cable damping of :class:`baselines.CableDampingController` (the paper's closing suggestion), and that with
+#: feedback of the estimated velocity and position deviation (:class:`baselines.StateFeedbackController`)
+BASES = ("pi", "pi_fuzzy", "pi_fuzzy_kick", "pi_fuzzy_damped", "pi_fuzzy_damped_kick", "pi_fuzzy_state")
 #: base controllers by name: ``factory(env) -> controller`` with the batched ``predict``, ``predict_rows``, ``reset``
 #: and ``internal_state`` of :class:`baselines.PIController`.  The env gets its base controller passed in this way,
 #: so that gc_env imports nothing of the layers above it: ``baselines`` registers the names of :data:`BASES` when it
