@@ -21,7 +21,12 @@ on one observation (5,) or a batch (n, 5).
 
 from __future__ import annotations
 
-from gc_env.residual import ResidualGravityCompensationEnv, ResidualGravityCompensationVectorEnv, register_base
+from gc_env.residual import (
+    ResidualGravityCompensationEnv,
+    ResidualGravityCompensationVectorEnv,
+    register_base,
+    register_estimator,
+)
 
 from .base import BatchController
 from .cable_damping import CableDampingController
@@ -52,6 +57,7 @@ register_base("pi_fuzzy_kick", BreakawayKickController)
 register_base("pi_fuzzy_damped", CableDampingController)
 register_base("pi_fuzzy_damped_kick", CableDampingKickController)
 register_base("pi_fuzzy_state", StateFeedbackController)
+register_estimator(StateDeviationEstimator)
 
 __all__ = [
     "DEVIATION_NAMES",

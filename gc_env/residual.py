@@ -22,12 +22,14 @@ from .vector_env import GravityCompensationVectorEnv
 __all__ = [
     "BASES",
     "BASE_CONTROLLERS",
+    "ESTIMATOR_NAMES",
     "MAX_HISTORY",
     "RESIDUAL_OBS_NAMES",
     "ResidualCore",
     "ResidualGravityCompensationEnv",
     "ResidualGravityCompensationVectorEnv",
     "register_base",
+    "register_estimator",
 ]
 
 #: scales of the residual observation (each entry is divided by its scale)
@@ -52,6 +54,32 @@ def register_base(name: str, factory: Callable[[Any], Any]) -> None:
     if not (isinstance(name, str) and name) or not callable(factory):
         raise ValueError(f"register_base needs a name and a callable, got {name!r} and {factory!r}")
     BASE_CONTROLLERS[name] = factory
+
+#: the estimator's entries appended to the residual observation with ``estimator_obs=True``
+ESTIMATOR_NAMES = ("acc_deviation", "vel_deviation", "pos_deviation", "external_force")
+#: their scales: the reward's (1 m/s^2, 0.1 m/s, 0.05 m) and 1 N
+ESTIMATOR_SCALES = np.array([1.0, 0.1, 0.05, 1.0])
+#: ``factory(env) -> estimator`` of the state deviation (``start(obs, mask)``, ``update(obs, episode_start)``,
+#: ``deviation`` (n, 3), ``external_force`` (n,)): ``baselines`` registers :class:`baselines.StateDeviationEstimator`
+ESTIMATOR: dict[str, Callable[[Any], Any]] = {}
+
+
+def register_estimator(factory: Callable[[Any], Any]) -> None:
+    """Make ``estimator_obs=True`` build its state-deviation estimator with ``factory(env)``."""
+    if not callable(factory):
+        raise ValueError(f"register_estimator needs a callable, got {factory!r}")
+    ESTIMATOR["default"] = factory
+
+
+#: the rest gate (``rest_gate=True``): a payload counts as resting while its encoder has moved less than
+#: ``GATE_SPEED * GATE_WINDOW / sample_rate`` over the last ``GATE_WINDOW`` samples (slower than
+#: gc_env.evaluation.MOVE_THRESHOLD on average) ...
+GATE_WINDOW = 46  # samples: 0.2 s at 230 Hz
+GATE_SPEED = 1e-3  # m/s
+#: ... and as unforced unless the tension error ``|T_ref - T|`` has exceeded GATE_TENSION for GATE_PERSIST samples
+#: running (above the reading's noise, 2 mN std nominal and up to 4 mN on the randomised rigs, and its 4.6 mN steps)
+GATE_TENSION = 0.0125  # N
+GATE_PERSIST = 2
 
 #: the longest history the residual envs take (``history=``): 32 samples, 0.14 s at 230 Hz
 MAX_HISTORY = 32
@@ -87,7 +115,13 @@ RESIDUAL_OBS_NAMES = residual_obs_names(HISTORY)
 
 
 def check_residual_args(
-    base: str, residual_torque: float, residual_time_constant: float, smoothness: float, history: int = HISTORY
+    base: str,
+    residual_torque: float,
+    residual_time_constant: float,
+    smoothness: float,
+    history: int = HISTORY,
+    rest_gate: bool = False,
+    estimator_obs: bool = False,
 ) -> None:
     """The residual envs' own arguments, with errors that name the argument, its value and the allowed range."""
     if base not in BASE_CONTROLLERS:
@@ -102,6 +136,11 @@ def check_residual_args(
     if not (isinstance(residual_time_constant, (int, float)) and 0 <= residual_time_constant <= 1.0):
         raise ValueError(f"residual_time_constant={residual_time_constant!r} must be a number in [0, 1] s")
     check_history(history)
+    for name, value in (("rest_gate", rest_gate), ("estimator_obs", estimator_obs)):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name}={value!r} must be True or False")
+    if estimator_obs and not ESTIMATOR:
+        raise ValueError("estimator_obs=True needs the estimator baselines registers: import baselines first (gym.make does)")
 
 
 _ONE = np.ones(1, dtype=bool)
@@ -124,8 +163,10 @@ class ResidualCore:
         residual_time_constant: float,
         smoothness: float,
         history: int = HISTORY,
+        rest_gate: bool = False,
+        estimator_obs: bool = False,
     ) -> None:
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs)
         self.params = p = env.params
         if residual_torque > p.max_torque:
             raise ValueError(
@@ -141,7 +182,15 @@ class ResidualCore:
         self.blend = 1.0 - float(np.exp(-dt / residual_time_constant)) if residual_time_constant > 0 else 1.0
         self._weight = p.payload_mass * p.gravity
         self.history = int(history)
-        self.obs_names = residual_obs_names(self.history)
+        self.obs_names = residual_obs_names(self.history) + (ESTIMATOR_NAMES if estimator_obs else ())
+        self.rest_gate = bool(rest_gate)
+        #: per rig: the residual may act (always, without the gate)
+        self.gate_open = np.ones(num, dtype=bool)
+        self._encoder = np.zeros((num, GATE_WINDOW))  # ring buffer of the encoder readings, the gate's window
+        self._slot = 0
+        self._forced_run = np.zeros(num, dtype=np.int64)
+        self._gate_travel = GATE_SPEED * GATE_WINDOW * p.sample_period
+        self.estimator = ESTIMATOR["default"](env) if estimator_obs else None
         self._errors = np.zeros((num, self.history + 1))
         self._velocities = np.zeros((num, self.history + 1))
         self.last_total = np.zeros(num)
@@ -171,6 +220,22 @@ class ResidualCore:
         self.last_total[mask] = obs[mask, 4]
         self.last_residual[mask] = 0.0
         self.applied[mask] = 0.0
+        if self.rest_gate:  # an episode starts at rest, unforced: the gate closed
+            self._encoder[mask] = obs[mask, 2][:, None]
+            self._forced_run[mask] = 0
+            self.gate_open[mask] = False
+        if self.estimator is not None:
+            self.estimator.start(obs, mask if self.estimator.num == self.num else None)
+
+    def _gate(self, obs: np.ndarray) -> None:
+        """The rest gate after a new reading: open where the payload moves or a force acts (see GATE_WINDOW)."""
+        oldest = self._encoder[:, self._slot].copy()  # the reading GATE_WINDOW samples ago
+        self._encoder[:, self._slot] = obs[:, 2]
+        self._slot = (self._slot + 1) % GATE_WINDOW
+        forced = np.abs(obs[:, 1] - obs[:, 0]) > GATE_TENSION
+        self._forced_run = np.where(forced, self._forced_run + 1, 0)
+        moving = np.abs(obs[:, 2] - oldest) >= self._gate_travel
+        self.gate_open = moving | (self._forced_run >= GATE_PERSIST)
 
     def start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         """Begin the episodes of the rigs in ``mask`` from their first observations ``obs`` (num, 5), between
@@ -186,7 +251,12 @@ class ResidualCore:
             self.base_command[mask] = np.asarray(action, dtype=np.float64).reshape(self.num)[mask]
 
     def command(self, residual: np.ndarray) -> np.ndarray:
-        """The agent's actions (num,) in [-1, 1] -> the total commands (num,) in [-1, 1] for this step."""
+        """The agent's actions (num,) in [-1, 1] -> the total commands (num,) in [-1, 1] for this step (with the rest
+        gate, a closed gate's rig gets the base command alone and its residual filter restarts from zero)."""
+        if self.rest_gate:
+            closed = ~self.gate_open
+            residual = np.where(closed, 0.0, residual)
+            self.applied[closed] = 0.0
         total = np.empty(self.num)
         _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
         self.last_total = total
@@ -199,6 +269,10 @@ class ResidualCore:
         # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change
         penalty = np.empty(self.num)
         _record(obs, residual, self.last_residual, self.smoothness, self._errors, self._velocities, penalty)
+        if self.rest_gate:
+            self._gate(obs)
+        if self.estimator is not None:
+            self.estimator.update(obs, episode_start=starts)
         if starts is None or not starts.any():
             self._base(obs, None)
             return penalty
@@ -209,12 +283,16 @@ class ResidualCore:
     def features(self, obs: np.ndarray) -> np.ndarray:
         """The agent's observations (num, len(obs_names)), float32 (see :func:`residual_obs_names`)."""
         p = self.params
-        out = np.empty((self.num, len(self.obs_names)), dtype=np.float32)
+        extra = len(ESTIMATOR_NAMES) if self.estimator is not None else 0
+        out = np.empty((self.num, len(self.obs_names) - extra), dtype=np.float32)
         _features(
             self._errors, self._velocities, obs, self.last_total, self.last_residual, self.applied,
             self.controller.internal_state(), self._weight, p.half_stroke, p.imbalance_torque, self.residual_torque, out,
         )  # fmt: skip
-        return out
+        if self.estimator is None:
+            return out
+        est = np.column_stack([self.estimator.deviation, self.estimator.external_force]) / ESTIMATOR_SCALES
+        return np.hstack([out, np.clip(est, -10.0, 10.0).astype(np.float32)])
 
 
 @njit()
@@ -353,6 +431,20 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     As :class:`gc_env.GravityCompensationEnv` (same ``params``, ``scenario``, ``randomize``, info keys and
     termination reasons).  ``info`` also has ``base_torque`` and ``residual_torque`` (N m).
 
+    ## Options (default off: the env as before, and the shipped agents load)
+
+    * ``rest_gate``: the residual cannot push a payload the sensors say is resting and unforced.  The gate is
+      closed while the encoder has moved less than 1 mm/s on average over the last 0.2 s (``GATE_SPEED``,
+      ``GATE_WINDOW``) and the tension error ``|T_ref - T|`` has not exceeded 12.5 mN (``GATE_TENSION``, above the
+      reading's noise and A/D steps) for 2 samples running; a closed gate gives the motor the base command alone
+      and restarts the residual's low-pass from zero.  An episode starts with the gate closed (the rig at rest), so
+      on a rest with no force the command is the base controller's at every step as long as the sensors stay
+      quiet: a payload the base holds still (slower than ``gc_env.evaluation.MOVE_THRESHOLD``) stays still, whatever
+      the agent does.  ``info["rest_gate_open"]`` says whether the residual acted.
+    * ``estimator_obs``: four entries appended to the observation (``ESTIMATOR_NAMES``): the estimated
+      acceleration, velocity and position deviation from the ideal body and the external force
+      (:class:`baselines.StateDeviationEstimator`), over 1 m/s^2, 0.1 m/s, 0.05 m and 1 N.
+
     ## Version History
 
     * v0: initial release.
@@ -376,9 +468,11 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         true_params: PlantParams | Mapping[str, Any] | None = None,
         history: int = HISTORY,
         render_mode: str | None = None,
+        rest_gate: bool = False,
+        estimator_obs: bool = False,
     ) -> None:
         super().__init__()
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs)
         self.inner = GravityCompensationEnv(
             params=params,
             scenario=scenario,
@@ -392,7 +486,9 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         )
         self.params = self.inner.params
         self.metadata = self.inner.metadata  # render_fps: the control rate, as the inner env it renders
-        self.core = ResidualCore(1, self.inner, base, residual_torque, residual_time_constant, smoothness, history)
+        self.core = ResidualCore(
+            1, self.inner, base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs
+        )
         self.base = base
         self.controller = self.core.controller
         self.residual_torque = self.core.residual_torque
@@ -425,6 +521,8 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         penalty = core.observe(obs[None], residual)
         info["base_torque"] = base_torque
         info["residual_torque"] = float(core.applied_torque[0])
+        if core.rest_gate:
+            info["rest_gate_open"] = bool(core.gate_open[0])
         return core.features(obs[None])[0], float(reward) - float(penalty[0]), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -464,8 +562,10 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         max_episode_steps: int | None = None,
         history: int = HISTORY,
         render_mode: str | None = None,
+        rest_gate: bool = False,
+        estimator_obs: bool = False,
     ) -> None:
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs)
         self.inner = GravityCompensationVectorEnv(
             num_envs,
             params=params,
@@ -481,7 +581,10 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         )
         self.params = self.inner.params
         self.num_envs = num_envs
-        self.core = ResidualCore(num_envs, self.inner, base, residual_torque, residual_time_constant, smoothness, history)
+        self.core = ResidualCore(
+            num_envs, self.inner, base, residual_torque, residual_time_constant, smoothness, history, rest_gate,
+            estimator_obs,
+        )  # fmt: skip
         self.base = base
         self.controller = self.core.controller
         self.render_mode = None
@@ -518,6 +621,8 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         penalty = core.observe(obs, residual, starts)
         info["base_torque"] = np.where(starts, core.base_torque, base_torque)
         info["residual_torque"] = np.where(starts, 0.0, core.applied_torque)
+        if core.rest_gate:
+            info["rest_gate_open"] = core.gate_open.copy()
         return core.features(obs), reward - penalty, terminated, truncated, info
 
     def close(self, **kwargs: Any) -> None:

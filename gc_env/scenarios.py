@@ -39,6 +39,7 @@ __all__ = [
     "SensorFault",
     "Step",
     "TrussShare",
+    "WeightChange",
     "named",
     "overload",
     "power_loss",
@@ -49,6 +50,7 @@ __all__ = [
     "sensor_fault",
     "step",
     "truss_share",
+    "weight_change",
 ]
 
 TimeFn = Callable[[np.ndarray], np.ndarray]
@@ -307,6 +309,34 @@ class Overload(Scenario):
         if ramp == 0.0:
             return Profile(extra_mass=partial(_window, mass, at, math.inf))
         return Profile(extra_mass=partial(_take_on, mass, at, ramp))
+
+
+def _weight_share(share: float, at: float, t: np.ndarray) -> np.ndarray:
+    """``share`` from ``at`` on, 0 before."""
+    return np.where(t >= at, share, 0.0)
+
+
+@dataclass(frozen=True)
+class WeightChange(Scenario):
+    """From ``at`` s the weight the cable must hold changes by ``delta`` N at once: the payload takes on weight
+    (``delta > 0``: a load, or the truss handing back its share) or sheds it (``delta < 0``: the truss takes more of
+    it).  Realised as a step of the static support's share (``share = -delta / (m1 g)``, a support force of
+    ``-delta``), so the tension reference (``obs[1]``) follows and the ideal body, which feels the external force
+    only, stays weightless and unmoved: the payload should not move either.  The paper's open problem (section VI):
+    an offset incurred suddenly, large enough to incite the fuzzy friction compensation (1 N is 1.4 breakaway
+    forces on the default rig)."""
+
+    delta: float = 1.0
+    at: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check("delta", self.delta, -5, 5)
+        _check("at", self.at, 0)
+
+    def realize(self, rng: np.random.Generator, params: PlantParams) -> Profile:
+        share = -float(self.delta) / (params.payload_mass * params.gravity)
+        return Profile(share=partial(_weight_share, share, self.at))
 
 
 SENSOR_FAULT_KINDS = ("gauge_stuck", "gauge_dropout", "gauge_spikes", "gauge_drift", "encoder_missed_counts")
@@ -574,6 +604,11 @@ def overload(extra_mass: float = 2.0, at: float = 1.0, ramp_time: float = 0.5) -
     return Overload(extra_mass, at, ramp_time)
 
 
+def weight_change(delta: float = 1.0, at: float = 1.0) -> WeightChange:
+    """A sudden change of ``delta`` N of the weight the cable must hold, at ``at`` s (see :class:`WeightChange`)."""
+    return WeightChange(delta, at)
+
+
 def sensor_fault(kind: str, at: float = 1.0, magnitude: float = 1.0, rate: float = 0.05) -> SensorFault:
     """A sensor fault (see :class:`SensorFault`)."""
     return SensorFault(kind, at, magnitude, rate)
@@ -611,6 +646,7 @@ CONFIGURABLE: dict[str, type[Scenario]] = {
     "power_loss": PowerLoss,
     "overload": Overload,
     "sensor_fault": SensorFault,
+    "weight_change": WeightChange,
 }
 
 
