@@ -118,8 +118,8 @@ class StateDeviationEstimator:
 
     def _allocate(self, n: int) -> None:
         #: per env: [da, dv, dp, F, bias, tare count, tare sum, last payload position, last payload velocity,
-        #: samples without an encoder count]
-        self.state = np.zeros((n, 10))
+        #: samples without an encoder count, last tension reading]
+        self.state = np.zeros((n, 11))
         self._out = np.zeros((n, 3))
 
     def reset(self) -> None:
@@ -139,6 +139,7 @@ class StateDeviationEstimator:
         s[rows] = 0.0
         s[rows, 7] = obs[rows, 2] - self.compliance * obs[rows, 0]
         s[rows, 9] = self.rest_samples  # an episode starts at rest
+        s[rows, 10] = obs[rows, 0]
 
     def update(self, obs: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
         """One sample: observation (5,) -> ``[da, dv, dp]`` (3,) in m/s^2, m/s, m; or (n, 5) -> (n, 3).
@@ -197,8 +198,11 @@ def _update(
     lrest: float,
     out: np.ndarray,
 ) -> None:
-    """One sample of :class:`StateDeviationEstimator` per env, state ``s`` (n, 10) in place (trapezoidal integration,
-    the leaks applied to the previous value)."""
+    """One sample of :class:`StateDeviationEstimator` per env, state ``s`` (n, 11) in place.  The tension, which the cable
+    makes continuous, is integrated by the trapezoid rule; the reference, which jumps (a weight change), by the
+    rectangle of its new value, as if it changed right after the previous sample (the trapezoid would put half of
+    a 1 N jump half a sample early: 8 mm/s of velocity deviation on the default rig).  The leaks act on the
+    previous value."""
     fs = 1.0 / dt
     for b in range(obs.shape[0]):
         t, ref, enc = obs[b, 0], obs[b, 1], obs[b, 2]
@@ -214,11 +218,14 @@ def _update(
             s[b, 5] += 1.0
             s[b, 6] += t - ref
             s[b, 4] = s[b, 6] / s[b, 5]
+            s[b, 10] = t
             out[b, 0], out[b, 1], out[b, 2] = 0.0, 0.0, 0.0
             continue
         da = (t - ref - s[b, 4]) / mass
+        mean = (0.5 * (t + s[b, 10]) - ref - s[b, 4]) / mass  # the mean deviation over the last period
+        s[b, 10] = t
         resting = s[b, 9] >= rest_samples and abs(t - ref - s[b, 4]) <= rest_threshold
-        dv = (lrest if resting else lv) * s[b, 1] + 0.5 * dt * (da + s[b, 0])
+        dv = (lrest if resting else lv) * s[b, 1] + dt * mean
         dp = lp * s[b, 2] + 0.5 * dt * (dv + s[b, 1])
         force = mass * (a_enc - da)
         s[b, 3] += blend * (force - s[b, 3])
