@@ -105,9 +105,7 @@ class BatchController:
         saturate(self._torque(obs), self.max_torque, torque, action[:, 0])
         return (action[0] if single else action), state
 
-    def predict_rows(
-        self, observation: np.ndarray, rows: np.ndarray, episode_start: np.ndarray | None = None
-    ) -> np.ndarray:
+    def predict_rows(self, observation: np.ndarray, rows: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
         """``predict`` for the envs in the mask ``rows`` only: every other env's state stays as it was (their
         actions in the result are meaningless).  For a vector env that starts some episodes between steps."""
         keep = ~np.asarray(rows, dtype=bool)

@@ -118,8 +118,8 @@ class StateDeviationEstimator:
 
     def _allocate(self, n: int) -> None:
         #: per env: [da, dv, dp, F, bias, tare count, tare sum, last payload position, last payload velocity,
-        #: samples without an encoder count, last tension reading]
-        self.state = np.zeros((n, 11))
+        #: samples without an encoder count, last tension reading, resting unforced (1.0) or not]
+        self.state = np.zeros((n, 12))
         self._out = np.zeros((n, 3))
 
     def reset(self) -> None:
@@ -140,6 +140,7 @@ class StateDeviationEstimator:
         s[rows, 7] = obs[rows, 2] - self.compliance * obs[rows, 0]
         s[rows, 9] = self.rest_samples  # an episode starts at rest
         s[rows, 10] = obs[rows, 0]
+        s[rows, 11] = 1.0
 
     def update(self, obs: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
         """One sample: observation (5,) -> ``[da, dv, dp]`` (3,) in m/s^2, m/s, m; or (n, 5) -> (n, 3).
@@ -169,9 +170,9 @@ class StateDeviationEstimator:
         return self.state[:, 3].copy()
 
     @property
-    def resting(self) -> np.ndarray:
-        """(n,) bool: the sensors said "resting, unforced" at the last sample."""
-        return self.state[:, 9] >= self.rest_samples
+    def resting_unforced(self) -> np.ndarray:
+        """(n,) bool: the sensors said "resting, unforced" at the last sample (the rest detector above)."""
+        return self.state[:, 11] > 0.5
 
     @property
     def bias(self) -> np.ndarray:
@@ -198,7 +199,7 @@ def _update(
     lrest: float,
     out: np.ndarray,
 ) -> None:
-    """One sample of :class:`StateDeviationEstimator` per env, state ``s`` (n, 11) in place.  The tension, which the cable
+    """One sample of :class:`StateDeviationEstimator` per env, state ``s`` (n, 12) in place.  The tension, which the cable
     makes continuous, is integrated by the trapezoid rule; the reference, which jumps (a weight change), by the
     rectangle of its new value, as if it changed right after the previous sample (the trapezoid would put half of
     a 1 N jump half a sample early: 8 mm/s of velocity deviation on the default rig).  The leaks act on the
@@ -225,6 +226,7 @@ def _update(
         mean = (0.5 * (t + s[b, 10]) - ref - s[b, 4]) / mass  # the mean deviation over the last period
         s[b, 10] = t
         resting = s[b, 9] >= rest_samples and abs(t - ref - s[b, 4]) <= rest_threshold
+        s[b, 11] = 1.0 if resting else 0.0
         dv = (lrest if resting else lv) * s[b, 1] + dt * mean
         dp = lp * s[b, 2] + 0.5 * dt * (dv + s[b, 1])
         force = mass * (a_enc - da)

@@ -34,7 +34,21 @@ For the shape ``kv = 2 zeta w``, ``kp = w^2`` on a grid of ``w`` and ``zeta``:
    bound alone allows loses the step tests' reduction to below the paper's);
 3. the figure of merit: the worst over the stroke of the peak position deviation over that second;
 
-and the feasible pair with the smallest figure of merit wins.
+and the feasible pair with the smallest figure of merit wins: the gains while a force acts.
+
+While no force acts (the estimated external force below ``force_threshold`` for ``force_hold``; a jump of the
+reference, a weight change, does not count as one) nothing asks the payload to follow the ideal body's acceleration,
+and the controller uses faster *unforced gains*: the critically damped shape (``zeta = 1``) with the smallest ``w``
+on the grid whose error dynamics settle (to 2%, ``5.83 / w``) within ``settle_target`` (default 2 s, the offsets'
+target), again with the gain margin.  That is what brings a payload back to rest after an offset the fuzzy
+adaptation cannot recover from (a mistrimmed counterweight, a weight change): :mod:`gc_env.offsets`.
+
+Three rules keep the payload still where the paper's controller holds it: the estimator's rest detector (a resting,
+unforced payload's velocity deviation leaks to zero), a dead band on the position deviation (``position_dead_band``,
+3 mm), and no position term at all while the sensors say the payload rests unforced (a deviation pursued from rest
+would have the PI integrate a small demand until the pulley breaks free, stops short, and the next one: hunting).
+A change of the reference needs ``R dT_ref`` more motor torque to hold: it goes straight into the paper's offset
+buffer (``reference_feedforward``), instead of waiting for the PI's integral.
 """
 
 from __future__ import annotations
@@ -202,6 +216,10 @@ class StateDesign:
     """the paper loop's peak position deviation"""
     critical_factor: float
     """the largest factor on both state gains (up to 64) that keeps the loop stable at every position"""
+    unforced_gains: StateGains
+    """the gains while no force acts (module docstring)"""
+    unforced_critical_factor: float
+    """their largest stable factor"""
     candidates: np.ndarray = field(repr=False)
     """(n, 5) rows ``(omega, zeta, stable with the margin, acc RMS, peak position)``"""
 
@@ -238,6 +256,7 @@ def design_state_feedback(
     zetas: tuple[float, ...] = (0.7, 1.0, 1.4),
     positions: tuple[float, ...] | None = None,
     merit_window: float = 1.0,
+    settle_target: float = 2.0,
 ) -> StateDesign:
     """Choose ``(kv, kp)`` on the linear model (see the module docstring)."""
     p = PlantParams() if p is None else p
@@ -264,6 +283,13 @@ def design_state_feedback(
     i = int(np.flatnonzero(feasible)[np.argmin(table[feasible, 4])])
     w, zeta, _, acc, pos = table[i]
     gains = StateGains.from_shape(float(w), float(zeta))
+    fast = [
+        g
+        for g in (StateGains.from_shape(w, 1.0) for w in sorted(omegas))
+        if 5.83 / g.omega <= settle_target and _stable(p, pi, damping, g.scaled(gain_margin), positions)
+    ]
+    if not fast:
+        raise ArithmeticError(f"no critically damped gains on the grid settle within {settle_target} s with the margin")
     return StateDesign(
         gains=gains,
         pi_gains=pi,
@@ -277,6 +303,8 @@ def design_state_feedback(
         acc_bound=bound,
         paper_peak_position=paper_pos,
         critical_factor=_critical_factor(p, pi, damping, gains, positions),
+        unforced_gains=fast[0],
+        unforced_critical_factor=_critical_factor(p, pi, damping, fast[0], positions),
         candidates=table,
     )
 
@@ -302,7 +330,13 @@ class StateFeedbackController(CableDampingController):
 
     Args:
         env: the env (its nominal ``params`` are read).
-        gains: the state gains (:class:`StateGains`); default :func:`default_state_gains`, the linear-model design.
+        gains: the state gains while a force acts (:class:`StateGains`); default :func:`default_state_gains`, the
+            linear-model design.
+        unforced_gains: the gains while no force acts; default the design's (with ``gains`` given: ``gains``
+            throughout).
+        force_threshold, force_hold: a force acts while the estimated external force exceeds ``force_threshold``
+            (N, above the estimate's noise, 0.06 N RMS) and for ``force_hold`` s after.
+        reference_feedforward: a change of the reference goes into the offset buffer as ``R dT_ref``.
         damping: the cable damping; default the damping design's (``DampingGains(0, ...)``: none).
         velocity_leak, position_leak: the estimator's leaks (s), as in the design.
         position_dead_band: position deviations (m) within this are not pursued (the part beyond it is): the
@@ -322,7 +356,11 @@ class StateFeedbackController(CableDampingController):
         damping: DampingGains | None = None,
         velocity_leak: float = VELOCITY_LEAK,
         position_leak: float = POSITION_LEAK,
-        position_dead_band: float = 1e-3,
+        position_dead_band: float = 3e-3,
+        unforced_gains: StateGains | None = None,
+        force_threshold: float = 0.15,
+        force_hold: float = 0.5,
+        reference_feedforward: bool = True,
         **kwargs: Any,
     ) -> None:
         if gains is not None and not isinstance(gains, StateGains):
@@ -333,6 +371,15 @@ class StateFeedbackController(CableDampingController):
             raise ValueError(f"position_dead_band={position_dead_band!r} must be a distance in [0, 1) m")
         self.position_dead_band = float(position_dead_band)
         self.estimator = StateDeviationEstimator(self.params, velocity_leak=velocity_leak, position_leak=position_leak)
+        if unforced_gains is not None and not isinstance(unforced_gains, StateGains):
+            raise ValueError(f"unforced_gains={unforced_gains!r} must be a baselines.StateGains or None for the design's")
+        if gains is None and unforced_gains is None:
+            unforced_gains = default_state_design(self.params).unforced_gains
+        #: the gains while no force acts (None: ``state_gains`` throughout)
+        self.unforced_gains = unforced_gains
+        self.reference_feedforward = bool(reference_feedforward)
+        self.force_threshold = float(force_threshold)
+        self.force_hold = round(force_hold * self.params.sample_rate)
         self._allocate(0)
 
     def _allocate(self, n: int) -> None:
@@ -340,13 +387,23 @@ class StateFeedbackController(CableDampingController):
         if hasattr(self, "estimator"):
             self.estimator.num = n
             self.estimator._allocate(n)
+        self._since_force = np.full(n, 1 << 30)  # samples since the estimated external force was last significant
+        self._since_jump = np.full(n, 1 << 30)  # samples since the tension reference last jumped
+        self._ref_prev = np.zeros(n)
 
     def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         super()._start(obs, mask)
         self.estimator.start(obs, mask)
+        self._since_force[mask] = 1 << 30
+        self._since_jump[mask] = 1 << 30
+        self._ref_prev[mask] = obs[mask, 1]
 
     def _state_arrays(self) -> list[tuple[Any, str]]:
-        return super()._state_arrays() + self.estimator._state_arrays()
+        return (
+            super()._state_arrays()
+            + self.estimator._state_arrays()
+            + [(self, "_since_force"), (self, "_since_jump"), (self, "_ref_prev")]
+        )
 
     @property
     def deviation(self) -> np.ndarray:
@@ -360,9 +417,28 @@ class StateFeedbackController(CableDampingController):
     def _torque(self, obs: np.ndarray) -> np.ndarray:
         dev = self.estimator.update(obs)
         g = self.state_gains
+        kv, kp = np.full(len(obs), g.kv), np.full(len(obs), g.kp)
+        step = obs[:, 1] - self._ref_prev
+        self._ref_prev = obs[:, 1].copy()
+        if self.reference_feedforward:
+            # holding a tension larger by dT at rest takes R dT more motor torque: into the paper's offset buffer
+            self.adapter.buffer += self.params.pulley_radius * step
+            self._offset = self.adapter.buffer
+        if self.unforced_gains is not None:
+            # a jump of the reference is a weight change, not a force: the force estimate's transient after it is not
+            jump = np.abs(step) > 0.05
+            self._since_jump = np.where(jump, 0, self._since_jump + 1)
+            forced = (np.abs(self.estimator.external_force) > self.force_threshold) & (self._since_jump > self.force_hold)
+            self._since_force = np.where(forced, 0, self._since_force + 1)
+            quiet = self._since_force > self.force_hold
+            kv = np.where(quiet, self.unforced_gains.kv, kv)
+            kp = np.where(quiet, self.unforced_gains.kp, kp)
         shifted = obs.copy()
         band = self.position_dead_band
         dp = dev[:, 2] - np.clip(dev[:, 2], -band, band)
-        shifted[:, 1] -= self.params.payload_mass * (g.kv * dev[:, 1] + g.kp * dp)
+        # a payload the sensors say rests unforced stays where it is: pursuing a position deviation from rest would
+        # have the PI integrate a small demand until the pulley breaks free, stops, and the next one (hunting)
+        dp = np.where(self.estimator.resting_unforced, 0.0, dp)
+        shifted[:, 1] -= self.params.payload_mass * (kv * dev[:, 1] + kp * dp)
         # the damping term reads the tension only (obs[:, 0]), unchanged; the PI and the fuzzy the shifted demand
         return super()._torque(shifted)

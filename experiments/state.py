@@ -1,0 +1,389 @@
+"""The state deviation (issue 27): the estimator against the true state, the state-feedback controller on a suite,
+the offset case group, and the residual envs' rest gate.
+
+    python -m experiments.state estimator --suite test        # estimate vs truth, and the figure
+    python -m experiments.state suite --suite validation       # choose on validation ...
+    python -m experiments.state suite --suite test             # ... report on test
+    python -m experiments.state offsets --suite test           # the offsets: back at rest, then drift
+    python -m experiments.state gate                           # the rest gate on low-friction rigs
+    python -m experiments.state ... --docs                     # also write the table into docs/controllers.md
+
+Each writes a markdown table (with the command that made it) to ``results/state/<part>/<suite>.md``; ``--docs``
+puts it between ``<!-- results:state-<part> -->`` and ``<!-- /results:state-<part> -->`` of docs/controllers.md, and
+``estimator`` draws ``docs/images/state/estimator.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import baselines
+import gc_env  # noqa: F401  (registers the envs)
+from agents import scoring
+from gc_env import evaluation as ev
+from gc_env import offsets, suites
+from gc_env import scenarios as sc
+from gc_env.params import PlantParams, Randomization
+
+__all__ = ["CONTROLLERS", "Args", "estimator_table", "gate_table", "main", "offsets_table", "suite_table"]
+
+PROG = "python -m experiments.state"
+DOCS = Path("docs/controllers.md")
+FIGURE = Path("docs/images/state/estimator.png")
+
+STATE = "PI + fuzzy + damping + state feedback"
+#: the controllers compared, in table order
+CONTROLLERS: dict[str, Callable[[Any], Any]] = {
+    scoring.PASSIVE: baselines.PassiveController,
+    scoring.PAPER: baselines.PaperController,
+    "PI + fuzzy + kick": baselines.BreakawayKickController,
+    "PI + fuzzy + cable damping": baselines.CableDampingController,
+    STATE: baselines.StateFeedbackController,
+}
+
+
+@dataclass
+class Args:
+    part: str = "suite"
+    """estimator, suite, offsets or gate"""
+    suite: str = "validation"
+    """the evaluation suite (gc_env.suites): choose on validation, report on test"""
+    docs: bool = False
+    """also write the table into docs/controllers.md"""
+    out: Path = Path("results/state")
+    """output folder"""
+
+
+def _rollout(case: suites.Case, make: Callable[[Any], Any]) -> ev.Trajectory:
+    env = scoring.case_env(scoring.base_make_env, case)
+    traj = ev.rollout(env, make(env), seed=case.seed)
+    env.close()
+    return traj
+
+
+def _fmt(s: suites.Stat, scale: float = 1.0, digits: int = 1, unit: str = "") -> str:
+    return s.format(scale, digits, unit)
+
+
+# --- the estimator ---
+
+
+def _estimates(traj: ev.Trajectory, params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+    """(estimate, truth), each (n, 4): acceleration, velocity, position deviation and external force at the end of
+    every step (the estimator fed the observations the controller saw)."""
+    est = baselines.StateDeviationEstimator(params)
+    est.update(traj.observation[0])
+    rows = []
+    after = np.vstack([traj.observation[1:], traj.observation[-1:]])  # observation[k + 1]: the end of step k
+    for obs in after[:-1]:
+        dev = est.update(obs)
+        rows.append([*dev, est.external_force[0]])
+    truth = np.column_stack([traj.acc_error, traj.vel_error, traj.pos_error, traj["external_force"]])[: len(rows)]
+    return np.asarray(rows), truth
+
+
+def estimator_table(suite: str, figure: Path | None = FIGURE) -> str:
+    """The estimator against the true state on the suite's step, ramp and random-motion cases, driven by the
+    paper's controller: per group, the true signals' RMS and the estimate's RMS error."""
+    cases = [c for c in suites.build_suite(suite) if c.group in ("step", "ramp", "random")]
+    by_group: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    shown: dict[str, tuple[ev.Trajectory, np.ndarray, np.ndarray]] = {}
+    for case in cases:
+        traj = _rollout(case, baselines.PaperController)
+        est, truth = _estimates(traj, PlantParams())
+        by_group.setdefault(case.group, []).append((est, truth))
+        if case.plant == "held-out #1" and case.group not in shown:
+            shown[case.group] = (traj, est, truth)
+    lines = [
+        f"Written by `{PROG} estimator --suite {suite}`: `baselines.StateDeviationEstimator` (the nominal plant's "
+        "parameters, its default leaks and rest detector, no tare) fed the observations of the paper's controller "
+        f"on the {suite} suite's step, ramp and random-motion cases, against the simulated rig's true deviation "
+        "from the ideal body; RMS over every sample of every case of the group (the ramps: to the end, after the "
+        "payload has broken free).",
+        "",
+        "| group | cases | acc. deviation RMS / error RMS (m/s^2) | vel. deviation RMS / error RMS (mm/s) | pos. "
+        "deviation RMS / error RMS (mm) | max pos. error (mm) | external force RMS / error RMS (N) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for group, pairs in by_group.items():
+        est = np.vstack([e for e, _ in pairs])
+        truth = np.vstack([t for _, t in pairs])
+        rms = np.sqrt(np.mean(truth**2, axis=0))
+        err = np.sqrt(np.mean((est - truth) ** 2, axis=0))
+        worst = max(float(np.max(np.abs(e[:, 2] - t[:, 2]))) for e, t in pairs)
+        lines.append(
+            f"| {group} | {len(pairs)} | {rms[0]:.3f} / {err[0]:.3f} | {1e3 * rms[1]:.1f} / {1e3 * err[1]:.2f} | "
+            f"{1e3 * rms[2]:.1f} / {1e3 * err[2]:.2f} | {1e3 * worst:.2f} | {rms[3]:.3f} / {err[3]:.3f} |"
+        )
+    if figure is not None and shown:
+        _plot_estimates(shown, figure)
+        lines += ["", f"![estimate against truth]({Path('images/state') / figure.name})"]
+    return "\n".join(lines)
+
+
+def _plot_estimates(shown: dict[str, tuple[ev.Trajectory, np.ndarray, np.ndarray]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = ("acc. deviation (m/s$^2$)", "vel. deviation (m/s)", "pos. deviation (m)", "external force (N)")
+    fig, axes = plt.subplots(4, len(shown), figsize=(5 * len(shown), 9), sharex="col", squeeze=False)
+    for j, (group, (traj, est, truth)) in enumerate(shown.items()):
+        t = traj.time[: len(est)]
+        for i in range(4):
+            ax = axes[i, j]
+            ax.plot(t, truth[:, i], color="black", lw=1.2, label="true (simulated rig)")
+            ax.plot(t, est[:, i], color="tab:orange", lw=0.9, ls="--", label="estimate (sensors)")
+            ax.set_ylabel(labels[i])
+            ax.grid(alpha=0.3)
+        axes[0, j].set_title(f"{group}, held-out rig #1, paper's controller")
+        axes[-1, j].set_xlabel("time (s)")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# --- the controllers on a suite ---
+
+
+def suite_rows(suite: str) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    cases = suites.build_suite(suite)
+    for name, make in CONTROLLERS.items():
+        for case in cases:
+            traj = _rollout(case, make)
+            rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name,
+                         **suites.case_metrics(case, traj)})  # fmt: skip
+    return suites.score_rows(rows)
+
+
+def suite_table(suite: str) -> str:
+    """Every controller of :data:`CONTROLLERS` on the suite against the state-feedback targets."""
+    start = time.perf_counter()
+    rows = suite_rows(suite)
+    lines = []
+    paper: dict[str, float] = {}
+    for name in CONTROLLERS:
+        r = [x for x in rows if x["controller"] == name]
+        step = suites.mean_ci(x["acc_reduction"] for x in r if x["group"] == "step")
+        rand = suites.mean_ci(1.0 - x["acc_reduction"] for x in r if x["group"] == "random")
+        fric = suites.mean_ci(x["friction_reduction"] for x in r if x["group"] == "ramp")
+        acc = [x for x in r if x["group"] in suites.ACC_GROUPS]
+        pv = suites.mean_ci(x["peak_vel_error"] for x in acc)
+        pp = suites.mean_ci(x["peak_pos_error"] for x in acc)
+        worst_pp = max(x["peak_pos_error"] for x in acc)
+        ramp_jolts = sum(x["jolt"] for x in r if x["group"] == "ramp")
+        moved = sum(x["jolt"] for x in r if x["group"] == "rest")
+        term = sum(x["terminated"] for x in r)
+        if name == scoring.PAPER:
+            paper = {"step": step.mean, "fric": fric.mean, "pp": pp.mean, "worst": worst_pp}
+        lines.append(
+            (name, step, rand, fric, pv, pp, worst_pp, ramp_jolts, moved, len([x for x in r if x["group"] == "rest"]), term)
+        )
+    out = [
+        f"Written by `{PROG} suite --suite {suite}` ({time.perf_counter() - start:.0f} s of rollouts): the {suite} "
+        "suite (`gc_env.suites`), scored as `experiments.compare` scores it; 95% bootstrap intervals over the cases "
+        "(n). Peak errors over the acceleration cases (steps, random motion, lunar, truss), each case's peak in its "
+        "window.",
+        "",
+        "| controller | step: reduction vs passive | random: error / passive | friction reduction | peak velocity "
+        "error (mm/s) | peak position error (mm) | largest peak position error (mm) | ramp jolts | rests moved | "
+        "terminated |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, step, rand, fric, pv, pp, worst, jolts, moved, n_rest, term in lines:
+        out.append(
+            f"| {name} | {_fmt(step, 100, 1, '%')} | {rand.format(1, 3)} | {_fmt(fric, 100, 1, '%')} | "
+            f"{_fmt(pv, 1e3, 1)} | {_fmt(pp, 1e3, 1)} | {1e3 * worst:.1f} | {jolts} | {moved} of {n_rest} | {term} |"
+        )
+    state = next(x for x in lines if x[0] == STATE)
+    if paper:
+        checks = [
+            ("steps at least the paper's reduction", state[1].mean >= paper["step"],
+             f"{100 * state[1].mean:.1f}% against {100 * paper['step']:.1f}%"),
+            ("peak position error at most half the paper's (mean over the acceleration cases)",
+             state[5].mean <= 0.5 * paper["pp"], f"{1e3 * state[5].mean:.1f} mm against {1e3 * paper['pp']:.1f} mm"),
+            ("largest peak position error at most half the paper's", state[6] <= 0.5 * paper["worst"],
+             f"{1e3 * state[6]:.1f} mm against {1e3 * paper['worst']:.1f} mm"),
+            ("no jolt (ramps) and no rest motion (rests)", state[7] == 0 and state[8] == 0,
+             f"{state[7]} jolts, {state[8]} rests moved"),
+            ("friction within a point of the paper's", state[3].mean >= paper["fric"] - 0.01,
+             f"{100 * state[3].mean:.1f}% against {100 * paper['fric']:.1f}%"),
+        ]  # fmt: skip
+        out += ["", "Against the targets (`StateFeedbackController`):", ""]
+        out += [f"- {what}: **{'met' if ok else 'missed'}** ({how})" for what, ok, how in checks]
+    return "\n".join(out)
+
+
+# --- the offsets ---
+
+
+def offset_plants(suite: str) -> list[PlantParams]:
+    """The nominal rig and the suite's four held-out rigs (``gc_env.suites.held_out_plants``)."""
+    return [PlantParams(), *suites.held_out_plants(4, suites.suite_seed(suite))]
+
+
+def offsets_table(suite: str) -> str:
+    """The offset case group on the suite's plants, for the controllers of :data:`CONTROLLERS` but the passive."""
+    start = time.perf_counter()
+    cases = offsets.offset_cases(offset_plants(suite), first_seed=suites.suite_seed(suite) + 50_000)
+    kinds = {"trim, rest": lambda c: c.name.endswith("rest"), "trim, push pair": lambda c: "push" in c.name,
+             "weight change": lambda c: c.name.startswith("weight")}  # fmt: skip
+    out = [
+        "",
+        "| controller | kind | cases meeting the target | worst time to rest (s) | worst drift at rest (mm) | never at "
+        "rest again | terminated |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    summary = []
+    for name, make in CONTROLLERS.items():
+        if name == scoring.PASSIVE:
+            continue
+        rows = [(c, offsets.offset_metrics(c, _rollout(c, make))) for c in cases]
+        met_all = sum(m["met"] for _, m in rows)
+        summary.append(f"{name}: {met_all} of {len(rows)}")
+        for kind, pick in kinds.items():
+            sel = [m for c, m in rows if pick(c)]
+            settle = [m["settle_time"] for m in sel]
+            drift = [m["rest_drift"] for m in sel if math.isfinite(m["settle_time"])]
+            never = sum(not math.isfinite(s) for s in settle)
+            finite = [s for s in settle if math.isfinite(s)]
+            out.append(
+                f"| {name} | {kind} | {sum(m['met'] for m in sel)} of {len(sel)} | "
+                f"{max(finite):.2f} | {1e3 * max(drift) if drift else math.nan:.1f} | {never} | "
+                f"{sum(m['terminated'] for m in sel)} |"
+                if finite
+                else f"| {name} | {kind} | 0 of {len(sel)} | n/a | n/a | {never} | {sum(m['terminated'] for m in sel)} |"
+            )
+    head = [
+        f"Written by `{PROG} offsets --suite {suite}` ({time.perf_counter() - start:.0f} s of rollouts): "
+        f"`gc_env.offsets.offset_cases` on the nominal rig and the {suite} suite's four held-out rigs "
+        f"({len(cases)} cases, 6 s each): counterweight trims off by {', '.join(f'{k:+g}' for k in offsets.TRIMS)} "
+        f"breakaway forces, at rest from the start and after a balanced +-{offsets.PUSH} N push pair at "
+        f"{offsets.EVENT_TIME:g} s; sudden weight changes of {', '.join(f'{w:+g}' for w in offsets.WEIGHT_CHANGES)} N "
+        f"at rest at {offsets.EVENT_TIME:g} s. The target: at rest again (slower than 1 mm/s to the end) within "
+        f"{offsets.SETTLE_TARGET:g} s of the event's end, then a drift below {1e3 * offsets.DRIFT_TARGET:g} mm. "
+        "Worst figures over the cases that came to rest.",
+        "",
+        "Cases meeting the target: " + "; ".join(summary) + ".",
+    ]
+    return "\n".join(head + out)
+
+
+# --- the rest gate ---
+
+#: the residual actions the gate is tried with: name -> action at step k (a generator for the random one)
+ACTIONS: dict[str, Callable[[int, np.random.Generator], float]] = {
+    "zero": lambda k, rng: 0.0,
+    "full +1": lambda k, rng: 1.0,
+    "full -1": lambda k, rng: -1.0,
+    "random uniform": lambda k, rng: float(rng.uniform(-1.0, 1.0)),
+    "bang-bang 4 Hz": lambda k, rng: 1.0 if (k // 29) % 2 == 0 else -1.0,
+}
+
+
+def low_friction_rigs(n: int, seed: int = 700_000) -> list[PlantParams]:
+    """Rigs of the training randomisation with the friction 0.2-0.6x nominal (seeds of no suite)."""
+    rng = np.random.default_rng(seed)
+    return [Randomization(friction=(0.2, 0.6)).sample(PlantParams(), rng) for _ in range(n)]
+
+
+def _rest_speed(env: gym.Env, act: Callable[[int, np.random.Generator], float] | None, seed: int) -> float:
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    speed = 0.0
+    for k in range(3 * 230):
+        a = np.array([act(k, rng)], dtype=np.float32) if act is not None else None
+        obs, _, terminated, truncated, info = env.step(a)
+        speed = max(speed, abs(info["payload_vel"]))
+        if terminated or truncated:
+            break
+    return speed
+
+
+def gate_table(rigs: int = 24) -> str:
+    """On low-friction rigs the paper's controller holds still for 3 s at rest with no force: how many rigs each
+    residual action moves (faster than MOVE_THRESHOLD) with the gate off and on (base ``pi_fuzzy``)."""
+    start = time.perf_counter()
+    held = []
+    for i, p in enumerate(low_friction_rigs(rigs)):
+        env = gym.make("gc_env/GravityCompensation-v0", true_params=p, scenario=sc.rest(0.0), max_episode_steps=690)
+        ctrl = baselines.PaperController(env)
+        traj = ev.rollout(env, ctrl, seed=i)
+        if ev.max_speed(traj) <= ev.MOVE_THRESHOLD:
+            held.append((i, p))
+    lines = [
+        "",
+        "| residual action | rigs moved, gate off | rigs moved, gate on | largest speed, gate on (mm/s) |",
+        "|---|---|---|---|",
+    ]
+    for name, act in ACTIONS.items():
+        moved = {False: 0, True: 0}
+        worst = 0.0
+        for gate in (False, True):
+            for i, p in held:
+                env = gym.make(
+                    "gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy", true_params=p, scenario=sc.rest(0.0),
+                    max_episode_steps=690, rest_gate=gate,
+                )  # fmt: skip
+                speed = _rest_speed(env, act, seed=i)
+                moved[gate] += speed > ev.MOVE_THRESHOLD
+                if gate:
+                    worst = max(worst, speed)
+        lines.append(f"| {name} | {moved[False]} of {len(held)} | {moved[True]} of {len(held)} | {1e3 * worst:.3f} |")
+    head = [
+        f"Written by `{PROG} gate` ({time.perf_counter() - start:.0f} s): {rigs} rigs of the training randomisation "
+        f"with static friction 0.2-0.6x nominal (`experiments.state.low_friction_rigs`); the {len(held)} the paper's "
+        "controller holds still for 3 s at rest with no force (slower than 1 mm/s throughout) carry the residual env "
+        "(`base=\"pi_fuzzy\"`, residual up to 0.01 N m) driven by each action sequence, without and with "
+        "`rest_gate=True`. A rig counts as moved when the payload is faster than `gc_env.evaluation.MOVE_THRESHOLD`.",
+    ]
+    return "\n".join(head + lines)
+
+
+def write(part: str, suite: str, text: str, out: Path, docs: bool) -> Path:
+    path = out / part / (f"{suite}.md" if part != "gate" else "gate.md")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text + "\n")
+    if docs:
+        from experiments.docs import replace_block
+
+        DOCS.write_text(replace_block(DOCS.read_text(), f"state-{part}", text))
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
+    parser.add_argument("part", choices=("estimator", "suite", "offsets", "gate"))
+    parser.add_argument("--suite", default=Args.suite, choices=suites.SUITES)
+    parser.add_argument("--docs", action="store_true", help="also write the table into docs/controllers.md")
+    parser.add_argument("--out", type=Path, default=Args.out)
+    ns = parser.parse_args(argv)
+    if ns.part == "estimator":
+        text = estimator_table(ns.suite, FIGURE if ns.docs else ns.out / "estimator" / "estimator.png")
+    elif ns.part == "suite":
+        text = suite_table(ns.suite)
+    elif ns.part == "offsets":
+        text = offsets_table(ns.suite)
+    else:
+        text = gate_table()
+    path = write(ns.part, ns.suite, text, ns.out, ns.docs)
+    print(text)
+    print(f"\nwritten to {path}" + (f" and {DOCS}" if ns.docs else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
