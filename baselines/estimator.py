@@ -26,8 +26,11 @@ What limits it, and how each limit is handled:
   rest too: ``dv`` leaks to zero with ``rest_leak``, so the noise's random walk does not build a velocity (and a
   position) deviation a controller would chase on a resting payload.  ``dp`` is kept: a deviation left by a motion
   stays until a motion removes it.
-* **The payload mass** is the nominal ``m1`` (the randomised rigs' is off by up to 15%): the estimate's scale is off
-  by as much, never its sign or its zero.
+* **The payload mass**: the reference is the weight the cable must hold, ``T_ref = m1 (g - g_target) - S``, so with
+  ``mass_from_reference`` (default) each episode's ``m1`` is read from its first reference reading (the target
+  gravity from the env, the truss share taken as zero); a value more than ``mass_tolerance`` (25%) from the nominal
+  ``m1`` is not believed and the nominal is used.  Where the truss carries part of the weight at the start, the
+  mass (the estimate's scale, never its sign or zero) is off by that share.
 
 The external force: the ideal body's acceleration is the payload's minus ``da``; the payload's is the encoder's
 second difference (the pulley surface, corrected for the payload cable's stretch ``T1 L1 / EA``), so
@@ -74,24 +77,32 @@ class StateDeviationEstimator:
         rest_samples: samples without an encoder count after which the payload counts as resting.
         rest_threshold: largest ``|T - T_ref|`` (N) of a resting payload that counts as unforced.
         rest_leak: time constant (s) of ``dv``'s forgetting while resting unforced (``math.inf``: none).
+        mass_from_reference: read each episode's payload mass from its first reference reading.
+        mass_tolerance: the largest relative difference from the nominal mass believed.
     """
 
     def __init__(
         self,
         env: gym.Env | Any,
         *,
-        velocity_leak: float = 20.0,
-        position_leak: float = 20.0,
+        velocity_leak: float = 60.0,
+        position_leak: float = 60.0,
         tare_time: float = 0.0,
         force_time_constant: float = 0.01,
         stretch_correction: bool = True,
         rest_samples: int = 12,
         rest_threshold: float = 0.0125,
         rest_leak: float = 0.1,
+        mass_from_reference: bool = True,
+        mass_tolerance: float = 0.25,
     ) -> None:
         p = self.params = nominal_params(env)
         dt = p.sample_period
-        self.mass = p.payload_mass
+        self.nominal_mass = p.payload_mass
+        self.mass_from_reference = bool(mass_from_reference)
+        self.mass_tolerance = float(mass_tolerance)
+        target = getattr(getattr(env, "unwrapped", env), "target_gravity", 0.0)
+        self.target_gravity = float(target) if isinstance(target, (int, float)) else 0.0
         self.velocity_leak = float(velocity_leak)
         self.position_leak = float(position_leak)
         self.lambda_v = _leak(velocity_leak, dt, "velocity_leak")
@@ -121,14 +132,17 @@ class StateDeviationEstimator:
         #: samples without an encoder count, last tension reading, resting unforced (1.0) or not]
         self.state = np.zeros((n, 12))
         self._out = np.zeros((n, 3))
+        #: (n,): the payload mass each env's estimates use, kg
+        self.mass = np.full(n, self.nominal_mass)
 
     def reset(self) -> None:
         """Forget every env: the next :meth:`update` starts new episodes."""
         self.num = 0
 
     def start(self, obs: np.ndarray, mask: np.ndarray | None = None) -> None:
-        """Begin the episodes of the envs in ``mask`` (all by default) at their first observation (the rig at
-        rest): the deviations zero, the tare (if any) begun."""
+        """Begin the episodes of the envs in ``mask`` (all by default) with their first observation ``obs`` (the
+        rig at rest), which this records: the deviations zero, the tare (if any) begun; the next :meth:`update`
+        takes the next sample."""
         obs = np.asarray(obs, dtype=np.float64).reshape(-1, OBS_SIZE)
         if obs.shape[0] != self.num:
             self.num = obs.shape[0]
@@ -141,21 +155,31 @@ class StateDeviationEstimator:
         s[rows, 9] = self.rest_samples  # an episode starts at rest
         s[rows, 10] = obs[rows, 0]
         s[rows, 11] = 1.0
+        self.mass[rows] = self.nominal_mass
+        if self.mass_from_reference:
+            m = obs[rows, 1] / (self.params.gravity - self.target_gravity)
+            ok = np.isfinite(m) & (np.abs(m / self.nominal_mass - 1.0) <= self.mass_tolerance)
+            self.mass[rows] = np.where(ok, m, self.nominal_mass)
 
     def update(self, obs: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
         """One sample: observation (5,) -> ``[da, dv, dp]`` (3,) in m/s^2, m/s, m; or (n, 5) -> (n, 3).
-        ``episode_start`` (n,) bool: envs whose episode begins with this observation (the first call begins all)."""
+        ``episode_start`` (n,) bool: envs whose episode begins with this observation (:meth:`start`; the first call
+        begins all), whose estimates are then zero."""
         x = np.asarray(obs, dtype=np.float64)
         single = x.ndim == 1
         x = x.reshape(-1, OBS_SIZE)
         if x.shape[0] != self.num:
             self.start(x)
+            skip = np.ones(self.num, dtype=bool)
         elif episode_start is not None and np.any(episode_start):
-            self.start(x, episode_start)
+            skip = np.asarray(episode_start, dtype=bool).reshape(self.num)
+            self.start(x, skip)
+        else:
+            skip = np.zeros(self.num, dtype=bool)
         out = self._out
         _update(
             x, self.state, self.mass, self.params.sample_period, self.lambda_v, self.lambda_p, self.tare_samples,
-            self.compliance, self.force_blend, self.rest_samples, self.rest_threshold, self.lambda_rest, out,
+            self.compliance, self.force_blend, self.rest_samples, self.rest_threshold, self.lambda_rest, skip, out,
         )  # fmt: skip
         return out[0].copy() if single else out.copy()
 
@@ -180,14 +204,14 @@ class StateDeviationEstimator:
         return self.state[:, 4].copy()
 
     def _state_arrays(self) -> list[tuple[Any, str]]:
-        return [(self, "state")]
+        return [(self, "state"), (self, "mass")]
 
 
 @njit()
 def _update(
     obs: np.ndarray,
     s: np.ndarray,
-    mass: float,
+    masses: np.ndarray,
     dt: float,
     lv: float,
     lp: float,
@@ -197,17 +221,20 @@ def _update(
     rest_samples: int,
     rest_threshold: float,
     lrest: float,
+    skip: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """One sample of :class:`StateDeviationEstimator` per env, state ``s`` (n, 12) in place.  The tension, which the cable
+    """One sample of :class:`StateDeviationEstimator` per env, state ``s`` (n, 12) in place; the rows in ``skip``
+    (episodes that start with this sample, already recorded by ``start``) are left as they are.  The tension, which the cable
     makes continuous, is integrated by the trapezoid rule; the reference, which jumps (a weight change), by the
     rectangle of its new value, as if it changed right after the previous sample (the trapezoid would put half of
     a 1 N jump half a sample early: 8 mm/s of velocity deviation on the default rig).  The leaks act on the
     previous value."""
     fs = 1.0 / dt
     for b in range(obs.shape[0]):
+        mass = masses[b]
         t, ref, enc = obs[b, 0], obs[b, 1], obs[b, 2]
-        if not (math.isfinite(t) and math.isfinite(ref) and math.isfinite(enc)):
+        if skip[b] or not (math.isfinite(t) and math.isfinite(ref) and math.isfinite(enc)):
             out[b, 0], out[b, 1], out[b, 2] = s[b, 0], s[b, 1], s[b, 2]
             continue
         z = enc - compliance * t  # the payload's height up to a constant: the pulley surface less the stretch

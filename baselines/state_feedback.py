@@ -45,7 +45,7 @@ adaptation cannot recover from (a mistrimmed counterweight, a weight change): :m
 
 Three rules keep the payload still where the paper's controller holds it: the estimator's rest detector (a resting,
 unforced payload's velocity deviation leaks to zero), a dead band on the position deviation (``position_dead_band``,
-3 mm), and no position term at all while the sensors say the payload rests unforced (a deviation pursued from rest
+3 mm), and no state term at all while the sensors say the payload rests unforced (a deviation pursued from rest
 would have the PI integrate a small demand until the pulley breaks free, stops short, and the next one: hunting).
 A change of the reference needs ``R dT_ref`` more motor torque to hold: it goes straight into the paper's offset
 buffer (``reference_feedforward``), instead of waiting for the PI's integral.
@@ -370,7 +370,7 @@ class StateFeedbackController(CableDampingController):
         if not (isinstance(position_dead_band, (int, float)) and 0.0 <= position_dead_band < 1.0):
             raise ValueError(f"position_dead_band={position_dead_band!r} must be a distance in [0, 1) m")
         self.position_dead_band = float(position_dead_band)
-        self.estimator = StateDeviationEstimator(self.params, velocity_leak=velocity_leak, position_leak=position_leak)
+        self.estimator = StateDeviationEstimator(env, velocity_leak=velocity_leak, position_leak=position_leak)
         if unforced_gains is not None and not isinstance(unforced_gains, StateGains):
             raise ValueError(f"unforced_gains={unforced_gains!r} must be a baselines.StateGains or None for the design's")
         if gains is None and unforced_gains is None:
@@ -387,13 +387,14 @@ class StateFeedbackController(CableDampingController):
         if hasattr(self, "estimator"):
             self.estimator.num = n
             self.estimator._allocate(n)
+        self._fresh = np.zeros(n, dtype=bool)
         self._since_force = np.full(n, 1 << 30)  # samples since the estimated external force was last significant
         self._since_jump = np.full(n, 1 << 30)  # samples since the tension reference last jumped
         self._ref_prev = np.zeros(n)
 
     def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         super()._start(obs, mask)
-        self.estimator.start(obs, mask)
+        self._fresh = mask.copy()  # the estimator starts these episodes with this observation, in _torque
         self._since_force[mask] = 1 << 30
         self._since_jump[mask] = 1 << 30
         self._ref_prev[mask] = obs[mask, 1]
@@ -415,7 +416,8 @@ class StateFeedbackController(CableDampingController):
         return self.estimator.external_force
 
     def _torque(self, obs: np.ndarray) -> np.ndarray:
-        dev = self.estimator.update(obs)
+        dev = self.estimator.update(obs, episode_start=self._fresh)
+        self._fresh = np.zeros(len(obs), dtype=bool)
         g = self.state_gains
         kv, kp = np.full(len(obs), g.kv), np.full(len(obs), g.kp)
         step = obs[:, 1] - self._ref_prev
@@ -436,9 +438,10 @@ class StateFeedbackController(CableDampingController):
         shifted = obs.copy()
         band = self.position_dead_band
         dp = dev[:, 2] - np.clip(dev[:, 2], -band, band)
-        # a payload the sensors say rests unforced stays where it is: pursuing a position deviation from rest would
-        # have the PI integrate a small demand until the pulley breaks free, stops, and the next one (hunting)
-        dp = np.where(self.estimator.resting_unforced, 0.0, dp)
-        shifted[:, 1] -= self.params.payload_mass * (kv * dev[:, 1] + kp * dp)
+        # a payload the sensors say rests unforced stays where it is, under the paper's loop alone: pursuing a
+        # position deviation from rest would have the PI integrate a small demand until the pulley breaks free,
+        # stops short, and the next one (hunting); and the velocity deviation left there is the reading's bias
+        active = ~self.estimator.resting_unforced
+        shifted[:, 1] -= np.where(active, self.estimator.mass * (kv * dev[:, 1] + kp * dp), 0.0)
         # the damping term reads the tension only (obs[:, 0]), unchanged; the PI and the fuzzy the shifted demand
         return super()._torque(shifted)

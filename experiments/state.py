@@ -159,13 +159,20 @@ def _plot_estimates(shown: dict[str, tuple[ev.Trajectory, np.ndarray, np.ndarray
 
 
 def suite_rows(suite: str) -> list[dict[str, Any]]:
+    """The scored rows, each also with ``ended_after_window``: the episode terminated after its metric window had
+    ended (the suite scores that as a failure), and ``ideal_beyond_stroke``: the ideal body was past the end stop
+    by then."""
     rows: list[dict[str, Any]] = []
     cases = suites.build_suite(suite)
     for name, make in CONTROLLERS.items():
         for case in cases:
             traj = _rollout(case, make)
-            rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name,
-                         **suites.case_metrics(case, traj)})  # fmt: skip
+            row = {"case": case.name, "group": case.group, "plant": case.plant, "controller": name,
+                   **suites.case_metrics(case, traj)}  # fmt: skip
+            end = case.window[0] + case.window[1] if case.window else math.inf
+            row["ended_after_window"] = int(bool(row["terminated"]) and traj.time[-1] >= end)
+            row["ideal_beyond_stroke"] = int(abs(traj["ideal_pos"][-1]) > case.true_params.half_stroke)
+            rows.append(row)
     return suites.score_rows(rows)
 
 
@@ -175,6 +182,7 @@ def suite_table(suite: str) -> str:
     rows = suite_rows(suite)
     lines = []
     paper: dict[str, float] = {}
+    late_note = ""
     for name in CONTROLLERS:
         r = [x for x in rows if x["controller"] == name]
         step = suites.mean_ci(x["acc_reduction"] for x in r if x["group"] == "step")
@@ -189,6 +197,23 @@ def suite_table(suite: str) -> str:
         term = sum(x["terminated"] for x in r)
         if name == scoring.PAPER:
             paper = {"step": step.mean, "fric": fric.mean, "pp": pp.mean, "worst": worst_pp}
+        if name == STATE:
+            late = [x for x in r if x["group"] == "step" and x["ended_after_window"]]
+            ref = {(x["case"], x["plant"]): x for x in rows if x["controller"] == scoring.PASSIVE}
+            own = [
+                1.0 - x["rms_acc_error"] / ref[(x["case"], x["plant"])]["rms_acc_error"]
+                if x["ended_after_window"]
+                else x["acc_reduction"]
+                for x in r
+                if x["group"] == "step"
+            ]
+            names = ", ".join(f"{x['case']} on {x['plant']}" for x in late)
+            late_note = (
+                f"{len(late)} step case(s) ended at an end stop after the metric window "
+                f"({names}; the ideal body past the end stop by then: "
+                f"{sum(x['ideal_beyond_stroke'] for x in late)} of {len(late)}); scored by their window instead of as "
+                f"the passive system's, the step reduction is {100 * float(np.mean(own)):.1f}%"
+            )
         lines.append(
             (name, step, rand, fric, pv, pp, worst_pp, ramp_jolts, moved, len([x for x in r if x["group"] == "rest"]), term)
         )
@@ -224,6 +249,8 @@ def suite_table(suite: str) -> str:
         ]  # fmt: skip
         out += ["", "Against the targets (`StateFeedbackController`):", ""]
         out += [f"- {what}: **{'met' if ok else 'missed'}** ({how})" for what, ok, how in checks]
+        out += ["", f"What stands in the way: {late_note}." if late_note.startswith(("1", "2", "3", "4", "5", "6", "7"))
+                else "No step case ended at an end stop after its window."]  # fmt: skip
     return "\n".join(out)
 
 
@@ -248,12 +275,21 @@ def offsets_table(suite: str) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     summary = []
+    misses: list[str] = []
     for name, make in CONTROLLERS.items():
         if name == scoring.PASSIVE:
             continue
         rows = [(c, offsets.offset_metrics(c, _rollout(c, make))) for c in cases]
         met_all = sum(m["met"] for _, m in rows)
         summary.append(f"{name}: {met_all} of {len(rows)}")
+        if name == STATE:
+            misses = [
+                f"{c.name} ({c.plant}: {m['settle_time']:.2f} s to rest"
+                + (f", then {1e3 * m['rest_drift']:.1f} mm" if math.isfinite(m["settle_time"]) else "")
+                + ")"
+                for c, m in rows
+                if not m["met"]
+            ]
         for kind, pick in kinds.items():
             sel = [m for c, m in rows if pick(c)]
             settle = [m["settle_time"] for m in sel]
@@ -279,7 +315,8 @@ def offsets_table(suite: str) -> str:
         "",
         "Cases meeting the target: " + "; ".join(summary) + ".",
     ]
-    return "\n".join(head + out)
+    tail = ["", f"The cases {STATE} misses: " + ("; ".join(misses) if misses else "none") + "."]
+    return "\n".join(head + out + tail)
 
 
 # --- the rest gate ---
@@ -302,11 +339,11 @@ def low_friction_rigs(n: int, seed: int = 700_000) -> list[PlantParams]:
 
 def _rest_speed(env: gym.Env, act: Callable[[int, np.random.Generator], float] | None, seed: int) -> float:
     rng = np.random.default_rng(seed)
-    obs, _ = env.reset(seed=seed)
+    env.reset(seed=seed)
     speed = 0.0
     for k in range(3 * 230):
         a = np.array([act(k, rng)], dtype=np.float32) if act is not None else None
-        obs, _, terminated, truncated, info = env.step(a)
+        _obs, _, terminated, truncated, info = env.step(a)
         speed = max(speed, abs(info["payload_vel"]))
         if terminated or truncated:
             break
@@ -347,7 +384,7 @@ def gate_table(rigs: int = 24) -> str:
         f"Written by `{PROG} gate` ({time.perf_counter() - start:.0f} s): {rigs} rigs of the training randomisation "
         f"with static friction 0.2-0.6x nominal (`experiments.state.low_friction_rigs`); the {len(held)} the paper's "
         "controller holds still for 3 s at rest with no force (slower than 1 mm/s throughout) carry the residual env "
-        "(`base=\"pi_fuzzy\"`, residual up to 0.01 N m) driven by each action sequence, without and with "
+        '(`base="pi_fuzzy"`, residual up to 0.01 N m) driven by each action sequence, without and with '
         "`rest_gate=True`. A rig counts as moved when the payload is faster than `gc_env.evaluation.MOVE_THRESHOLD`.",
     ]
     return "\n".join(head + lines)
