@@ -6,8 +6,9 @@
 Two kinds of offset, each on every plant given:
 
 * **Trim** (``group="offset"``, ``name="trim ..."``): the counterweight is off from the trim the controller assumes
-  (the nominal imbalance ``R g (m1 - m2)`` its offset buffer starts at) by ``k`` times the rig's breakaway force,
-  ``k`` in :data:`TRIMS` (up to 1.5 either way).  At rest (no force: beyond 1x the payload starts moving at once)
+  (the nominal imbalance ``R g (m1 - m2)`` its offset buffer starts at) so that, with the rig's torque-servo offset,
+  the unknown offset is ``k`` times the rig's breakaway torque, ``k`` in :data:`TRIMS` (up to 1.5 either way).
+  At rest (no force: beyond 1x the payload starts moving at once)
   and after a balanced push pair at :data:`EVENT_TIME` (the ideal body ends at rest, displaced; the payload must
   come to rest too, with the hidden trim now free to act).
 * **Weight change** (``name="weight ..."``): the weight the cable must hold changes by :data:`WEIGHT_CHANGES` N at
@@ -65,12 +66,13 @@ DRIFT_TARGET = 5e-3
 
 
 def trimmed(p: PlantParams, k: float, nominal: PlantParams | None = None) -> PlantParams:
-    """``p`` with its counterweight changed so that its imbalance force ``(m2 - m1) g`` differs from the one the
-    controller assumes (``nominal``'s, default the paper's rig) by ``k`` breakaway forces of ``p``
-    (``static_friction / R``)."""
+    """``p`` with its counterweight changed so that the offset the controller does not know, the torque on the pulley
+    at rest under the nominal imbalance command (the counterweight's imbalance against ``nominal``'s, the one the
+    controller assumes, plus ``p``'s torque-servo offset), is ``k`` breakaway torques of ``p``:
+    ``R g ((m2 - m1) - (m2_n - m1_n)) + servo_offset = k static_friction``."""
     nominal = PlantParams() if nominal is None else nominal
     assumed = (nominal.counterweight_mass - nominal.payload_mass) * nominal.gravity
-    target = assumed + k * p.static_friction / p.pulley_radius
+    target = assumed + (k * p.static_friction - p.servo_offset) / p.pulley_radius
     return p.replace(counterweight_mass=p.payload_mass + target / p.gravity)
 
 

@@ -24,7 +24,8 @@ def test_a_trim_is_k_breakaway_forces(k: float) -> None:
     t = offsets.trimmed(p, k)
     assumed = (P.counterweight_mass - P.payload_mass) * P.gravity
     got = (t.counterweight_mass - t.payload_mass) * t.gravity
-    assert got - assumed == pytest.approx(k * p.static_friction / p.pulley_radius, rel=1e-12)
+    assert p.servo_offset != 0.0
+    assert (got - assumed) * p.pulley_radius + p.servo_offset == pytest.approx(k * p.static_friction, abs=1e-12)
     assert t.payload_mass == p.payload_mass and t.static_friction == p.static_friction
 
 
