@@ -55,6 +55,7 @@ def register_base(name: str, factory: Callable[[Any], Any]) -> None:
         raise ValueError(f"register_base needs a name and a callable, got {name!r} and {factory!r}")
     BASE_CONTROLLERS[name] = factory
 
+
 #: the estimator's entries appended to the residual observation with ``estimator_obs=True``
 ESTIMATOR_NAMES = ("acc_deviation", "vel_deviation", "pos_deviation", "external_force")
 #: their scales: the reward's (1 m/s^2, 0.1 m/s, 0.05 m) and 1 N
