@@ -72,6 +72,9 @@ STUDY_CURVES = (
 )
 #: the paper's controller with the cable damping from the sensors (baselines.cable_damping): its closing suggestion
 DAMPED = "PI + fuzzy + cable damping"
+#: that with the feedback of the estimated velocity and position deviation (baselines.state_feedback): the paper's
+#: objective is the whole state deviation
+STATE = "PI + fuzzy + state feedback"
 
 
 @dataclass
@@ -110,6 +113,7 @@ def controllers(
         classical(scoring.PAPER, baselines.PaperController),
         classical(KICK, baselines.BreakawayKickController),
         classical(DAMPED, baselines.CableDampingController),
+        classical(STATE, baselines.StateFeedbackController),
     ]
     if include_agents:
         import agents
@@ -307,7 +311,9 @@ def failures_table(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         if not r["note"]:
             continue
-        if r["group"] == "ramp":
+        if r["group"] == "offset":
+            counted = "offset target missed"
+        elif r["group"] == "ramp":
             counted = f"friction {r['friction_scored']:.3f} N (no reduction)"
         elif r["group"] in ACC_GROUPS:
             counted = f"acc. error reduction {100 * r['acc_reduction']:.1f}% (no better than passive)"
@@ -316,6 +322,27 @@ def failures_table(rows: list[dict[str, Any]]) -> str:
         what = r["note"] + (f" ({1e3 * r['jolt_speed']:.1f} mm/s)" if r["jolt"] else "")
         lines.append(f"| {r['controller']} | {r['case']} | {r['plant']} | {what} | {counted} |")
     return "\n".join(lines) if len(lines) > 2 else "none"
+
+
+def offsets_table(rows: list[dict[str, Any]]) -> str:
+    """The offset group (``gc_env.offsets``): per controller, the cases back at rest within the target time and
+    drifting less than the target after, the median and worst time to rest, and the largest drift."""
+    from gc_env import offsets
+
+    lines = [f"| controller | target met (at rest within {offsets.SETTLE_TARGET:g} s, then drift < "
+             f"{1e3 * offsets.DRIFT_TARGET:g} mm) | median time to rest (s) | worst time to rest (s) | largest drift (mm) |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == name and r["group"] == "offset"]
+        if not mine:
+            continue
+        t = np.array([r["settle_time"] for r in mine], dtype=float)
+        drift = [r["rest_drift"] for r in mine if not math.isnan(r["rest_drift"])]
+        met = sum(int(r["met"]) for r in mine)
+        worst = "never" if np.isinf(t).any() else f"{np.nanmax(t):.2f}"
+        lines.append(f"| {name} | {met} of {len(mine)} on {len({r['plant'] for r in mine})} rigs | {np.nanmedian(t):.2f} | "
+                     f"{worst} | {1e3 * max(drift, default=math.nan):.1f} |")  # fmt: skip
+    return "\n".join(lines) if len(lines) > 2 else "no offset cases in this suite"
 
 
 def protocol_table(rows: list[dict[str, Any]]) -> str:
@@ -375,7 +402,7 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
 NUMERIC = {
     "rms_acc_error", "peak_vel_error", "peak_pos_error", "rms_torque", "static_friction", "jolt", "jolt_speed",
     "max_speed", "drift", "terminated", "breakaway_force", "first_motion_force", "acc_scored", "friction_scored",
-    "acc_reduction", "friction_reduction", "vel_scored", "pos_scored",
+    "acc_reduction", "friction_reduction", "vel_scored", "pos_scored", "settle_time", "rest_drift", "met",
 }  # fmt: skip
 
 
@@ -670,6 +697,14 @@ def suite_report(
         "## Stillness at rest (no force)",
         "",
         stillness_table(overall),
+        "",
+        "## Offsets the paper could not recover from",
+        "",
+        "The counterweight's trim off by up to 1.5x the rig's static friction either way (at rest, and after a balanced "
+        "push pair), and a sudden change of 1 N in the supported weight at rest (`gc_env.offsets`): the time until the "
+        "payload is at rest again, then how far it drifts.",
+        "",
+        offsets_table(rows),
         "",
         "## Held-out randomised rigs",
         "",

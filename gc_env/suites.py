@@ -112,6 +112,11 @@ def suite_seed(name: str) -> int:
     return SUITE_SEEDS[name]
 
 
+#: the rigs (the nominal one first, then the first held-out ones) that also get the offset group (gc_env.offsets:
+#: counterweight trims up to 1.5x the static friction either way, sudden weight changes of 1 N at rest)
+OFFSET_RIGS = 5
+#: the offset group's case seeds start here past the suite's first seed (beyond the other cases' at MAX_RIGS rigs)
+OFFSET_SEED = 5000
 #: held-out rigs per suite (``build_suite(rigs=...)``, ``compare --rigs``): enough that no single rig decides a result
 RIGS = 40
 QUICK_RIGS = 2
@@ -132,7 +137,10 @@ def build_suite(
     Every rig gets the cases that tell the story: steps of both signs and two amplitudes (the paper's 1.03 N and
     0.286 N) and a third amplitude (0.6 N, its sign alternating from rig to rig), slow force ramps both ways, a rest
     and random robot motion.  The nominal rig has both signs of every amplitude and two random motions; it and the
-    first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share."""
+    first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share, and the first
+    :data:`OFFSET_RIGS` rigs the offset group (``gc_env.offsets``: the counterweight's trim off by up to 1.5x the rig's
+    static friction either way, a sudden weight change of 1 N at rest; scored by the time until the payload is at
+    rest again and its drift after)."""
     quick = name == "quick"
     seed = suite_seed(name) if seed is None else seed
     if not isinstance(seed, (int, np.integer)) or seed < MIN_SUITE_SEED:
@@ -177,6 +185,11 @@ def build_suite(
             if not quick:
                 add("truss share, random motion", "truss", label, p, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
                 add("truss share, rest", "truss", label, p, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
+    if not quick:
+        from .offsets import offset_cases  # offsets builds on this module's Case
+
+        shared = [p for _, p in plants[:OFFSET_RIGS]]
+        cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
     return cases
 
 
@@ -204,12 +217,21 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
         "note": "",
         "breakaway_force": case.breakaway_force,
         "first_motion_force": nan,
+        "settle_time": nan,
+        "rest_drift": nan,
+        "met": nan,
     }
     if case.group == "ramp":  # a friction test: once the payload moves, the ideal body runs away
         test = ev.friction_test(traj)
         out.update(static_friction=test.force, jolt=int(test.jolt), jolt_speed=test.jolt_speed)
         out["first_motion_force"] = ev.first_motion_force(traj)  # the former rule, for the protocol's effect only
         out["note"] = "" if test.measured else test.status
+        return out
+    if case.group == "offset":
+        from .offsets import offset_metrics
+
+        out.update(offset_metrics(case, traj))
+        out["jolt"] = 0  # the offset moves the payload, not the controller: scored by settling and drift instead
         return out
     if case.group == "rest":
         speed = ev.max_speed(traj)

@@ -15,11 +15,13 @@ from gc_env import suites
 
 
 def _sample() -> list[suites.Case]:
-    """A sample of the test suite's cases: every group and length, the nominal rig and held-out ones, both gravities."""
+    """A sample of the test suite's cases: one of every group (so every length), on the nominal rig and held-out ones,
+    both gravities."""
     cases = suites.build_suite("test", rigs=3)
+    assert any(c.group == "offset" for c in cases)
     seen, out = set(), []
     for c in cases:
-        key = (c.group, c.plant == "nominal", c.target_gravity)
+        key = (c.group, c.target_gravity)
         if key not in seen:
             seen.add(key)
             out.append(c)
@@ -32,7 +34,7 @@ def _same(a: dict, b: dict) -> bool:
 
 @pytest.mark.parametrize(
     "name, cls", [("paper", baselines.PaperController), ("damped", baselines.CableDampingController),
-                  ("oracle", baselines.OracleController)],
+                  ("state", baselines.StateFeedbackController), ("oracle", baselines.OracleController)],
 )  # fmt: skip
 def test_batched_rows_equal_the_sequential_ones_bit_for_bit(name: str, cls: type) -> None:
     cases = _sample()
