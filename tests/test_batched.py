@@ -25,6 +25,7 @@ def _sample() -> list[suites.Case]:
         if key not in seen:
             seen.add(key)
             out.append(c)
+    out += [c for c in cases if c.plant == "held-out #2" and c.group in ("step", "offset")][:2]  # randomised rigs too
     return out
 
 
