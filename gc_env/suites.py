@@ -220,6 +220,7 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
         "settle_time": nan,
         "rest_drift": nan,
         "met": nan,
+        "ended_after_window": "",
     }
     if case.group == "ramp":  # a friction test: once the payload moves, the ideal body runs away
         test = ev.friction_test(traj)
@@ -248,6 +249,13 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
         peak_pos_error=ev.peak_position_error(traj, start, duration),
         rms_torque=ev.rms_torque(traj, start, duration),
     )
+    half_sample = 0.5 / case.true_params.sample_rate
+    if reason and duration is not None and len(traj) and traj.time[-1] >= start + duration - half_sample:
+        # ended after its metric window (a payload tracking the ideal body under a constant push reaches the end
+        # stop when the ideal body does): the window was measured in full, so this is no failure
+        out["terminated"] = 0
+        out["ended_after_window"] = reason
+        return out
     if reason:
         out["note"] = f"terminated: {reason}"
     return out

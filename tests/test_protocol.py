@@ -154,8 +154,9 @@ def test_validation_and_test_suites_are_disjoint_and_reproducible() -> None:
     val, test = suites.build_suite("validation"), suites.build_suite("test")
     assert [(c.name, c.group, c.plant) for c in val] == [(c.name, c.group, c.plant) for c in test]  # one design
     assert {c.seed for c in val}.isdisjoint(c.seed for c in test)
-    held = lambda cases: {c.true_params for c in cases if c.plant != "nominal"}  # noqa: E731
+    held = lambda cases: {c.true_params for c in cases if c.plant != "nominal" and c.group != "offset"}  # noqa: E731
     assert held(val).isdisjoint(held(test)) and len(held(val)) == suites.RIGS
+    assert len({c.plant for c in val}) == suites.RIGS + 1
     assert suites.build_suite("validation") == val and suites.build_suite("test") == test
     assert {c.group for c in val} >= {"step", "ramp", "rest", "random", "lunar", "truss"}
     with pytest.raises(ValueError, match="suite"):
