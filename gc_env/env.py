@@ -64,13 +64,15 @@ class JsonSpec:
 
 
 def coerce_plant_args(
-    params: PlantParams | Mapping[str, Any] | None,
-    true_params: PlantParams | Mapping[str, Any] | None,
+    params: PlantParams | Mapping[str, Any] | str | None,
+    true_params: PlantParams | Mapping[str, Any] | str | None,
     randomization: Randomization | Mapping[str, Any] | None,
 ) -> tuple[PlantParams, PlantParams | None, Randomization | None]:
     """The plant arguments of the envs as dataclasses: each may also be a mapping of its fields (the form of
     JSON env kwargs and of ``env.spec.to_json()``), e.g. ``params={"static_friction": 0.008}`` or
-    ``randomization={"friction": [0.5, 2.0]}``; the fields not named keep their defaults."""
+    ``randomization={"friction": [0.5, 2.0]}``; the fields not named keep their defaults.  ``params`` and
+    ``true_params`` may also be the path of a JSON file of PlantParams fields (``params="rig.json"``, the
+    identified rig ``python -m gc_env.identify fit`` writes: ``PlantParams.to_json``)."""
     return (
         PlantParams.coerce(params) or PlantParams(),
         PlantParams.coerce(true_params, "true_params"),
@@ -184,8 +186,9 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
 
-    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig), or a mapping of its
-      fields (``{"static_friction": 0.008}``; the others keep their defaults).
+    * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig), a mapping of its
+      fields (``{"static_friction": 0.008}``; the others keep their defaults), or the path of a JSON file of
+      them (``"rig.json"``: an identified rig, ``docs/identification.md``).
     * ``scenario``: a :class:`gc_env.scenarios.Scenario`, a name in ``gc_env.scenarios.SCENARIO_NAMES``
       (default ``"random"``: random robot motion with rests) or a mapping ``{kind: keyword arguments}``
       (``gc_env.scenarios.as_scenario``); per episode also ``reset(options={"scenario": ...})``.
@@ -210,14 +213,14 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(
         self,
-        params: PlantParams | Mapping[str, Any] | None = None,
+        params: PlantParams | Mapping[str, Any] | str | None = None,
         scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
         randomization: Randomization | Mapping[str, Any] | None = None,
         target_gravity: float | str = 0.0,
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
-        true_params: PlantParams | Mapping[str, Any] | None = None,
+        true_params: PlantParams | Mapping[str, Any] | str | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()

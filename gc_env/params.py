@@ -7,9 +7,12 @@ paper states in its text, or a calibration in this project (and what it was cali
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -322,19 +325,51 @@ class PlantParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    def to_json(self) -> str:
+        """Every field as a JSON object (field order, SI units as in the class), the text ``from_json`` reads back
+        to an equal ``PlantParams``: floats are written with ``repr``'s shortest round-trip digits."""
+        return json.dumps({f.name: getattr(self, f.name) for f in dataclasses.fields(self)}, indent=2) + "\n"
+
     @classmethod
-    def coerce(cls, value: PlantParams | Mapping[str, Any] | None, name: str = "params") -> PlantParams | None:
-        """``value`` itself, None, or the defaults with the fields of a mapping changed (the form JSON env kwargs
-        and ``env.spec.to_json()`` give: ``{"static_friction": 0.008}``).  ``name``: the argument, for errors."""
+    def from_json(cls, text: str, name: str = "params") -> PlantParams:
+        """The ``PlantParams`` of a JSON object of its fields (``to_json``'s text; fields left out keep their
+        defaults, an unknown field is an error).  ``name``: what the text is, for errors."""
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{name} is not valid JSON: {err}") from None
+        if not isinstance(value, dict):
+            raise ValueError(f"{name} must hold a JSON object of PlantParams fields, got {type(value).__name__}")
+        coerced = cls.coerce(value, name)
+        assert coerced is not None
+        return coerced
+
+    @classmethod
+    def coerce(
+        cls, value: PlantParams | Mapping[str, Any] | str | os.PathLike | None, name: str = "params"
+    ) -> PlantParams | None:
+        """``value`` itself, None, the defaults with the fields of a mapping changed (the form JSON env kwargs
+        and ``env.spec.to_json()`` give: ``{"static_friction": 0.008}``), or the path of a JSON file of them
+        (``"rig.json"``, as ``python -m gc_env.identify fit`` writes it).  ``name``: the argument, for errors."""
         if value is None or isinstance(value, cls):
             return value
+        if isinstance(value, (str, os.PathLike)):
+            path = Path(value)
+            try:
+                text = path.read_text()
+            except OSError as err:
+                reason = err.strerror or str(err)
+                raise ValueError(f"{name}={str(value)!r}: cannot read the PlantParams JSON file ({reason})") from None
+            return cls.from_json(text, f"{name}={str(value)!r}")
         if isinstance(value, Mapping):
             _check_fields(cls, value, name)
             try:
                 return cls(**value)
             except ValueError as err:
                 raise ValueError(f"{name}: {err}") from None
-        raise ValueError(f"{name}={value!r} must be a gc_env.PlantParams, a mapping of its fields or None")
+        raise ValueError(
+            f"{name}={value!r} must be a gc_env.PlantParams, a mapping of its fields, the path of a JSON file of them or None"
+        )
 
     @classmethod
     def describe(cls) -> list[tuple[str, object, str, str]]:
