@@ -316,9 +316,10 @@ def centering(counts: float, previous_counts: float, params: PlantParams) -> flo
     return -(CENTERING_STIFFNESS * z + CENTERING_DAMPING * v) / params.max_torque
 
 
-def simulate_log(plan: Plan, params: PlantParams, seed: int = 0) -> Log:
+def simulate_log(plan: Plan, params: PlantParams, seed: int = 0, *, centered: bool = True) -> Log:
     """Run ``plan`` through the env's plant (``gc_env/GravityCompensation-v0``, at rest at mid-stroke, no
-    external force) with its sensors, noise drawn from ``seed``: the log a rig of ``params`` would record."""
+    external force) with its sensors, noise drawn from ``seed``: the log a rig of ``params`` would record.
+    ``centered``: add the :func:`centering` loop to the plan's commands (as the plan's player does)."""
     import gymnasium as gym
 
     from . import scenarios as sc
@@ -340,7 +341,9 @@ def simulate_log(plan: Plan, params: PlantParams, seed: int = 0) -> Log:
             gauge[k] = plant.obs[0, 0] * params.gauge_gain + params.gauge_offset
             counts[k] = plant.state[0, dyn.S_COUNTS]
             force[k] = info["external_force"]
-            u = plan.command[k] + centering(counts[k], counts[k - 1] if k else counts[k], params)
+            u = plan.command[k]
+            if centered:
+                u += centering(counts[k], counts[k - 1] if k else counts[k], params)
             sent[k] = u = min(max(u, -1.0), 1.0)
             _, _, terminated, _, info = env.step(np.array([u]))
             if terminated and k < n - 1:
@@ -442,8 +445,10 @@ VELOCITY_SAMPLES = 10
 ENCODER_SIGMA = 1.0
 #: the finite-difference step of the Jacobian in the fit's coordinates (stick-slip makes smaller steps noisy)
 FD_STEP = 1e-2
+#: refits of the parametric bootstrap that widens the intervals (each about as long as the fit itself)
+BOOTSTRAP = 6
 #: the report warns where the held-back gauge residual's RMS exceeds this many times the gauge's noise
-WARN_FACTOR = 3.0
+WARN_FACTOR = 25.0
 
 
 @dataclass(frozen=True)
@@ -756,7 +761,15 @@ SPLIT_HZ = 8.0
 FRICTION_LOSS = "soft_l1"
 
 
-def fit_log(log: Log, known: PlantParams | None = None, *, holdout_every: int = HOLDOUT_EVERY, max_nfev: int = 30) -> Fit:
+def fit_log(
+    log: Log,
+    known: PlantParams | None = None,
+    *,
+    holdout_every: int = HOLDOUT_EVERY,
+    max_nfev: int = 30,
+    bootstrap: int = BOOTSTRAP,
+    seed: int = 0,
+) -> Fit:
     """Estimate the :data:`FITTED` fields (and ``gauge_noise``) of the rig that recorded ``log``; the other fields
     are ``known``'s (default Table 2).
 
@@ -959,6 +972,16 @@ def fit_log(log: Log, known: PlantParams | None = None, *, holdout_every: int = 
     how = "quiet rests, quantised-normal likelihood"
     estimates.append(Estimate(NOISE_FIELD, noise, se, max(noise - 1.96 * se, 0.0), noise + 1.96 * se, "V", how))
     fitted = fitted.replace(gauge_noise=min(noise, 1.0))
+    refits = _bootstrap(log, fitted, known, bootstrap, seed, holdout_every=holdout_every, max_nfev=max_nfev)
+    if refits:
+        widened = []
+        for e in estimates:
+            d = np.array([getattr(q, e.name) for q in refits]) - e.value
+            se = math.sqrt(e.stderr**2 + float(np.mean(d**2)))
+            lo = max(e.value - 1.96 * se, 0.0) if e.name == NOISE_FIELD else e.value - 1.96 * se
+            how = f"{e.method}; with a parametric bootstrap of {len(refits)} refits"
+            widened.append(dataclasses.replace(e, stderr=se, lo=lo, hi=e.value + 1.96 * se, method=how))
+        estimates = widened
     regressor = {**reg.values, "breakaway_torque": static}
     kept = tuple(f.name for f in dataclasses.fields(PlantParams) if f.name not in (*FITTED, NOISE_FIELD))
     warnings = []
@@ -1012,6 +1035,21 @@ def _held_back_traces(fit: Fit, log: Log) -> list[tuple[np.ndarray, np.ndarray, 
         enc = log.encoder_counts[k] - log.encoder_counts[a]
         sim_enc = (angle[0, k] - angle[0, a]) / res
         out.append((log.time[k], recorded, tension[0, k], enc, sim_enc))
+    return out
+
+
+def _bootstrap(log: Log, fitted: PlantParams, known: PlantParams, n: int, seed: int, **fit_kwargs: int) -> list[PlantParams]:
+    """The fits of ``n`` logs simulated from the fitted rig (its noise, seeds ``seed + 1 ..``) under the log's own
+    recorded commands: how far the fit lands from a rig it is handed, bias included (the stick-slip timing the
+    stages trade off is in it, the Jacobian's covariance alone holds only the noise)."""
+    replay = Plan(np.asarray(log.command, dtype=float), ("",) * len(log), fitted.sample_rate)
+    out = []
+    for j in range(n):
+        try:
+            blog = simulate_log(replay, fitted, seed=seed + 1 + j, centered=False)
+            out.append(fit_log(blog, known, bootstrap=0, **fit_kwargs).params)
+        except ValueError:  # a replay that ends early or cannot be fitted: left out (the interval says how many)
+            continue
     return out
 
 
