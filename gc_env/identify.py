@@ -137,7 +137,7 @@ def make_plan(base: PlantParams | None = None, duration: float = DEFAULT_PLAN_SE
         add("rest", np.zeros(round(seconds * fs)))
 
     scale = duration / DEFAULT_PLAN_SECONDS
-    gap = 0.7  # s of rest after each burst: the payload has stopped before the next one
+    gap = 1.0  # s of rest after each burst: the payload has stopped before the next one
 
     def pair(part: str, burst: np.ndarray) -> None:
         # a burst and its mirror image, each from rest: on a trimmed rig the second undoes the first's travel
@@ -1164,6 +1164,9 @@ def main(argv: list[str] | None = None) -> int:
     p_fit.add_argument("--out", required=True, type=Path, help="the identified rig, JSON (PlantParams.to_json)")
     p_fit.add_argument("--params", type=existing_file, help="the rig's known fields, JSON (default Table 2)")
     p_fit.add_argument("--report", type=Path, help="write report.md, estimates.csv and figures here")
+    p_fit.add_argument(
+        "--bootstrap", type=int, default=BOOTSTRAP, help="refits that widen the intervals (0: the Jacobians' alone)"
+    )
     args = parser.parse_args(argv)
     known = _known(args.params)
     if args.command == "plan":
@@ -1176,8 +1179,10 @@ def main(argv: list[str] | None = None) -> int:
         write_log(log, args.out)
         print(f"wrote {args.out}: {len(log)} samples")
     else:
+        if args.bootstrap < 0:
+            raise ValueError(f"--bootstrap={args.bootstrap} must be >= 0")
         log = read_log(args.log, known)
-        fit = fit_log(log, known)
+        fit = fit_log(log, known, bootstrap=args.bootstrap)
         # everything is computed before anything is written
         text = fit.params.to_json()
         args.out.write_text(text)
