@@ -5,12 +5,16 @@
     python -m gc_env.identify fit log.csv --out rig.json [--params base.json] [--report DIR]
 
 The plan (:func:`make_plan`) is a command sequence at the rig's sample rate: holds, slow torque ramps both ways
-(breakaway, Coulomb friction, the imbalance), the paper's torque steps (inertia, damping, the cable's ringing) and a
-10-50 Hz chirp over sliding motion (the cable modes).  The log (:class:`Log`, :data:`LOG_COLUMNS`) is what the
-paper's hardware records, one row per sample.  The fit (:func:`fit_log`) takes the rigid model's linear regressor
-(filtered derivatives of the encoder angle against the command and the gauge) for the start, then
-``scipy.optimize.least_squares`` on the plant's own kernel (:func:`gc_env.dynamics._step_one`), simulated from each
-rest of the log and compared with the recorded gauge and encoder (output error).  ``docs/identification.md`` has the
+(breakaway, the imbalance), the paper's torque steps (inertia, Coulomb friction, damping, the cable's ringing) and a
+10-50 Hz chirp over sliding motion (the cable modes), played with a weak centering loop (:func:`centering`).  The log
+(:class:`Log`, :data:`LOG_COLUMNS`) is what the paper's hardware records, one row per sample.  The fit
+(:func:`fit_log`) runs in stages: the rigid model's linear regressor (filtered derivatives of the encoder angle
+against the command and the gauge: damping, Coulomb friction, imbalance, the gauge's calibration against the payload
+mass), then ``scipy.optimize.least_squares`` on the plant's own kernel (:func:`gc_env.dynamics._step_one`) run
+through the whole log and compared with the recorded gauge and encoder (output error): below 8 Hz for the static
+friction, the Stribeck velocity and the rigid inertia, above 8 Hz for the cable (the payload mass, the pulley's
+inertia, the cable's stiffness and loss).  A parametric bootstrap widens the intervals.  ``docs/identification.md``
+has the workflow and what each part identifies; ``experiments.identify_bench`` measures it on drawn plants.
 workflow and what each part identifies.
 """
 
@@ -43,11 +47,17 @@ __all__ = [
     "Fit",
     "Log",
     "Plan",
+    "Regression",
+    "breakaway_torque",
+    "centering",
+    "find_segments",
     "fit_log",
+    "gauge_noise",
     "main",
     "make_plan",
     "read_log",
     "read_plan",
+    "rigid_regressor",
     "simulate_log",
     "simulate_outputs",
     "write_log",
@@ -436,6 +446,8 @@ REGRESSOR_CUTOFF = 6.0
 TORQUE_CUTOFF = 6.0
 #: pulley speed above which the regressor takes a sample as sliding (rad/s; many Stribeck velocities)
 SLIDING_SPEED = 2.0
+#: a load cell's force must spread this much (N, std) to calibrate the gauge
+LOAD_CELL_SPREAD = 0.01
 #: every HOLDOUT_EVERY-th segment (from the second) is held back from the fit, for the report
 HOLDOUT_EVERY = 5
 #: the residuals' blocks (s) for the cluster-robust covariance: samples within a block are correlated
@@ -653,19 +665,21 @@ def rigid_regressor(log: Log, params: PlantParams, segments: Sequence[tuple[int,
         raise ValueError("the log has too little sliding motion to identify the inertia and the friction")
     r = params.pulley_radius
     blocks = (np.arange(len(log)) // round(BLOCK_SECONDS * fs)).astype(np.int64)
-    # with an external force F on the payload, the rigid torque balance gains R F and the gauge reads k(g+Ra) - gg F
+    # an external force F on the payload adds R F to the torque balance and -gg F to the gauge
     A = np.column_stack([a_slow[s], w_slow[s], np.sign(w_slow[s]), -np.ones(s.sum())])
-    coef, cov_t = _ols(A, tq[s] - r * f_all[s], blocks[s])
+    coef, cov_t = _ols(A, tq[s] + r * f_all[s], blocks[s])
     m = mask_all
     # the payload's acceleration is the pulley's less the cable stretch's, e1'' = (L1 / EA) T1'' = (L1 / EA) V'' / gg:
     # near the modes the payload on its cable overshoots the pulley (x1.15 at 6 Hz), so V'' is a regressor too
     vpp = np.zeros(len(log))
     for a, b in segments:
         vpp[a:b] = np.gradient(np.gradient(v_all[a:b], 1.0 / fs), 1.0 / fs)
-    G = np.column_stack([r * a_all[m], np.ones(m.sum()), -vpp[m]] + ([-f_all[m]] if log.external_force is not None else []))
+    # a load cell calibrates the gauge only where its force varies (a constant one is the reading at rest's)
+    load_cell = log.external_force is not None and float(np.std(log.external_force)) > LOAD_CELL_SPREAD
+    G = np.column_stack([r * a_all[m], np.ones(m.sum()), -vpp[m]] + ([-f_all[m]] if load_cell else []))
     gcoef, cov_g = _ols(G, v_all[m], blocks[m])
     names_t = ("rigid_inertia", "pulley_damping", "coulomb_friction", "imbalance")
-    names_g = ("gauge_m1", "gauge_at_rest", "stretch") + (("gauge_gain",) if log.external_force is not None else ())
+    names_g = ("gauge_m1", "gauge_at_rest", "stretch") + (("gauge_gain",) if load_cell else ())
     values = dict(zip(names_t, map(float, coef), strict=True)) | dict(zip(names_g, map(float, gcoef), strict=True))
     return Regression(values, {names_t: cov_t, names_g: cov_g}, mask_slide)
 
@@ -758,6 +772,7 @@ FRICTION_STAGE = ("static_friction", "stribeck_velocity", "rigid_inertia")
 CABLE_STAGE = ("payload_mass", "pulley_inertia", "cable_axial_stiffness", "cable_loss_time")
 #: the band the stages see (Hz): the friction stage below it, the cable stage above it
 SPLIT_HZ = 8.0
+#: the friction stage's loss: a stick or a breakaway a sample off leaves a spike the plain sum of squares would chase
 FRICTION_LOSS = "soft_l1"
 
 
@@ -974,13 +989,17 @@ def fit_log(
     fitted = fitted.replace(gauge_noise=min(noise, 1.0))
     refits = _bootstrap(log, fitted, known, bootstrap, seed, holdout_every=holdout_every, max_nfev=max_nfev)
     if refits:
+        from scipy.stats import t as student
+
+        # the refits' spread is itself an estimate from a few samples: Student's quantile, not the normal one
+        q = float(student.ppf(0.975, df=len(refits)))
         widened = []
         for e in estimates:
-            d = np.array([getattr(q, e.name) for q in refits]) - e.value
+            d = np.array([getattr(p, e.name) for p in refits]) - e.value
             se = math.sqrt(e.stderr**2 + float(np.mean(d**2)))
-            lo = max(e.value - 1.96 * se, 0.0) if e.name == NOISE_FIELD else e.value - 1.96 * se
+            lo = max(e.value - q * se, 0.0) if e.name == NOISE_FIELD else e.value - q * se
             how = f"{e.method}; with a parametric bootstrap of {len(refits)} refits"
-            widened.append(dataclasses.replace(e, stderr=se, lo=lo, hi=e.value + 1.96 * se, method=how))
+            widened.append(dataclasses.replace(e, stderr=se, lo=lo, hi=e.value + q * se, method=how))
         estimates = widened
     regressor = {**reg.values, "breakaway_torque": static}
     kept = tuple(f.name for f in dataclasses.fields(PlantParams) if f.name not in (*FITTED, NOISE_FIELD))
@@ -1188,7 +1207,7 @@ def main(argv: list[str] | None = None) -> int:
         args.out.write_text(text)
         print(f"wrote {args.out} (fit {fit.seconds:.1f} s)")
         for e in fit.estimates:
-            print(f"  {e.name:22s} {e.value:12.5g} {e.unit:10s} +/- {1.96 * e.stderr:.2g} (95%)")
+            print(f"  {e.name:22s} {e.value:12.5g} {e.unit:10s} 95% interval [{e.lo:.5g}, {e.hi:.5g}]")
         for w in fit.warnings:
             print(f"warning: {w}", file=sys.stderr)
         if args.report is not None:

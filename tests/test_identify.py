@@ -4,6 +4,7 @@ limits and safety, the round trip simulate -> fit against the true parameters, a
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import math
 import re
@@ -217,3 +218,15 @@ def test_cli_refuses_bad_arguments(argv: list[str], message: str, tmp_path: Path
     code, err = run(argv)
     assert code == USAGE_ERROR and err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "x").exists()
+
+
+def test_a_still_load_cell_column_changes_nothing(short_log: tuple[PlantParams, idf.Log], tmp_path: Path) -> None:
+    """``external_force_N`` read and simulated; a force that never varies cannot calibrate the gauge (the fit then
+    splits the payload mass from the gauge gain by the cable modes, as without a load cell)."""
+    _, log = short_log
+    idf.write_log(dataclasses.replace(log, external_force=np.zeros(len(log))), tmp_path / "cell.csv")
+    idf.write_log(log, tmp_path / "plain.csv")
+    cell = idf.read_log(tmp_path / "cell.csv", NOMINAL)
+    assert cell.external_force is not None and not cell.external_force.any()
+    plain = idf.read_log(tmp_path / "plain.csv", NOMINAL)
+    assert idf.fit_log(cell, NOMINAL, bootstrap=0).params == idf.fit_log(plain, NOMINAL, bootstrap=0).params
