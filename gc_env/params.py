@@ -368,7 +368,7 @@ class PlantParams:
             except ValueError as err:
                 raise ValueError(f"{name}: {err}") from None
         raise ValueError(
-            f"{name}={value!r} must be a gc_env.PlantParams, a mapping of its fields, the path of a JSON file of them or None"
+            f"{name}={value!r} must be a gc_env.PlantParams, a mapping of its fields or None (or the path of a JSON file of them)"
         )
 
     @classmethod
