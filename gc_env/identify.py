@@ -326,6 +326,14 @@ def centering(counts: float, previous_counts: float, params: PlantParams) -> flo
     return -(CENTERING_STIFFNESS * z + CENTERING_DAMPING * v) / params.max_torque
 
 
+def _check_no_sensing_delay(params: PlantParams) -> None:
+    """The log format and the fit take the sensors as read one sample before the command acts; a rig with an extra
+    sensing delay (a ``sensing_delay`` field, where PlantParams has one) is not modelled here yet."""
+    delay = getattr(params, "sensing_delay", 0)
+    if delay:
+        raise ValueError(f"sensing_delay={delay!r}: identification models no sensing delay beyond the loop's one sample")
+
+
 def simulate_log(plan: Plan, params: PlantParams, seed: int = 0, *, centered: bool = True) -> Log:
     """Run ``plan`` through the env's plant (``gc_env/GravityCompensation-v0``, at rest at mid-stroke, no
     external force) with its sensors, noise drawn from ``seed``: the log a rig of ``params`` would record.
@@ -334,6 +342,7 @@ def simulate_log(plan: Plan, params: PlantParams, seed: int = 0, *, centered: bo
 
     from . import scenarios as sc
 
+    _check_no_sensing_delay(params)
     if abs(plan.sample_rate - params.sample_rate) > 1e-9 * params.sample_rate:
         raise ValueError(f"the plan runs at {plan.sample_rate:g} Hz, the rig's sample_rate is {params.sample_rate:g} Hz")
     n = len(plan.command)
@@ -803,6 +812,7 @@ def fit_log(
     """
     start_time = time.perf_counter()
     known = PlantParams() if known is None else known
+    _check_no_sensing_delay(known)
     fs = known.sample_rate
     segments = find_segments(log, known)
     if len(segments) < 4:
