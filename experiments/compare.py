@@ -39,9 +39,9 @@ import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
-from experiments.cli import usable_cores
+from experiments.cli import existing_file, usable_cores
+from gc_env import PlantParams, suites
 from gc_env import evaluation as ev
-from gc_env import suites
 from gc_env.suites import (
     ACC_GROUPS,
     STEP_START,
@@ -173,10 +173,11 @@ class SuiteSpec:
     seed: int | None = None
     shipped: bool = True
     rigs: int | None = None
+    nominal: PlantParams | None = None  # a rig of one's own (gc_env.identify); None: the paper's
 
     def build(self) -> tuple[list[Case], list[Entry]]:
         names = None if self.names is None else list(self.names)
-        cases = suites.build_suite(self.suite, self.seed, self.rigs)
+        cases = suites.build_suite(self.suite, self.seed, self.rigs, nominal=self.nominal)
         return cases, controllers(self.include_agents, names, self.directory, self.shipped)
 
 
@@ -575,6 +576,11 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     parser.add_argument("--rigs", type=int, default=None,
                         help=f"held-out rigs per suite (default {suites.RIGS}; quick {suites.QUICK_RIGS})")  # fmt: skip
+    parser.add_argument(
+        "--params", type=existing_file, default=None, metavar="RIG.json",
+        help="a rig of your own (PlantParams.to_json, e.g. from python -m gc_env.identify fit): the suites are built "
+        "around it and every controller is designed on it (default: the paper's rig; output under results/compare/<rig>/)",
+    )  # fmt: skip
     parser.add_argument("--no-agents", action="store_true", help="classical controllers and the oracles only")
     parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents (default: all of them)")
     parser.add_argument(
@@ -603,14 +609,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--no-shipped needs --agents-dir (else there is no agent to compare)")
     if args.suite_seed is not None and args.suite is None and not args.quick:
         parser.error("--suite-seed draws a fresh suite of one design: name it with --suite validation or --suite test")
+    nominal = None if args.params is None else PlantParams.coerce(str(args.params), "--params")
+    if nominal is not None and nominal.sample_rate != PlantParams().sample_rate:
+        parser.error(f"--params: the suites' cases are laid out at {PlantParams().sample_rate:g} Hz; this rig samples at "
+                     f"{nominal.sample_rate:g} Hz")  # fmt: skip
     if args.quick:
         plan = ["quick"]
     elif args.suite is not None:
         plan = [args.suite]
     else:
         plan = ["validation", "test"]
+    root = Path("results/compare") if args.params is None else Path("results/compare") / args.params.stem
     if args.out is None:
-        outs = {s: Path("results/compare") / s for s in plan}
+        outs = {s: root / s for s in plan}
     elif len(plan) == 1:
         outs = {plan[0]: args.out}
     else:
@@ -619,8 +630,8 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
     names = None if args.agents is None else tuple(args.agents)
-    specs = {s: SuiteSpec(s, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped, args.rigs)
-             for s in plan}  # fmt: skip
+    specs = {s: SuiteSpec(s, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped, args.rigs,
+                          nominal) for s in plan}  # fmt: skip
     built = {s: spec.build() for s, spec in specs.items()}  # raises on unknown agents before anything is written
     chosen_on: dict[str, dict[str, Any]] | None = None
     takeaways = []
@@ -635,7 +646,8 @@ def main(argv: list[str] | None = None) -> int:
             chosen_on = overall
         ranking, chosen = (chosen_on, "best on the validation suite, run first in this command") if chosen_on is not None \
             and suite != "validation" else _story_ranking(suite, out)  # fmt: skip
-        text = suite_report(suite, args.suite_seed, cases, entries, rows, traces, out, ranking, chosen, not args.no_plots)
+        text = suite_report(suite, args.suite_seed, cases, entries, rows, traces, out, ranking, chosen, not args.no_plots,
+                            None if args.params is None else str(args.params))  # fmt: skip
         text.append(f"wall time {time.perf_counter() - start:.1f} s")
         (out / "summary.md").write_text("\n".join(text) + "\n")
         write_csv(rows, out / "results.csv")
@@ -655,6 +667,7 @@ def suite_report(
     ranking: dict[str, dict[str, Any]] | None,
     chosen: str,
     plots: bool,
+    rig: str | None = None,
 ) -> list[str]:
     """The lines of one suite's ``summary.md`` (and its figures, written to ``out``)."""
     overall = summarise(rows)
@@ -678,6 +691,9 @@ def suite_report(
         "moves faster than that before any force acts, or against the force, or at rest) counts as no friction "
         "reduction on that ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
         "",
+        *([f"**Your rig**: the suite is built around `{rig}` (its held-out rigs drawn from the training randomisation "
+           "around it) and every controller is designed on it; the shipped agents were trained around the paper's rig "
+           "(Table 2), and their base controllers here are designed on yours.", ""] if rig else []),
         "**Jolts (moved the payload before any force, against it, or at rest; see the stillness table for rests):** "
         + (", ".join(f"{n} ({overall[n]['jolts'][0]} on {len(overall[n]['jolt_rigs'])} rigs)" for n in moving) or "none"),
         "",

@@ -150,6 +150,9 @@ def build_suite(
         raise ValueError(f"rigs={rigs!r} must be an integer in [1, {MAX_RIGS}]")
     model = nominal
     nominal = PlantParams() if nominal is None else nominal
+    if nominal.sample_rate != PlantParams().sample_rate:
+        raise ValueError(f"nominal: the suites' cases are laid out at {PlantParams().sample_rate:g} Hz, not "
+                         f"{nominal.sample_rate:g} Hz")  # fmt: skip
     win = (STEP_START, STEP_WINDOW)
     cases: list[Case] = []
     case_seed = int(seed)
