@@ -193,3 +193,26 @@ def test_quick_writes_to_its_own_folder(tmp_path: Path, monkeypatch: pytest.Monk
     assert not (tmp_path / "results/compare/test").exists()
     text = (tmp_path / "results/compare/quick/summary.md").read_text()
     assert "quick** smoke suite" in text and "| jolts |" in text
+
+
+def test_compare_runs_on_a_rig_of_ones_own(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("torch")
+    from experiments import compare
+    from experiments.cli import USAGE_ERROR, run_cli
+    from gc_env import PlantParams
+
+    rig = PlantParams(static_friction=9e-3, payload_mass=0.3)
+    path = tmp_path / "rig.json"
+    path.write_text(rig.to_json())
+    cases = suites.build_suite("quick", nominal=rig)
+    assert all(c.model == rig for c in cases) and cases[0].true_params == rig  # the nominal rig is the user's
+    out = tmp_path / "out"
+    argv = ["--quick", "--no-agents", "--no-plots", "--no-progress", "--jobs", "1", "--params", str(path), "--out", str(out)]
+    assert compare.main(argv) == 0
+    assert "built around" in (out / "summary.md").read_text()
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert run_cli(compare.main, ["--quick", "--params", str(bad), "--out", str(tmp_path / "o2")], prog="compare") == USAGE_ERROR
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--params" in err, err
+    assert not (tmp_path / "o2").exists()
