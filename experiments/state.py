@@ -163,17 +163,16 @@ def suite_rows(suite: str) -> list[dict[str, Any]]:
     ended (the suite scores that as a failure), and ``ideal_beyond_stroke``: the ideal body was past the end stop
     by then."""
     rows: list[dict[str, Any]] = []
-    cases = suites.build_suite(suite)
-    for name, make in CONTROLLERS.items():
-        for case in cases:
-            traj = _rollout(case, make)
-            row = {"case": case.name, "group": case.group, "plant": case.plant, "controller": name,
-                   **suites.case_metrics(case, traj)}  # fmt: skip
-            end = case.window[0] + case.window[1] if case.window else math.inf
-            row["ended_after_window"] = int(bool(row["terminated"]) and traj.time[-1] >= end)
-            row["ideal_beyond_stroke"] = int(abs(traj["ideal_pos"][-1]) > case.true_params.half_stroke)
-            rows.append(row)
+    cases = [c for c in suites.build_suite(suite) if c.group != "offset"]  # the offsets: offsets_table
+    for name, make in CONTROLLERS.items():  # each controller on every case at once (agents.scoring.batched_rows)
+        rows += scoring.batched_rows(cases, name, "classical", scoring.classical_batch_maker(make), metrics=_suite_metrics)[0]
     return suites.score_rows(rows)
+
+
+def _suite_metrics(case: suites.Case, traj: ev.Trajectory) -> dict[str, Any]:
+    row = suites.case_metrics(case, traj)
+    row["ideal_beyond_stroke"] = int(abs(traj["ideal_pos"][-1]) > case.true_params.half_stroke)
+    return row
 
 
 def suite_table(suite: str) -> str:
@@ -185,13 +184,14 @@ def suite_table(suite: str) -> str:
     late_note = ""
     for name in CONTROLLERS:
         r = [x for x in rows if x["controller"] == name]
-        step = suites.mean_ci(x["acc_reduction"] for x in r if x["group"] == "step")
-        rand = suites.mean_ci(1.0 - x["acc_reduction"] for x in r if x["group"] == "random")
-        fric = suites.mean_ci(x["friction_reduction"] for x in r if x["group"] == "ramp")
+        step = suites.rig_mean(r, "acc_reduction", lambda x: x["group"] == "step")
+        random = [x for x in r if x["group"] == "random"]
+        rand = suites.mean_ci((1.0 - x["acc_reduction"] for x in random), rigs=[x["plant"] for x in random])
+        fric = suites.rig_mean(r, "friction_reduction", lambda x: x["group"] == "ramp")
         acc = [x for x in r if x["group"] in suites.ACC_GROUPS]
-        pv = suites.mean_ci(x["peak_vel_error"] for x in acc)
-        pp = suites.mean_ci(x["peak_pos_error"] for x in acc)
-        worst_pp = max(x["peak_pos_error"] for x in acc)
+        pv = suites.rig_mean(acc, "vel_scored")
+        pp = suites.rig_mean(acc, "pos_scored")
+        worst_pp = max(x["pos_scored"] for x in acc)
         ramp_jolts = sum(x["jolt"] for x in r if x["group"] == "ramp")
         moved = sum(x["jolt"] for x in r if x["group"] == "rest")
         term = sum(x["terminated"] for x in r)
@@ -200,28 +200,22 @@ def suite_table(suite: str) -> str:
         if name == STATE:
             late = [x for x in r if x["group"] == "step" and x["ended_after_window"]]
             ref = {(x["case"], x["plant"]): x for x in rows if x["controller"] == scoring.PASSIVE}
-            own = [
-                1.0 - x["rms_acc_error"] / ref[(x["case"], x["plant"])]["rms_acc_error"]
-                if x["ended_after_window"]
-                else x["acc_reduction"]
-                for x in r
-                if x["group"] == "step"
-            ]
+            del ref
             names = ", ".join(f"{x['case']} on {x['plant']}" for x in late)
             late_note = (
                 f"{len(late)} step case(s) ended at an end stop after the metric window "
                 f"({names}; the ideal body past the end stop by then: "
-                f"{sum(x['ideal_beyond_stroke'] for x in late)} of {len(late)}); scored by their window instead of as "
-                f"the passive system's, the step reduction is {100 * float(np.mean(own)):.1f}%"
+                f"{sum(x['ideal_beyond_stroke'] for x in late)} of {len(late)}), measured in full and scored by their "
+                "window (gc_env.suites.case_metrics: no failure)"
             )
         lines.append(
             (name, step, rand, fric, pv, pp, worst_pp, ramp_jolts, moved, len([x for x in r if x["group"] == "rest"]), term)
         )
     out = [
         f"Written by `{PROG} suite --suite {suite}` ({time.perf_counter() - start:.0f} s of rollouts): the {suite} "
-        "suite (`gc_env.suites`), scored as `experiments.compare` scores it; 95% bootstrap intervals over the cases "
-        "(n). Peak errors over the acceleration cases (steps, random motion, lunar, truss), each case's peak in its "
-        "window.",
+        "suite (`gc_env.suites`), scored as `experiments.compare` scores it; 95% cluster-bootstrap intervals over the "
+        "rigs (n cases on so many rigs). Peak errors over the acceleration cases (steps, random motion, lunar, truss), "
+        "each case's peak in its window.",
         "",
         "| controller | step: reduction vs passive | random: error / passive | friction reduction | peak velocity "
         "error (mm/s) | peak position error (mm) | largest peak position error (mm) | ramp jolts | rests moved | "

@@ -12,6 +12,9 @@
 # damped: the paper's controller with the cable damping (the former recommended base without the breakaway kick,
 #   whose kick moves resting payloads on low-friction rigs).
 # Both keep the recommended residual (0.03 N m through a 5 ms low-pass), reward and training motion.
+timesteps: 28000       # agents.train's default budget (sac.yml), evaluations every 7000 steps
+eval_freq: 7000
+eval_episodes: 5
 seeds: [0, 1, 2, 3, 4]
 suite: validation      # every choice (which entry becomes the recommended configuration, which seed is shipped)
 report_suite: test     # every trial is also scored on the test suite, for the README's comparison only
