@@ -54,9 +54,12 @@ from gc_env.suites import (
 __all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "summarise"]
 
 
-def build_suite(suite: str = "test", seed: int | None = None, *, quick: bool = False) -> list[Case]:
+def build_suite(
+    suite: str = "test", seed: int | None = None, *, quick: bool = False, rigs: int | None = None,
+    nominal: PlantParams | None = None,
+) -> list[Case]:
     """``gc_env.suites.build_suite``: the cases of ``suite`` (``quick=True``: the smoke suite)."""
-    return suites.build_suite("quick" if quick else suite, seed)
+    return suites.build_suite("quick" if quick else suite, seed, rigs, nominal=nominal)
 
 
 #: the second oracle: the paper's ideal torque plus a damper on the true cable stretch rate (N s/m), see

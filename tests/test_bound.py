@@ -130,7 +130,7 @@ def test_where_the_oracles_run_into_an_end_stop_the_search_starts_from_the_paper
     stop within the test): the bound starts from the paper's controller, never ends early and is no worse than it."""
     from gc_env.identification import identification_plant
 
-    suite = [c for c in cmp.build_suite("test") if c.window is not None]
+    suite = [c for c in cmp.build_suite("test", rigs=4) if c.group in ("step", "lunar")]
     ended = []
     for case in suite:
         rig = dataclasses.replace(case, true_params=identification_plant(case.true_params))
