@@ -243,7 +243,8 @@ def suite_table(suite: str) -> str:
         ]  # fmt: skip
         out += ["", "Against the targets (`StateFeedbackController`):", ""]
         out += [f"- {what}: **{'met' if ok else 'missed'}** ({how})" for what, ok, how in checks]
-        out += ["", f"What stands in the way: {late_note}." if late_note.startswith(("1", "2", "3", "4", "5", "6", "7"))
+        ended = late_note[:1].isdigit() and not late_note.startswith("0")
+        out += ["", f"Step cases that ended after their window: {late_note}." if ended
                 else "No step case ended at an end stop after its window."]  # fmt: skip
     return "\n".join(out)
 
