@@ -7,6 +7,13 @@ besides what the paper's controller reads, and the nominal parameters.  The damp
 integral, the offset buffer and the fuzzy compensator: at rest the tension does not change and ``u_d`` is zero, so
 the friction compensation and the offset adaptation see what they see in the paper's controller; with ``kd = 0`` the
 command is the paper controller's exactly.
+
+At rest the tension reading still moves by its noise and its A/D steps, and their differentiated rate would dither
+the pulley: on a low-friction rig that dither breaks a resting payload free where the paper's controller holds it
+still.  So the damping term has a rest gate (``rest_gate=True``, the default; the residual envs' gate,
+``gc_env.residual``): while the encoder has moved less than ``GATE_SPEED`` on average over the last ``GATE_WINDOW``
+samples and the tension error ``|T_ref - T|`` has not exceeded ``GATE_TENSION`` for ``GATE_PERSIST`` samples
+running, ``u_d`` is zero (the filter keeps running), so a resting, unforced payload sees the paper's command.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 from gc_env._jit import njit
+from gc_env.residual import GATE_PERSIST, GATE_SPEED, GATE_TENSION, GATE_WINDOW
 
 from .damping_design import DampingGains, default_damping
 from .design import PIGains
@@ -37,7 +45,13 @@ class CableDampingController(PaperController):
     """
 
     def __init__(
-        self, env: gym.Env | Any, damping: DampingGains | None = None, *, gains: PIGains | None = None, **kwargs: Any
+        self,
+        env: gym.Env | Any,
+        damping: DampingGains | None = None,
+        *,
+        gains: PIGains | None = None,
+        rest_gate: bool = True,
+        **kwargs: Any,
     ) -> None:
         if damping is not None and not isinstance(damping, DampingGains):
             raise ValueError(
@@ -46,8 +60,12 @@ class CableDampingController(PaperController):
             )
         if gains is not None and not isinstance(gains, PIGains):
             raise ValueError(f"gains={gains!r} must be a baselines.PIGains or None for the paper design's")
+        if not isinstance(rest_gate, bool):
+            raise ValueError(f"rest_gate={rest_gate!r} must be True or False")
         super().__init__(env, gains, **kwargs)
         self.damping = default_damping(self.params) if damping is None else damping
+        self.rest_gate = rest_gate
+        self._travel = GATE_SPEED * GATE_WINDOW / self.params.sample_rate
         self._allocate(0)
 
     def _allocate(self, n: int) -> None:
@@ -55,15 +73,22 @@ class CableDampingController(PaperController):
         self._t_prev = np.zeros(n)  # N: the raw tension reading of the last sample
         self._v_prev = np.zeros(n)  # N/s: its backward difference at the last sample
         self._y = np.zeros(n)  # N/s: the lead's output (the filtered tension rate)
+        self._encoder = np.zeros((n, GATE_WINDOW))  # the rest gate's window of encoder readings (a ring per env)
+        self._slot = np.zeros(n, dtype=np.int64)
+        self._forced = np.zeros(n, dtype=np.int64)  # samples running with the tension error above GATE_TENSION
 
     def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         super()._start(obs, mask)
         self._t_prev[mask] = obs[mask, 0]
         self._v_prev[mask] = 0.0
         self._y[mask] = 0.0
+        self._encoder[mask] = obs[mask, 2][:, None]  # an episode starts at rest
+        self._slot[mask] = 0
+        self._forced[mask] = 0
 
     def _state_arrays(self) -> list[tuple[Any, str]]:
-        return super()._state_arrays() + [(self, name) for name in ("_t_prev", "_v_prev", "_y")]
+        names = ("_t_prev", "_v_prev", "_y", "_encoder", "_slot", "_forced")
+        return super()._state_arrays() + [(self, name) for name in names]
 
     def damping_torque(self, obs: np.ndarray) -> np.ndarray:
         """One step of the damping term for observations (n, 5): ``u_d`` (n,) in N m (its state advanced)."""
@@ -79,7 +104,10 @@ class CableDampingController(PaperController):
         torque = super()._torque(obs)
         if self.damping.kd == 0.0:  # the paper's command, bit for bit
             return torque
-        return torque + self.damping_torque(obs)
+        damping = self.damping_torque(obs)
+        if self.rest_gate:
+            _rest_gate(obs, self._encoder, self._slot, self._forced, self._travel, GATE_TENSION, GATE_PERSIST, damping)
+        return torque + damping
 
 
 @njit()
@@ -104,3 +132,27 @@ def _damping_step(
             v, yi = 0.0, 0.0
         t_prev[i], v_prev[i], y[i] = tension[i], v, yi
         out[i] = -kd * yi
+
+
+@njit()
+def _rest_gate(
+    obs: np.ndarray,
+    encoder: np.ndarray,
+    slot: np.ndarray,
+    forced: np.ndarray,
+    travel: float,
+    tension: float,
+    persist: int,
+    damping: np.ndarray,
+) -> None:
+    """Zero ``damping`` (in place) for the envs resting unforced (module docstring): the encoder moved less than
+    ``travel`` over the window, and the tension error has not stayed above ``tension`` for ``persist`` samples."""
+    window = encoder.shape[1]
+    for i in range(obs.shape[0]):
+        oldest = encoder[i, slot[i]]
+        encoder[i, slot[i]] = obs[i, 2]
+        slot[i] = (slot[i] + 1) % window
+        forced[i] = forced[i] + 1 if abs(obs[i, 1] - obs[i, 0]) > tension else 0
+        moving = abs(obs[i, 2] - oldest) >= travel
+        if not moving and forced[i] < persist:
+            damping[i] = 0.0

@@ -101,7 +101,8 @@ def test_implemented_controller_has_the_designs_closed_loop_poles() -> None:
     env = _env()
     p = PlantParams()
     design = default_design(p)
-    ctrl = CableDampingController(env, fuzzy_enabled=False, offset_adaptation=False)
+    # the linear part: the rest gate (a nonlinearity for a resting payload) off too
+    ctrl = CableDampingController(env, fuzzy_enabled=False, offset_adaptation=False, rest_gate=False)
     h = _impulse_response(ctrl, 60)
     # the design's controller transfer function, tension -> command: -(PI * Butterworth) + the damping path
     pi, b = design.pi_gains, _butterworth(p.sample_rate)
@@ -192,3 +193,23 @@ def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.Capt
     with pytest.raises(SystemExit) as exc:
         damping.main(["--suite", "quick", "--agents", "no_such_agent"])
     assert exc.value.code == 2 and "no shipped agent ['no_such_agent']" in capsys.readouterr().err
+
+
+def test_the_rest_gate_gives_a_resting_unforced_payload_the_papers_command() -> None:
+    """At rest with no force the damping term is zero (the paper's command exactly); once a force moves the payload
+    it acts; and with the gate off, the gauge noise's differentiated rate dithers the command at rest."""
+    from gc_env import evaluation as ev
+    from gc_env import scenarios as sc
+
+    def commands(cls: type, scenario: sc.Scenario, **kw: object) -> np.ndarray:
+        env = gym.make("gc_env/GravityCompensation-v0", scenario=scenario, max_episode_steps=300)
+        return ev.rollout(env, cls(env, **kw), seed=3).action[:, 0]
+
+    rest = sc.rest()
+    np.testing.assert_array_equal(commands(CableDampingController, rest), commands(PaperController, rest))
+    assert not np.array_equal(commands(CableDampingController, rest, rest_gate=False), commands(PaperController, rest))
+    push = sc.step(1.03, start=0.1)
+    gated, paper = commands(CableDampingController, push), commands(PaperController, push)
+    assert np.array_equal(gated[:20], paper[:20]) and np.abs(gated[40:] - paper[40:]).max() > 1e-3  # damps once moving
+    with pytest.raises(ValueError, match="rest_gate"):
+        CableDampingController(_env(), rest_gate=1)  # type: ignore[arg-type]
