@@ -14,7 +14,7 @@ from gc_env.evaluation import MOVE_THRESHOLD
 
 from .vec_env import EpisodeRecorder
 
-__all__ = ["AccuracyEval", "TimeLimit", "WallClock"]
+__all__ = ["AccuracyEval", "TimeLimit", "WallClock", "evaluate_now"]
 
 #: the relative error an evaluation episode that ended early (cable slack, end stop) counts as: worse than any run
 #: that stays taut can be, so a checkpoint that ends one is never kept over one that does not
@@ -74,6 +74,14 @@ class TimeLimit(BaseCallback):
             if 2 * (ev.n_calls + 1 - last) >= ev.eval_freq:
                 ev.eval_freq = ev.n_calls + 1  # its next call, in this step, evaluates (n_calls % eval_freq == 0)
         return False
+
+
+def evaluate_now(evaluation: EvalCallback) -> None:
+    """Run one evaluation of ``evaluation`` (an ``EvalCallback``, or :class:`AccuracyEval`) on the model as it is
+    now, with everything its periodic evaluations do (the log, the best model saved, the callbacks after it).  For
+    after ``learn()``: a run shorter than one evaluation period still gets the evaluation its kept model needs."""
+    evaluation.eval_freq = evaluation.n_calls + 1  # its next call evaluates (n_calls % eval_freq == 0)
+    evaluation.on_step()
 
 
 class _ZeroAction:

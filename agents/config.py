@@ -6,8 +6,6 @@ import ast
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from gc_env.suites import SUITE_SEEDS
 
 __all__ = [
@@ -56,12 +54,13 @@ DEFAULT_ENV_KWARGS: dict[str, Any] = {
 #: or the final model
 KEEP = ("best", "best-acc", "final")
 
-#: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each), early stop
-#: after ``stop_after`` evaluations without a new best (0: never; the budget is fixed and short), and which model
+#: the recommended run around the hyperparameter file: evaluations (env steps apart, episodes each: four over the
+#: 28 000 steps of sac.yml, the last at its end), early stop after ``stop_after`` evaluations without a new best (0:
+#: never; the budget is fixed and short), and which model
 #: ``--save-as`` keeps: ``best-acc``, the evaluation that moves the fewest resting payloads the base holds, then has
 #: the lowest RMS acceleration error over the base's on the same episodes (``agents.callbacks.AccuracyEval``; its
 #: own seeds, EVAL_SEED + k and REST_SEED + k, never a suite's)
-DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 8000, "eval_episodes": 5, "stop_after": 0, "keep": "best-acc"}
+DEFAULT_TRAINING: dict[str, Any] = {"eval_freq": 7000, "eval_episodes": 5, "stop_after": 0, "keep": "best-acc"}
 
 
 def default_env_kwargs(env_id: str) -> dict[str, Any]:
@@ -112,6 +111,8 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[s
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml")))
         raise FileNotFoundError(f"no hyperparameter file {path} (in {HYPERPARAMS_DIR}: {known})")
+    import yaml  # [rl]: imported where used, so a missing extra is one line, not a failed import
+
     with open(path) as fh:
         table = yaml.safe_load(fh)
     if env_id not in table:

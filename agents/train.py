@@ -19,15 +19,18 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from agents.config import (
     ALGOS,
@@ -48,7 +51,7 @@ from agents.libs import LIBS
 from agents.pretrained import PRETRAINED_DIR, check_agent_name
 from gc_env.suites import REST_STEPS
 
-__all__ = ["Args", "check_args", "main", "train"]
+__all__ = ["Args", "check_args", "main", "stop_notes", "train"]
 
 ROOT = Path(__file__).resolve().parent.parent
 #: hyperparameter-file keys that configure the run, not the model
@@ -66,9 +69,10 @@ class Args:
     timesteps: int | None = None
     """total environment steps (default: n_timesteps of the hyperparameter file)"""
     time_limit: float | None = None
-    """stop learning once the run (imports, envs and learning) has taken this many seconds of wall time, evaluate
-    the model it stops with and keep the best evaluation (default: time_limit of the hyperparameter file, none if
-    it has none); 0: no limit"""
+    """opt-in: stop learning once the run (imports, envs and learning) has taken this many seconds of wall time,
+    evaluate the model it stops with and keep the best evaluation.  The steps reached then depend on the machine's
+    speed, so the same seed gives another agent elsewhere (default: time_limit of the hyperparameter file, which
+    the shipped files do not set: the run is its fixed number of env steps); 0: no limit"""
     env: str = RESIDUAL_ENV_ID
     """env id: the residual env, or gc_env/GravityCompensation-v0 to train from scratch"""
     env_kwargs: dict[str, Any] | None = None
@@ -291,6 +295,37 @@ def _hyperparam_keys(lib: str, algo: str) -> set[str]:
     return own | set(RUN_KEYS) | {"policy", "noise_type", "noise_std"}
 
 
+@contextmanager
+def _removed_on_failure(run_dir: Path) -> Iterator[None]:
+    """Remove ``run_dir`` when the block raises: a run that fails leaves no half-written folder.  (Ctrl-C is not a
+    failure: an interrupted run keeps its checkpoints.)"""
+    try:
+        yield
+    except Exception:
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+
+
+def stop_notes(meta: dict[str, Any]) -> list[str]:
+    """What a run's console says at its end about how it ended, from its ``meta.json``: a cap it stopped at, with
+    the env steps it reached, and an evaluation made only at the end."""
+    notes = []
+    done, planned = meta.get("timesteps_done"), meta.get("timesteps")
+    if meta.get("stopped_by_time_limit_at") is not None:
+        notes.append(
+            f"stopped at the wall-time cap (--time-limit {meta['time_limit_s']:g} s) after {done} of {planned} env steps: "
+            "on a machine of another speed the same seed stops elsewhere and gives another agent"
+        )
+    elif done is not None and planned is not None and done < planned:
+        notes.append(f"stopped early (--stop-after: no new best evaluation) after {done} of {planned} env steps")
+    if meta.get("evaluated_at_end"):
+        notes.append(
+            f"no evaluation ran within the {done} env steps (--eval-freq {meta.get('eval_freq')}): the final model was "
+            "evaluated once at the end, and that evaluation chose the model kept"
+        )
+    return notes
+
+
 def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     """Run one training; returns the run directory.  Raises ``ValueError`` for bad arguments before it makes any.
     ``callbacks``: more SB3 callbacks (``experiments.train_bench`` times the run with one)."""
@@ -304,7 +339,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     )
     from stable_baselines3.common.env_util import make_vec_env
 
-    from .callbacks import AccuracyEval, TimeLimit, WallClock
+    from .callbacks import AccuracyEval, TimeLimit, WallClock, evaluate_now
     from .libs import prepare
     from .vec_env import CapTerminalPenalty, EpisodeRecorder, SameEpisodes, make_native_vec_env
 
@@ -326,136 +361,152 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     # every check has passed: only now the run directory
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = new_run_dir(Path(args.run_root), f"{args.env.split('/')[-1]}_{args.algo}_s{args.seed}_{stamp}")
-    model.tensorboard_log = str(run_dir / "tb")  # read by learn()
-    config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    callbacks = list(callbacks or [])
-    eval_env = eval_callback = None
-    wall_clock = WallClock()
-    if args.eval_freq > 0:
-        # the episodes of seeds EVAL_SEED + k, k < eval_episodes, side by side: one batched env, one episode each
-        eval_env = SameEpisodes(
-            EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=env_kwargs)), EVAL_SEED
-        )
-        if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
-            eval_env = CapTerminalPenalty(eval_env, env.cap)
-        after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
-        if args.stop_after > 0:
-            after_eval.append(StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1))
-        evaluation = dict(
-            n_eval_episodes=args.eval_episodes,
-            eval_freq=max(args.eval_freq // n_envs, 1),
-            log_path=str(run_dir),
-            best_model_save_path=str(run_dir / "best"),
-            deterministic=True,
-            verbose=0,
-            callback_after_eval=CallbackList(after_eval),
-        )
-        if args.env == RESIDUAL_ENV_ID:  # also the RMS acceleration error against the base on the same episodes,
-            # and rests of the suites' length on randomised rigs of the training distribution (seeds of their own)
-            rest_kwargs = dict(env_kwargs, scenario={"rest": {}}, max_episode_steps=REST_STEPS)
-            rest_env = SameEpisodes(
-                EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=rest_kwargs)), REST_SEED
-            )
-            eval_callback = AccuracyEval(
-                eval_env, accurate_model_save_path=str(run_dir / "best_acc"), rest_env=rest_env, **evaluation
-            )
-        else:
-            eval_callback = EvalCallback(eval_env, **evaluation)
-    # the wall-time cap goes before the evaluation, which then scores the model it stops with
-    limit = TimeLimit(time_limit, eval_callback, start=started) if time_limit > 0 else None
-    callbacks += [c for c in (limit, eval_callback) if c is not None]
-    if args.checkpoint_freq > 0:
-        callbacks.append(
-            CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
-        )
-    commit = _git_commit()  # the code the run starts from (the tree may change while it trains)
-    start, cpu_start = time.perf_counter(), time.process_time()
-    validate = torch.distributions.Distribution._validate_args
-    torch.distributions.Distribution.set_default_validate_args(False)  # argument checks: 6% of a SAC update
-    try:
-        model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), progress_bar=args.progress)
-    finally:
-        torch.distributions.Distribution.set_default_validate_args(validate)
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    model.save(run_dir / "model.zip")
-    meta: dict[str, Any] = {
-        "env_id": args.env,
-        "env_kwargs": env_kwargs,
-        "algo": args.algo,
-        "lib": args.lib,
-        "seed": args.seed,
-        "timesteps": timesteps,
-        "timesteps_done": int(model.num_timesteps),
-        # the wall-time cap on the run (s from its start; 0: none) and the step it stopped at (None: all its steps)
-        "time_limit_s": time_limit,
-        "stopped_by_time_limit_at": None if limit is None else limit.stopped_at,
-        "wall_time_s": round(wall, 1),
-        # the process's CPU time while learning: on a shared machine, what the wall time would be alone (one thread)
-        "cpu_time_s": round(cpu, 1),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "git_commit": commit,
-        "command": command_line(args),
-        "hyperparams": {k: v for k, v in hyper.items() if isinstance(v, (int, float, str, bool, type(None)))},
-        "policy_kwargs": hyper.get("policy_kwargs", "dict()"),
-        "use_sde": bool(hyper.get("use_sde", False)) and args.lib == "sb3",  # SBX has no gSDE
-        "versions": {
-            "python": sys.version.split()[0],
-            "stable_baselines3": __import__("stable_baselines3").__version__,
-            "torch": torch.__version__,
-            "gymnasium": gym.__version__,
-            **_versions("numpy", "scipy", "numba", "sb3_contrib"),  # a float's last bit changes an RL run's course
-        },
-    }
-    if args.lib == "sbx":
-        import jax
-        import sbx
+    with _removed_on_failure(run_dir):  # a run that fails leaves nothing behind
+        model.tensorboard_log = str(run_dir / "tb")  # read by learn()
+        config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
+        import yaml  # [rl]: imported where used, so a missing extra is one line, not a failed import
 
-        meta["versions"].update(sbx=sbx.__version__, jax=jax.__version__)
-    evaluations = run_dir / "evaluations.npz"
-    if evaluations.exists():
-        data = np.load(evaluations)
-        meta["learning_curve"] = {
-            "timesteps": data["timesteps"].tolist(),
-            "mean_reward": data["results"].mean(axis=1).round(3).tolist(),
-            "wall_time_s": wall_clock.wall_time_s,
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+        callbacks = list(callbacks or [])
+        eval_env = eval_callback = None
+        wall_clock = WallClock()
+        if args.eval_freq > 0:
+            # the episodes of seeds EVAL_SEED + k, k < eval_episodes, side by side: one batched env, one episode each
+            eval_env = SameEpisodes(
+                EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=env_kwargs)), EVAL_SEED
+            )
+            if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
+                eval_env = CapTerminalPenalty(eval_env, env.cap)
+            after_eval: list[Any] = [wall_clock]  # steps and wall time at each evaluation: curves against wall time
+            if args.stop_after > 0:
+                after_eval.append(StopTrainingOnNoModelImprovement(args.stop_after, min_evals=1))
+            evaluation = dict(
+                n_eval_episodes=args.eval_episodes,
+                eval_freq=max(args.eval_freq // n_envs, 1),
+                log_path=str(run_dir),
+                best_model_save_path=str(run_dir / "best"),
+                deterministic=True,
+                verbose=0,
+                callback_after_eval=CallbackList(after_eval),
+            )
+            if args.env == RESIDUAL_ENV_ID:  # also the RMS acceleration error against the base on the same episodes,
+                # and rests of the suites' length on randomised rigs of the training distribution (seeds of their own)
+                rest_kwargs = dict(env_kwargs, scenario={"rest": {}}, max_episode_steps=REST_STEPS)
+                rest_env = SameEpisodes(
+                    EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=rest_kwargs)), REST_SEED
+                )
+                eval_callback = AccuracyEval(
+                    eval_env, accurate_model_save_path=str(run_dir / "best_acc"), rest_env=rest_env, **evaluation
+                )
+            else:
+                eval_callback = EvalCallback(eval_env, **evaluation)
+        # the wall-time cap goes before the evaluation, which then scores the model it stops with
+        limit = TimeLimit(time_limit, eval_callback, start=started) if time_limit > 0 else None
+        callbacks += [c for c in (limit, eval_callback) if c is not None]
+        if args.checkpoint_freq > 0:
+            callbacks.append(
+                CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(run_dir / "checkpoints"), name_prefix="model")
+            )
+        commit = _git_commit()  # the code the run starts from (the tree may change while it trains)
+        start, cpu_start = time.perf_counter(), time.process_time()
+        validate = torch.distributions.Distribution._validate_args
+        torch.distributions.Distribution.set_default_validate_args(False)  # argument checks: 6% of a SAC update
+        try:
+            with warnings.catch_warnings():
+                # SB3's EvalCallback warns when the eval env's class differs from the training env's; ours differ by
+                # design (the eval env batches its fixed-seed episodes side by side, agents.vec_env.SameEpisodes,
+                # around the same env and kwargs) and neither is normalised, which is what the check protects
+                warnings.filterwarnings("ignore", "Training and eval env are not of the same type", UserWarning)
+                model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks), progress_bar=args.progress)
+        finally:
+            torch.distributions.Distribution.set_default_validate_args(validate)
+        # a budget shorter than one evaluation period (a quick study's trial, --timesteps 1500): evaluate the final
+        # model once, so --keep best / best-acc has an evaluation to keep and the run a learning curve
+        evaluated_at_end = eval_callback is not None and not eval_callback.evaluations_timesteps
+        if evaluated_at_end:
+            evaluate_now(eval_callback)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        model.save(run_dir / "model.zip")
+        meta: dict[str, Any] = {
+            "env_id": args.env,
+            "env_kwargs": env_kwargs,
+            "algo": args.algo,
+            "lib": args.lib,
+            "seed": args.seed,
+            "timesteps": timesteps,
+            "timesteps_done": int(model.num_timesteps),
+            # the wall-time cap on the run (s from its start; 0: none) and the step it stopped at (None: all its steps)
+            "time_limit_s": time_limit,
+            "stopped_by_time_limit_at": None if limit is None else limit.stopped_at,
+            "eval_freq": args.eval_freq,
+            # the run was shorter than one evaluation period: its only evaluation is the final model's, made at the end
+            "evaluated_at_end": evaluated_at_end,
+            "wall_time_s": round(wall, 1),
+            # the process's CPU time while learning: on a shared machine, what the wall time would be alone (one thread)
+            "cpu_time_s": round(cpu, 1),
+            "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+            "git_commit": commit,
+            "command": command_line(args),
+            "hyperparams": {k: v for k, v in hyper.items() if isinstance(v, (int, float, str, bool, type(None)))},
+            "policy_kwargs": hyper.get("policy_kwargs", "dict()"),
+            "use_sde": bool(hyper.get("use_sde", False)) and args.lib == "sb3",  # SBX has no gSDE
+            "versions": {
+                "python": sys.version.split()[0],
+                "stable_baselines3": __import__("stable_baselines3").__version__,
+                "torch": torch.__version__,
+                "gymnasium": gym.__version__,
+                **_versions("numpy", "scipy", "numba", "sb3_contrib"),  # a float's last bit changes an RL run's course
+            },
         }
-        if isinstance(eval_callback, AccuracyEval):  # RMS acceleration error / the base's, same episodes
-            meta["learning_curve"]["acc_error_ratio"] = eval_callback.ratios
-            meta["learning_curve"]["rest_jolts"] = eval_callback.jolts
-    if args.save_as:
-        from agents.pretrained import save_pretrained
+        if args.lib == "sbx":
+            import jax
+            import sbx
 
-        kept, keep = model, kept_model(args)
-        if keep == "best":
-            kept = type(model).load(run_dir / "best" / "best_model.zip", device="cpu")
-            curve = meta["learning_curve"]
-            k = int(np.argmax(curve["mean_reward"]))
-            meta["checkpoint"] = {
-                "which": "best of the EvalCallback (highest mean return on the evaluation seeds)",
-                "timesteps": curve["timesteps"][k],
-                "mean_reward": curve["mean_reward"][k],
+            meta["versions"].update(sbx=sbx.__version__, jax=jax.__version__)
+        evaluations = run_dir / "evaluations.npz"
+        if evaluations.exists():
+            data = np.load(evaluations)
+            meta["learning_curve"] = {
+                "timesteps": data["timesteps"].tolist(),
+                "mean_reward": data["results"].mean(axis=1).round(3).tolist(),
+                "wall_time_s": wall_clock.wall_time_s,
             }
-        elif keep == "best-acc":
-            kept = type(model).load(run_dir / "best_acc" / "best_model.zip", device="cpu")
-            curve, k = meta["learning_curve"], eval_callback.best_index
-            meta["checkpoint"] = {
-                "which": "the evaluation with the fewest rests it moves (and the base does not), then the lowest RMS "
-                "acceleration error relative to the base controller on the same episodes (agents.callbacks.AccuracyEval)",
-                "timesteps": curve["timesteps"][k],
-                "rest_jolts": curve["rest_jolts"][k],
-                "acc_error_ratio": curve["acc_error_ratio"][k],
-                "mean_reward": curve["mean_reward"][k],
-            }
-        meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)  # checks, envs, training and saving
-        meta["total_cpu_time_s"] = round(time.process_time(), 1)
-        save_pretrained(kept, args.save_as, meta, Path(args.save_dir), force=args.force)
-    meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)
-    meta["total_cpu_time_s"] = round(time.process_time(), 1)  # of the whole process: imports, checks, envs, saving
-    (run_dir / "meta.json").write_text(json.dumps(meta, indent=2))
-    env.close()
-    if eval_env is not None:
-        eval_env.close()
+            if isinstance(eval_callback, AccuracyEval):  # RMS acceleration error / the base's, same episodes
+                meta["learning_curve"]["acc_error_ratio"] = eval_callback.ratios
+                meta["learning_curve"]["rest_jolts"] = eval_callback.jolts
+        if args.save_as:
+            from agents.pretrained import save_pretrained
+
+            kept, keep = model, kept_model(args)
+            if keep == "best":
+                kept = type(model).load(run_dir / "best" / "best_model.zip", device="cpu")
+                curve = meta["learning_curve"]
+                k = int(np.argmax(curve["mean_reward"]))
+                meta["checkpoint"] = {
+                    "which": "best of the EvalCallback (highest mean return on the evaluation seeds)",
+                    "timesteps": curve["timesteps"][k],
+                    "mean_reward": curve["mean_reward"][k],
+                }
+            elif keep == "best-acc":
+                kept = type(model).load(run_dir / "best_acc" / "best_model.zip", device="cpu")
+                curve, k = meta["learning_curve"], eval_callback.best_index
+                meta["checkpoint"] = {
+                    "which": "the evaluation with the fewest rests it moves (and the base does not), then the lowest RMS "
+                    "acceleration error relative to the base controller on the same episodes (agents.callbacks.AccuracyEval)",
+                    "timesteps": curve["timesteps"][k],
+                    "rest_jolts": curve["rest_jolts"][k],
+                    "acc_error_ratio": curve["acc_error_ratio"][k],
+                    "mean_reward": curve["mean_reward"][k],
+                }
+            meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)  # checks, envs, training and saving
+            meta["total_cpu_time_s"] = round(time.process_time(), 1)
+            save_pretrained(kept, args.save_as, meta, Path(args.save_dir), force=args.force)
+        meta["total_wall_time_s"] = round(time.perf_counter() - started, 1)
+        meta["total_cpu_time_s"] = round(time.process_time(), 1)  # of the whole process: imports, checks, envs, saving
+        (run_dir / "meta.json").write_text(json.dumps(meta, indent=2))
+        env.close()
+        if eval_env is not None:
+            eval_env.close()
     return run_dir
 
 
@@ -487,9 +538,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the YAML)")
     parser.add_argument(
         "--time-limit", type=float, default=None, metavar="SECONDS",
-        help="stop learning once the run has taken this much wall time (imports and envs included), evaluate the model "
-        "it stops with and keep the best evaluation; 0: no limit (default: time_limit of the YAML, 110 s for the "
-        "recommended configuration, none if it has none)",
+        help="opt-in: stop learning once the run has taken this much wall time (imports and envs included), evaluate "
+        "the model it stops with and keep the best evaluation; the steps it reaches then depend on the machine's speed; "
+        "0: no limit (default: none, unless the YAML sets time_limit: the run is its fixed number of env steps)",
     )  # fmt: skip
     parser.add_argument("--env", default=d.env, choices=(RESIDUAL_ENV_ID, BASE_ENV_ID), help="env id (default: %(default)s)")
     parser.add_argument(
@@ -573,6 +624,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"run directory: {run_dir}")
     if args.save_as:
         print(f"agent: {Path(args.save_dir) / args.save_as}.{{pt,json}}")
+    for note in stop_notes(json.loads((run_dir / "meta.json").read_text())):
+        print(f"note: {note}")
     return 0
 
 

@@ -313,3 +313,74 @@ def test_time_limit_evaluates_the_model_it_stops_with_unless_just_evaluated(call
     assert limit.on_step() is False and limit.stopped_at == 4 * calls
     assert ev.eval_freq == (calls + 1 if forced else 2000)
     assert ((ev.n_calls + 1) % ev.eval_freq == 0) == forced  # the next call evaluates
+
+
+def test_the_default_budget_is_env_steps_not_wall_time() -> None:
+    """Issue 28: with no flags a run is a fixed number of env steps (the same seed, the same agent, on any
+    machine's speed), its last evaluation at its end; a wall-time cap is opt-in."""
+    from agents.config import DEFAULT_TRAINING, RESIDUAL_ENV_ID, load_hyperparams
+
+    hyper = load_hyperparams("sac", RESIDUAL_ENV_ID)
+    assert "time_limit" not in hyper
+    assert hyper["n_timesteps"] % DEFAULT_TRAINING["eval_freq"] == 0
+    assert parse_args([]).time_limit is None
+
+
+def test_a_run_that_stops_at_its_cap_says_so_at_the_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = ["--timesteps", "4000", "--eval-freq", "0", "--keep", "final", "--checkpoint-freq", "0", "--no-progress"]
+    code, err = run([*base, "--time-limit", "0.5", "--run-root", str(tmp_path)])
+    assert code == 0, err
+    meta = json.loads(next(tmp_path.glob("*/meta.json")).read_text())
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("note: stopped at the wall-time cap (--time-limit 0.5 s)")
+    assert f"after {meta['timesteps_done']} of 4000 env steps" in last
+    run(["--timesteps", "64", "--eval-freq", "0", "--keep", "final", "--checkpoint-freq", "0", "--no-progress",
+         "--run-root", str(tmp_path / "free")])  # fmt: skip
+    assert "note:" not in capsys.readouterr().out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("keep", ["best-acc", "best"])
+def test_a_budget_shorter_than_one_evaluation_period_evaluates_at_the_end(
+    keep: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--timesteps 1500`` under the default --eval-freq: no periodic evaluation runs, so the final model is
+    evaluated once at the end (and the console says so), and --keep has a model to keep."""
+    env = [] if keep == "best-acc" else ["--env", "gc_env/GravityCompensation-v0"]
+    argv = ["--timesteps", "1500", "--keep", keep, "--save-as", "short", "--save-dir", str(tmp_path / "agents"),
+            "--run-root", str(tmp_path / "runs"), "--no-progress", *env]  # fmt: skip
+    code, err = run(argv)
+    assert code == 0, err
+    meta = json.loads(next((tmp_path / "runs").glob("*/meta.json")).read_text())
+    assert meta["evaluated_at_end"] is True and meta["learning_curve"]["timesteps"] == [1500]
+    assert meta["checkpoint"]["timesteps"] == 1500
+    assert "note: no evaluation ran within the 1500 env steps" in capsys.readouterr().out
+    load_pretrained("short", tmp_path / "agents")
+
+
+@pytest.mark.parametrize("env", ["gc_env/GravityCompensation-v0", "gc_env/ResidualGravityCompensation-v0"])
+def test_training_with_evaluations_warns_of_nothing(env: str, tmp_path: Path) -> None:
+    """SB3's "Training and eval env are not of the same type" (the smoke study printed it for every trial): the
+    eval env batches its episodes by design, so the run silences it; nothing else warns."""
+    import warnings
+
+    argv = ["--timesteps", "64", "--eval-freq", "32", "--eval-episodes", "1", "--keep", "final", "--checkpoint-freq", "0",
+            "--no-progress", "--env", env, "--run-root", str(tmp_path)]  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code, err = run(argv)
+    assert code == 0, err
+    assert [str(w.message) for w in caught if "same type" in str(w.message)] == []
+
+
+def test_a_run_that_fails_leaves_nothing_behind(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A failure after the run directory is made (here: while saving the agent) removes the directory."""
+    import agents.pretrained
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise OSError("disk full (on purpose)")
+
+    monkeypatch.setattr(agents.pretrained, "save_pretrained", broken)
+    code, err = run([*TINY, "--save-as", "x", "--save-dir", str(tmp_path / "agents"), "--run-root", str(tmp_path / "runs")])
+    assert code == USAGE_ERROR and "disk full (on purpose)" in err
+    assert list((tmp_path / "runs").iterdir()) == [] and not (tmp_path / "agents").exists()

@@ -4,15 +4,14 @@
 gc_env/ResidualGravityCompensation-v0:
   # the recommended configuration (issue 16; the agents shipped before it used sac_v1.yml): four rigs on the native
   # vector env feed one gradient step per vector step (4 transitions per update: more plants and motions for the
-  # same compute), 10 000 updates, and a terminated step's reward capped at -1/(1 - gamma) during training
+  # same compute), 7 000 updates, and a terminated step's reward capped at -1/(1 - gamma) during training
   # (agents.vec_env.CapTerminalPenalty).  A residual starts from the base controller: gSDE exploration from a
   # near-zero policy (also during warm-up) instead of uniform random torques, which ring the cable and fill the
   # buffer with useless chatter.
-  n_timesteps: 40000
-  # and a run of at most 110 s (wall time from its start, imports and envs included; the steps take 80-100 s here
-  # alone): on a slower or busier machine learning stops there, the model it stops with is evaluated, and the best
-  # evaluation is kept (agents.callbacks.TimeLimit)
-  time_limit: 110
+  # The budget is a number of env steps, not a wall time (issue 28): the same seed gives the same agent on a fast
+  # machine and a slow one.  28 000 steps take about 110 s of CPU on one of our 2 cores, the whole process included
+  # (docs/training.md: the measurement and its command); a wall-time cap is opt-in (agents.train --time-limit).
+  n_timesteps: 28000
   n_envs: 4
   terminal_penalty_cap: 50
   policy: 'MlpPolicy'
