@@ -28,13 +28,23 @@ import socket
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from agents.study_spec import SUITES, Entry, Search, StudySpec, load_spec, parse_spec
+from agents.study_spec import PRIMARY, SUITES, Entry, Search, StudySpec, load_spec, parse_spec
+from agents.study_storage import (
+    MAX_RETRY,
+    _retry_callback,
+    default_storage_url,
+    display_url,
+    open_storage,
+    open_study,
+    scrub,
+    spec_of,
+    storage_errors,
+)
 
 __all__ = [
     "PRIMARY",
@@ -58,135 +68,12 @@ __all__ = [
     "work",
 ]
 
-#: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
-PRIMARY = "acc_reduction"
-#: attempts of one (entry, seed) after the first, when its worker died or its training raised
-MAX_RETRY = 3
 #: a worker whose trials fail this many times in a row stops
 MAX_FAILURES_IN_A_ROW = 3
 #: a RUNNING trial that never started (no heartbeat) is orphaned this long after the grace period (s): clocks of
 #: different machines may differ a little, and a loaded machine may take a while from taking a trial to starting it
 ORPHAN_MARGIN_S = 30
 DEFAULT_HEARTBEAT_S = 60
-
-
-# --- the storage --------------------------------------------------------------------------------------------------
-
-
-def default_storage_url() -> str:
-    """``sqlite:///<current directory>/runs/studies.db``."""
-    return f"sqlite:///{Path.cwd() / 'runs' / 'studies.db'}"
-
-
-def display_url(url: str) -> str:
-    """The URL without its password (for messages)."""
-    try:
-        from sqlalchemy.engine import make_url
-
-        return make_url(url).render_as_string(hide_password=True)
-    except Exception:  # an unparsable URL has no password we can find
-        return url
-
-
-@contextmanager
-def storage_errors(url: str) -> Iterator[None]:
-    """Database errors (unreachable server, corrupt file, bad URL, missing driver) as one ``ValueError`` line."""
-    import sqlalchemy.exc
-
-    try:
-        yield
-    except sqlalchemy.exc.SQLAlchemyError as exc:
-        reason = getattr(exc, "orig", None) or exc
-        raise ValueError(f"storage {display_url(url)}: {type(reason).__name__}: {reason}") from exc
-    except ImportError as exc:
-        raise ValueError(f"storage {display_url(url)} needs a database driver that is not installed: {exc}") from exc
-
-
-def _retry_callback() -> tuple[str, Any]:
-    """Optuna's callback that queues a copy of a heartbeat-stale trial (renamed in Optuna 5)."""
-    try:
-        from optuna.storages import RetryHeartbeatStaleTrialCallback
-
-        return "heartbeat_stale_trial_callback", RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
-    except ImportError:  # Optuna 4
-        from optuna.storages import RetryFailedTrialCallback
-
-        return "failed_trial_callback", RetryFailedTrialCallback(max_retry=MAX_RETRY)
-
-
-def _with_driver(url: str) -> str:
-    """A plain ``postgresql://`` URL with the PostgreSQL driver that is installed (SQLAlchemy's default is psycopg
-    from 2.1 on, psycopg2 before)."""
-    scheme, sep, rest = url.partition("://")
-    if not sep or scheme not in ("postgresql", "postgres"):
-        return url
-    import importlib.util
-
-    for module, dialect in (("psycopg", "postgresql+psycopg"), ("psycopg2", "postgresql+psycopg2")):
-        if importlib.util.find_spec(module) is not None:
-            return f"{dialect}://{rest}"
-    return url
-
-
-def open_storage(url: str | None = None, heartbeat: int | None = None) -> Any:
-    """Optuna's ``RDBStorage`` on ``url`` (default: :func:`default_storage_url`); with ``heartbeat`` (s) the trials
-    of this process send heartbeats and a trial silent for twice as long goes FAIL and is retried."""
-    import optuna
-
-    url = url or default_storage_url()
-    kwargs: dict[str, Any] = {}
-    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
-    if url.startswith("sqlite:///") and url != "sqlite:///:memory:":
-        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-        # wait for a writer instead of failing: several workers share the file (see docs/studies.md)
-        engine_kwargs["connect_args"] = {"timeout": 60}
-    elif url.startswith(("postgresql", "mysql")):
-        engine_kwargs["connect_args"] = {"connect_timeout": 10}
-    if heartbeat is not None:
-        if heartbeat < 1:
-            raise ValueError(f"--heartbeat {heartbeat} must be at least 1 s")
-        key, callback = _retry_callback()
-        kwargs.update(heartbeat_interval=heartbeat, grace_period=2 * heartbeat, **{key: callback})
-    with storage_errors(url), warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        storage = optuna.storages.RDBStorage(_with_driver(url), engine_kwargs=engine_kwargs, **kwargs)
-    if url.startswith("sqlite"):
-        _immediate_transactions(storage.engine)
-    return storage
-
-
-def _immediate_transactions(engine: Any) -> None:
-    """Every SQLite transaction takes the write lock when it begins (``BEGIN IMMEDIATE``).  Optuna claims a WAITING
-    trial by reading its state and then setting it RUNNING; it locks the row (``SELECT ... FOR UPDATE``), which SQLite
-    ignores, and pysqlite begins the transaction only at the write: two workers could both read WAITING and both run
-    the trial (seen about once in ten runs of two workers).  Serialised, the second one reads RUNNING and takes the
-    next.  (SQLAlchemy's recipe for pysqlite transactions.)"""
-    import sqlalchemy
-
-    @sqlalchemy.event.listens_for(engine, "connect")
-    def _no_implicit_begin(dbapi_connection: Any, record: Any) -> None:
-        dbapi_connection.isolation_level = None  # pysqlite emits no BEGIN of its own
-
-    @sqlalchemy.event.listens_for(engine, "begin")
-    def _begin_immediate(connection: Any) -> None:
-        connection.exec_driver_sql("BEGIN IMMEDIATE")
-
-    engine.dispose()  # the connections Optuna opened while setting up had no such handlers
-
-
-def open_study(name: str, storage: Any) -> Any:
-    """The existing study ``name`` (``ValueError`` if the storage has none)."""
-    import optuna
-
-    try:
-        return optuna.load_study(study_name=name, storage=storage)
-    except KeyError:
-        known = ", ".join(s.study_name for s in optuna.get_all_study_summaries(storage)) or "none"
-        raise ValueError(f"no study {name!r} in {display_url(storage.url)} (studies there: {known}); create it first") from None
-
-
-def spec_of(study: Any) -> StudySpec:
-    return parse_spec(study.user_attrs["spec"])
 
 
 def create(name: str, spec: StudySpec, storage: Any) -> Any:
@@ -454,7 +341,7 @@ def work(
 
     _quiet_optuna()
     url = storage_url or default_storage_url()
-    storage = open_storage(url, heartbeat=heartbeat)
+    storage = open_storage(url, heartbeat=heartbeat, existing=True)
     with storage_errors(url):
         study = open_study(name, storage)
     spec = spec_of(study)
@@ -492,11 +379,13 @@ def work(
             _requeue(study, trial, slot, entry.name, seed)
             raise
         except Exception as exc:
-            trial.set_user_attr("error", f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500])
+            trial.set_user_attr("error", scrub(f"{type(exc).__name__}: {' '.join(str(exc).split())}", url)[:500])
             failed = study.get_trials(deepcopy=False, states=(TrialState.FAIL,))
             # perhaps this machine's trouble: another attempt, maybe elsewhere
             if sum(t.user_attrs.get("slot") == slot for t in failed) < MAX_RETRY:
                 _requeue(study, trial, slot, entry.name, seed)
+            if scrub(str(exc), url) != str(exc):  # Optuna logs the error: never with the storage's password
+                raise RuntimeError(scrub(f"{type(exc).__name__}: {exc}", url)) from None
             raise
         t2 = time.perf_counter()
         _record(trial, job, trained, evaluation, t1 - t0, t2 - t1)
@@ -590,7 +479,7 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
 
     _quiet_optuna()
     url = storage_url or default_storage_url()
-    storage = open_storage(url)
+    storage = open_storage(url, existing=True)  # a read: it creates nothing
     with storage_errors(url):
         study = open_study(name, storage)
         trials = study.get_trials(deepcopy=False)
@@ -626,6 +515,9 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
         per_entry[e.name] = sum(durations) / len(durations) if durations else None
         shown = f"{per_entry[e.name]:.0f} s" if durations else "-"
         lines.append(f"{e.name:<24} {len(done_e):>8} {running:>8} {waiting:>8} {failed:>8} {len(slots):>4} {shown:>10}")
+    from agents.study_report import failure_lines
+
+    lines += failure_lines(queued)
     running_now = [t for t in queued if t.state == TrialState.RUNNING]
     if running_now:
         with storage_errors(url):
@@ -705,7 +597,7 @@ def ship(
 
     url = storage_url or default_storage_url()
     with storage_errors(url):
-        study = open_study(name, open_storage(url))
+        study = open_study(name, open_storage(url, existing=True))
         trials = study.get_trials(deepcopy=False)
     spec = spec_of(study)
     unknown = sorted(set(names) - {e.name for e in spec.entries})
@@ -822,7 +714,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.study_report import report
 
     url = args.storage or default_storage_url()
-    for path in report(args.name, open_storage(url), args.out, suite=args.suite):
+    for path in report(args.name, open_storage(url, existing=True), args.out, suite=args.suite):
         print(f"wrote {path}")
     return 0
 

@@ -29,7 +29,8 @@ from agents.stats import (
     probability_of_improvement_ci,
     stratified_bootstrap_ci,
 )
-from agents.study import PRIMARY, StudySpec, default_storage_url, display_url, open_study, spec_of, storage_errors
+from agents.study_spec import PRIMARY, StudySpec
+from agents.study_storage import default_storage_url, display_url, open_study, spec_of, storage_errors
 
 __all__ = ["EntryScores", "entry_scores", "final_by_slot", "report", "trial_rows"]
 
@@ -109,6 +110,27 @@ class EntryScores:
     cases: dict[str, list[str]] = field(default_factory=dict)
 
 
+def _failed_slots(trials: list[Any]) -> set[str]:
+    return {t.user_attrs["slot"] for t in trials if t.state.name == "FAIL" and t.user_attrs.get("slot") is not None}
+
+
+def failure_lines(trials: list[Any]) -> list[str]:
+    """One line per failed trial: its number, slot and the one-line cause its worker stored (a trial whose worker
+    died has none: Optuna failed it for its silence), and whether a retry is queued or the slot has completed."""
+    failed = [t for t in trials if t.state.name == "FAIL" and t.user_attrs.get("slot") is not None]
+    if not failed:
+        return []
+    done = {t.user_attrs["slot"] for t in trials if t.state.name == "COMPLETE" and t.user_attrs.get("slot")}
+    live = {t.user_attrs["slot"] for t in trials if t.state.name in ("WAITING", "RUNNING") and t.user_attrs.get("slot")}
+    lines = ["", f"failed trials ({len(failed)}), each with its cause:"]
+    for t in sorted(failed, key=lambda t: t.number):
+        slot = t.user_attrs["slot"]
+        cause = t.user_attrs.get("error") or "its worker stopped sending heartbeats (killed, or its machine went away)"
+        after = "completed since" if slot in done else "a retry is queued" if slot in live else "no retry left"
+        lines.append(f"  trial {t.number} {slot}: {cause} ({after})")
+    return lines
+
+
 def _pending(trial: Any) -> bool:
     return trial.state.name in ("WAITING", "RUNNING")
 
@@ -139,6 +161,8 @@ def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, Entr
         # a trial not run yet (a study still under way) is left out, not scored: only an (entry, seed) that ran and
         # never completed counts as its worst outcome
         trials = [t for t in (final.get(s) for s in slots) if t is not None and not _pending(t)]
+        if not trials:  # none of its seeds has run to an end yet (the Partial note counts them): nothing to aggregate
+            continue
         es = EntryScores(e.name, e.algo or "recommended", slots, sum(_complete(t) for t in trials))
         raw[e.name] = {}
         for key, _ in TASKS:
@@ -162,7 +186,8 @@ def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, Entr
         # no reduction at all, or the study's worst where that is worse
         worst = np.minimum(np.where(np.isnan(observed), np.inf, observed).min(axis=0), 0.0) if observed.size else 0.0
         for name, es in out.items():
-            m = np.array([worst if r is None else r for r in raw[name][key]], dtype=float)
+            rows = [worst if r is None else r for r in raw[name][key]]
+            m = np.array(rows, dtype=float).reshape(len(rows), len(cases[key]))  # (0, cases): an entry not run yet
             es.tasks[key] = np.where(np.isnan(m), worst, m)  # a case a run lacks: its worst outcome too
             es.cases[key] = list(cases[key])
     return out, paper
@@ -390,8 +415,14 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
         "",
     ]
     if n_pending:
-        lines += [f"**Partial: {n_pending} planned trials have not run yet** and are left out of every aggregate below "
-                  "(a trial that ran and never completed counts as its worst outcome).", ""]  # fmt: skip
+        tried = sum(1 for slot in _failed_slots(trials) if slot not in {s for s, t in final.items() if not _pending(t)})
+        also = f" ({tried} of them failed and wait for a retry: see Failed trials)" if tried else ""
+        lines += [f"**Partial: {n_pending} planned trials have not completed{also}** and are left out of every aggregate "
+                  "below (a trial that ran and never completed counts as its worst outcome).", ""]  # fmt: skip
+    failures = failure_lines(trials)
+    if failures:
+        lines += ["## Failed trials", "", "Each failed attempt with its cause (`error` in results.csv):", ""]
+        lines += [f"- {line.strip()}" for line in failures[2:]] + [""]
     key = TASKS[0][0]
     if any(key in es.tasks for es in scores.values()):
         n_cases = {k: m.shape[1] for es in scores.values() for k, m in es.tasks.items()}

@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from agents.config import ALGOS, BASE_ENV_ID, KEEP, RESIDUAL_ENV_ID, load_hyperparams
 
-__all__ = ["SUITES", "Entry", "Search", "StudySpec", "load_spec", "parse_spec"]
+__all__ = ["PRIMARY", "SUITES", "Entry", "Search", "StudySpec", "load_spec", "parse_spec"]
 
 SUITES = ("validation", "test", "quick")
+#: the objective each trial returns (maximised): the suite's mean RMS acceleration error reduction vs passive
+PRIMARY = "acc_reduction"
 
 
 @dataclass(frozen=True)
@@ -228,6 +228,8 @@ def parse_spec(data: Any) -> StudySpec:
 
 def load_spec(path: Path) -> StudySpec:
     """Read and check a study spec (YAML)."""
+    import yaml  # [rl]: imported where used, so a missing extra is one line, not a failed import
+
     try:
         data = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as exc:

@@ -406,6 +406,139 @@ def test_a_failing_trial_is_retried_then_recorded_and_the_worker_goes_on(tmp_pat
     report(name, open_storage(url), tmp_path / "report")
     md = (tmp_path / "report" / "report.md").read_text()
     assert "| alpha | sac | 1/2 |" in md  # the failed seed is counted as the worst run, not dropped
+    # each failed attempt with its one-line cause, in status and in the report
+    causes = [line for line in text.splitlines() if line.startswith("  trial ") and "alpha/s1" in line]
+    assert len(causes) == 1 + MAX_RETRY and all("RuntimeError: training alpha/s1 fails on purpose" in c for c in causes)
+    assert causes[-1].endswith("(no retry left)")
+    assert md.count("alpha/s1: RuntimeError: training alpha/s1 fails on purpose") == 1 + MAX_RETRY
+
+
+def test_status_and_report_show_why_trials_failed_while_retries_wait(tmp_path: Path) -> None:
+    """A worker on a broken machine stops with retries queued: status's failed column says 0 (none is lost yet),
+    so the causes are listed beside it, and the report says the planned trials failed, not that they never ran."""
+    url = f"sqlite:///{tmp_path / 's.db'}"
+    name = _new_study(url)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    proc = subprocess.run(
+        [sys.executable, str(WORKER), name, url, "1"], env={**_env(), "STUDY_MARKS": str(marks), "STUDY_FAIL": "all"},
+        capture_output=True, text=True, timeout=WAIT_S,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    text = status(name, url)
+    causes = [line for line in text.splitlines() if line.startswith("  trial ")]
+    assert len(causes) == MAX_FAILURES_IN_A_ROW and all("fails on purpose (a retry is queued)" in c for c in causes), text
+    report(name, open_storage(url), tmp_path / "report")
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert f"{MAX_FAILURES_IN_A_ROW} of them failed and wait for a retry" in md and "## Failed trials" in md
+
+
+@pytest.mark.parametrize("command", ["work", "status", "report", "ship"])
+def test_read_only_commands_create_nothing(command: str, tmp_path: Path) -> None:
+    """status, report (and work, ship: they need a study) open an existing storage only: a misspelled study in an
+    empty folder, or a misspelled SQLite path, leaves no file, no folder and no database behind."""
+    extra = {"report": ["--out", "out"], "ship": ["--as", "a=b", "--dir", "shipped"]}.get(command, [])
+    code, err = _cli([command, "typo", *extra], tmp_path)
+    _assert_one_error_line(code, err)
+    assert "create a study first" in err
+    code, err = _cli([command, "typo", "--storage", f"sqlite:///{tmp_path / 'no' / 'such' / 'studies.db'}", *extra], tmp_path)
+    _assert_one_error_line(code, err)
+    assert list(tmp_path.iterdir()) == []
+    empty = tmp_path / "empty.db"  # a SQLite file that is no study storage: no tables appear in it
+    import sqlite3
+
+    sqlite3.connect(empty).close()
+    code, err = _cli([command, "typo", "--storage", f"sqlite:///{empty}", *extra], tmp_path)
+    _assert_one_error_line(code, err)
+    assert "holds no study storage" in err and empty.stat().st_size == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.db"]
+
+
+# --- secrets ----------------------------------------------------------------------------------------------------------
+
+SECRET = "S3CRETpw"
+#: URLs with a password that cannot be used: no scheme, a port that is not a number, no database, an unknown
+#: scheme, a server that is not there
+BAD_SECRET_URLS = {
+    "no scheme": (f"alice:{SECRET}@host", "no scheme"),
+    "port not a number": (f"postgresql://alice:{SECRET}@host:notaport/db", "port 'notaport'"),
+    "no database": (f"postgresql://alice:{SECRET}@host:5432", "names no database"),
+    "unknown scheme": (f"nosuchdb://alice:{SECRET}@host/db", "storage nosuchdb://alice:***@host/db"),
+    "a password with / and @": ("postgresql://alice:S3C/RET@pw@127.0.0.1:1/db", "alice:***@127.0.0.1:1/db"),
+    "unreachable": (f"postgresql://alice:{SECRET}@127.0.0.1:1/db", "storage postgresql://alice:***@127.0.0.1:1/db"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SECRET_URLS))
+@pytest.mark.parametrize("command", ["create", "work", "status", "report", "ship"])
+def test_a_bad_storage_url_is_one_line_without_its_password(case: str, command: str, tmp_path: Path) -> None:
+    url, said = BAD_SECRET_URLS[case]
+    (tmp_path / "spec.yml").write_text(yaml.safe_dump(FAKE_SPEC))
+    extra = {"create": ["--spec", "spec.yml"], "report": ["--out", "out"], "ship": ["--as", "a=b"]}.get(command, [])
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code, err = _cli([command, "s", "--storage", url, *extra], tmp_path)
+    _assert_one_error_line(code, err)
+    assert said in err, err
+    for secret in (SECRET, "S3C/RET@pw", "RET@pw"):
+        assert secret not in err + out.getvalue()
+
+
+def test_no_message_file_or_attribute_holds_the_storage_password(postgres_url: str, tmp_path: Path, caplog) -> None:
+    """A real PostgreSQL server (trust authentication: any password is accepted) reached with a URL that carries a
+    password: create, work (one trial fails with an error that repeats the URL), status, report and ship print it
+    masked, and the storage (trial and study attributes), the files and the logs never hold it."""
+    import importlib.util
+    import logging
+
+    from agents.study import work
+
+    spec = importlib.util.spec_from_file_location("study_worker", WORKER)
+    fake = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("study_worker", fake)  # its dataclass looks its module up
+    spec.loader.exec_module(sys.modules["study_worker"])
+    fake = sys.modules["study_worker"]
+    fake_trainer, fake_evaluate = fake.trainer, fake.evaluate
+
+    url = postgres_url.replace("postgres@", f"postgres:{SECRET}@")
+    name = f"t{uuid.uuid4().hex[:10]}"
+    (tmp_path / "spec.yml").write_text(yaml.safe_dump({**FAKE_SPEC, "seeds": [0]}))
+    marks = tmp_path / "marks"
+    marks.mkdir()
+
+    def failing_trainer(job: Any) -> Any:
+        if job.slot == "beta/s0":
+            raise ConnectionError(f"could not reach {url} (on purpose)")
+        return fake_trainer(job)
+
+    printed = io.StringIO()
+    caplog.set_level(logging.DEBUG)
+    os.environ["STUDY_MARKS"] = str(marks)
+    try:
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+            assert _cli(["create", name, "--spec", "spec.yml", "--storage", url], tmp_path)[0] == 0
+            counts = work(name, url, heartbeat=1, directory=tmp_path / "study", trainer=failing_trainer,
+                          evaluate=fake_evaluate, log=print)  # fmt: skip
+            assert counts["complete"] == 1 and counts["failed"] >= 1
+            for argv in (["status", name], ["report", name, "--out", "report"]):
+                code, err = _cli([*argv, "--storage", url], tmp_path)
+                assert code == 0, err
+                printed.write(err)
+    finally:
+        os.environ.pop("STUDY_MARKS", None)
+    text = printed.getvalue()
+    assert "postgres:***@127.0.0.1" in text and "could not reach postgresql://postgres:***@" in text
+    import sqlalchemy
+
+    engine = open_storage(url).engine  # every row of every table Optuna keeps: studies, trials, their attributes
+    with engine.connect() as connection:
+        tables = sqlalchemy.inspect(connection).get_table_names()
+        stored = "".join(repr(connection.execute(sqlalchemy.text(f'SELECT * FROM "{t}"')).all()) for t in tables)
+    assert "could not reach" in stored
+    files = "".join(p.read_text(errors="replace") for p in tmp_path.rglob("*") if p.is_file())
+    assert "postgres:***@" in files  # the report's command line, masked
+    for where in (text, stored, files, caplog.text):
+        assert SECRET not in where
 
 
 def test_a_trial_that_fails_once_is_retried_and_completes(tmp_path: Path) -> None:
@@ -490,7 +623,7 @@ def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> N
     name = _new_study(url)
     report(name, open_storage(url), tmp_path / "report")
     md = (tmp_path / "report" / "report.md").read_text()
-    assert "Partial: 4 planned trials have not run yet" in md
+    assert "Partial: 4 planned trials have not completed**" in md
 
 
 # --- one real trial -----------------------------------------------------------------------------------------------------
