@@ -34,6 +34,7 @@ gauge noise and A/D quantisation, the encoder, the servo lag, the one-sample del
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -41,7 +42,18 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import matplotlib
+
+try:
+    import matplotlib
+except ModuleNotFoundError as exc:  # run as a script without the [analysis] extra: one line, not a traceback
+    if __name__ != "__main__":
+        raise
+    import sys
+
+    from gc_env.cli import USAGE_ERROR, missing_extra
+
+    print(f"python -m experiments.analysis: error: {missing_extra(exc) or exc}", file=sys.stderr)
+    sys.exit(USAGE_ERROR)
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -714,4 +726,6 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from gc_env.cli import run_cli
+
+    sys.exit(run_cli(main))

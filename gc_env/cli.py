@@ -16,7 +16,8 @@ traceback.  Every entry point runs its ``main`` through :func:`run_cli`::
 
 Usage errors (argparse), ``ValueError`` (bad values, corrupt files: ``json.JSONDecodeError`` is one), ``OSError``
 (missing, unreadable files), ``zipfile.BadZipFile`` and ``EOFError`` (truncated archives) print
-``<prog>: error: <message>`` on one line and exit with :data:`USAGE_ERROR` (2); Ctrl-C exits with 130.  Anything
+``<prog>: error: <message>`` on one line and exit with :data:`USAGE_ERROR` (2), and so does a missing module of an
+optional extra (:data:`EXTRAS`: the line names the extra to install); Ctrl-C exits with 130.  Anything
 else is a bug and keeps its traceback.  Set ``GC_ENV_TRACEBACK=1`` to see the traceback of a handled error too.
 """
 
@@ -33,14 +34,39 @@ from pathlib import Path
 from typing import IO, NoReturn
 
 __all__ = [
-    "HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "invocation", "one_line", "run_cli",
-    "usable_cores",
+    "EXTRAS", "HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "invocation", "missing_extra",
+    "one_line", "run_cli", "usable_cores",
 ]  # fmt: skip
 
 #: exit code of a handled error (argparse's own code for a usage error)
 USAGE_ERROR = 2
 #: exit code after Ctrl-C (128 + SIGINT)
 INTERRUPTED = 130
+
+
+#: the optional extras of pyproject.toml by the top-level modules they bring: a command that needs one of these
+#: and does not find it says which extra to install, in one line
+EXTRAS: dict[str, str] = {
+    **dict.fromkeys(("stable_baselines3", "sb3_contrib", "torch", "tqdm", "rich", "tensorboard", "yaml"), "rl"),
+    **dict.fromkeys(("matplotlib", "control"), "analysis"),
+    **dict.fromkeys(("moviepy", "pygame"), "render"),
+    **dict.fromkeys(("optuna", "sqlalchemy", "psycopg", "psycopg2"), "study"),
+    **dict.fromkeys(("sbx", "jax", "jaxlib", "flax", "optax"), "jax"),
+}
+
+
+def missing_extra(exc: BaseException) -> str | None:
+    """For an ``ImportError`` of a module that an optional extra brings: one line naming the extra to install
+    (None for any other error)."""
+    if not isinstance(exc, ImportError) or not exc.name:
+        return None
+    if "gc-env[" in str(exc):  # the raiser named the extra itself (matplotlib is in [analysis] and in [render])
+        return one_line(exc)
+    extra = EXTRAS.get(exc.name.split(".")[0])
+    if extra is None:
+        return None
+    return (f"{exc.name} is not installed; it comes with the [{extra}] extra: pip install 'gc-env[{extra}]' "
+            f"(from a checkout: pip install -e '.[{extra}]')")  # fmt: skip
 
 
 class UsageError(Exception):
@@ -121,9 +147,12 @@ def run_cli(
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=err)
         return INTERRUPTED
-    except HANDLED_ERRORS as exc:
+    except (*HANDLED_ERRORS, ImportError) as exc:
         if os.environ.get("GC_ENV_TRACEBACK", "0") not in ("", "0"):
             raise
-        print(f"{name}: error: {one_line(exc)}", file=err)
+        extra = missing_extra(exc)
+        if isinstance(exc, ImportError) and extra is None:
+            raise  # not an extra's module: a bug, with its traceback
+        print(f"{name}: error: {extra or one_line(exc)}", file=err)
         return USAGE_ERROR
     return 0 if code is None else int(code)

@@ -46,7 +46,7 @@ class Renderer:
                 matplotlib.use("Agg", force=False)
             import matplotlib.pyplot as plt
         except ImportError as exc:  # pragma: no cover
-            raise ImportError("rendering needs matplotlib: pip install 'gc-env[render]'") from exc
+            raise ImportError("rendering needs matplotlib: pip install 'gc-env[render]'", name=exc.name) from exc
         self._plt = plt
         mode = self.mode
         self.fig = plt.figure(figsize=(8, 4.5), dpi=80)
