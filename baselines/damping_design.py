@@ -44,7 +44,7 @@ from scipy import signal
 
 from gc_env import PlantParams
 
-from .design import PIGains, _butterworth, _pad, default_gains, plant_models, stroke_positions
+from .design import PIGains, _butterworth, _pad, default_gains, first_unstable_gain, plant_models, stroke_positions
 
 __all__ = [
     "DampingDesign",
@@ -152,27 +152,14 @@ def critical_damping_gain(
     positions: tuple[float, ...] | None = None,
     k_max: float = MAX_DAMPING_GAIN,
 ) -> float:
-    """Smallest ``kd`` at which the locus leaves the unit circle at any of ``positions`` (log scan, then bisection
-    to a relative 1e-4); ``k_max`` if it never does below it, 0 if the loop is unstable already without damping."""
+    """Smallest ``kd`` at which the locus leaves the unit circle at any of ``positions`` (the search of
+    ``baselines.design.first_unstable_gain``); ``k_max`` if it never does below it, 0 if the loop is unstable
+    already without damping."""
     positions = stroke_positions(p) if positions is None else positions
     shape = DampingGains(0.0, lead_zero, lead_pole)
     if any(_spectral_radius(p, pi, shape, z) >= 1.0 for z in positions):
         return 0.0
-    best = k_max
-    for z in positions:
-        grid = np.geomspace(1e-7, best, 60)
-        first = next((i for i, k in enumerate(grid) if _spectral_radius(p, pi, shape.with_gain(k), z) >= 1.0), None)
-        if first is None:
-            continue
-        hi, lo = grid[first], (grid[first - 1] if first else 0.0)
-        while lo == 0.0 or hi / lo > 1.0001:
-            mid = np.sqrt(lo * hi) if lo else hi / 2.0
-            if _spectral_radius(p, pi, shape.with_gain(mid), z) >= 1.0:
-                hi = mid
-            else:
-                lo = mid
-        best = min(best, lo)
-    return float(best)
+    return first_unstable_gain(lambda k, z: _spectral_radius(p, pi, shape.with_gain(k), z), positions, 1e-7, k_max)
 
 
 def damped_step_error(p: PlantParams, pi: PIGains, d: DampingGains, z: float = 0.0, duration: float = 1.0) -> np.ndarray:

@@ -29,6 +29,7 @@ and ``a`` is the grid point with the smallest figure of merit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -46,6 +47,7 @@ __all__ = [
     "default_gains",
     "design_pi",
     "disturbance_step_error",
+    "first_unstable_gain",
     "gain_sweep",
     "open_loop",
     "plant_models",
@@ -170,28 +172,37 @@ def _spectral_radius(p: PlantParams, k2: float, a: float, z: float, filtered: bo
     return float(np.max(np.abs(np.roots(den + k2 * num))))
 
 
-def critical_gain(
-    p: PlantParams, a: float, positions: tuple[float, ...] | None = None, filtered: bool = True, k_max: float = 10.0
+def first_unstable_gain(
+    radius: Callable[[float, float], float], positions: tuple[float, ...], k_low: float, k_max: float
 ) -> float:
-    """Smallest ``K2`` (N m/N) at which the locus of zero ``a`` leaves the unit circle at any of ``positions``:
-    a log-spaced scan for the first unstable gain, then bisection (relative accuracy 1e-4)."""
-    positions = stroke_positions(p) if positions is None else positions
+    """Smallest gain ``k`` at which ``radius(k, z)`` (the closed loop's spectral radius at height ``z``) reaches 1 at
+    any of ``positions``: per position a log-spaced scan from ``k_low`` for the first unstable gain, then bisection
+    to a relative 1e-4; ``k_max`` if none is unstable below it.  The one search of :func:`critical_gain` and
+    ``baselines.damping_design.critical_damping_gain``."""
     best = k_max
     for z in positions:
-        grid = np.geomspace(1e-6, best, 60)
-        first = next((i for i, k in enumerate(grid) if _spectral_radius(p, k, a, z, filtered) >= 1.0), None)
+        grid = np.geomspace(k_low, best, 60)
+        first = next((i for i, k in enumerate(grid) if radius(k, z) >= 1.0), None)
         if first is None:
             continue
-        hi = grid[first]
-        lo = grid[max(first - 1, 0)]
-        while hi / lo > 1.0001:
-            mid = np.sqrt(lo * hi)
-            if _spectral_radius(p, mid, a, z, filtered) >= 1.0:
+        hi, lo = grid[first], (grid[first - 1] if first else 0.0)
+        while lo == 0.0 or hi / lo > 1.0001:
+            mid = np.sqrt(lo * hi) if lo else hi / 2.0
+            if radius(mid, z) >= 1.0:
                 hi = mid
             else:
                 lo = mid
         best = min(best, lo)
     return float(best)
+
+
+def critical_gain(
+    p: PlantParams, a: float, positions: tuple[float, ...] | None = None, filtered: bool = True, k_max: float = 10.0
+) -> float:
+    """Smallest ``K2`` (N m/N) at which the locus of zero ``a`` leaves the unit circle at any of ``positions``
+    (:func:`first_unstable_gain`)."""
+    positions = stroke_positions(p) if positions is None else positions
+    return first_unstable_gain(lambda k, z: _spectral_radius(p, k, a, z, filtered), positions, 1e-6, k_max)
 
 
 def disturbance_step_error(

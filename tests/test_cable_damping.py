@@ -192,3 +192,15 @@ def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.Capt
     with pytest.raises(SystemExit) as exc:
         damping.main(["--suite", "quick", "--agents", "no_such_agent"])
     assert exc.value.code == 2 and "no shipped agent ['no_such_agent']" in capsys.readouterr().err
+
+
+def test_both_critical_gains_are_one_search() -> None:
+    """``critical_damping_gain`` and ``design.critical_gain`` share ``first_unstable_gain`` (they were twins): on a
+    radius known in closed form, r = k / (1 + z), it finds the smallest threshold over the positions, 1 + min z,
+    to its relative 1e-4, and returns k_max when nothing is unstable below it."""
+    from baselines import damping_design, design
+
+    found = design.first_unstable_gain(lambda k, z: k / (1.0 + z), (0.5, 0.2, 0.9), 1e-6, 10.0)
+    assert found == pytest.approx(1.2, rel=1e-4) and found <= 1.2
+    assert design.first_unstable_gain(lambda k, z: 0.5, (0.0,), 1e-6, 10.0) == 10.0
+    assert damping_design.first_unstable_gain is design.first_unstable_gain
