@@ -62,7 +62,8 @@ KICK = "PI + fuzzy + breakaway kick"
 #: learning curves are the study's (one reward, seeds as bands), not the shipped agents' mixed rewards
 STUDY_CURVES = (
     "Learning curves, one reward and five seeds per algorithm as bands, against env steps and wall time: the agent "
-    "study's report (`python -m agents.study report algorithms`; shipped in docs/studies/algorithms/)."
+    "study's report (`python -m agents.study report algorithms`): learning_curves.png in the folder "
+    "docs/studies/algorithms/ of gc-env's source repository (a checkout, not the installed package)."
 )
 #: the paper's controller with the cable damping from the sensors (baselines.cable_damping): its closing suggestion
 DAMPED = "PI + fuzzy + cable damping"
