@@ -272,22 +272,31 @@ def _figures(scores: dict[str, EntryScores], paper: dict[str, np.ndarray], suite
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
+    fig = learning_curve_figure(scores, colors)
+    paths.append(out / "learning_curves.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def learning_curve_figure(scores: dict[str, EntryScores], colors: dict[str, Any]) -> Any:
+    """The entries' evaluation returns against env steps and wall time, mean over seeds with a 95% band."""
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, axis, xlabel in zip(axes, ("timesteps", "wall_time_s"), ("env steps", "wall time of training (s)"), strict=True):
-        for n in names:
+        for n in scores:
             grid, mean, lo, hi = _band(scores[n].curves, axis)
             if grid.size:
                 ax.plot(grid, mean, color=colors[n], label=_label(scores[n]))
                 ax.fill_between(grid, lo, hi, color=colors[n], alpha=0.2)
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("evaluation return (mean over seeds, 95% interval)")
+    # two lines: on one, the label is longer than the axes are tall and the figure cuts it off
+    axes[0].set_ylabel("evaluation return\n(mean over seeds, 95% interval)")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    paths.append(out / "learning_curves.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
-    return paths
+    return fig
 
 
 def _aggregate_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray]) -> list[str]:

@@ -717,3 +717,26 @@ def test_the_group_table_splits_the_cases_by_group_and_shows_random_motion_as_er
     assert lines[2] == "| paper's controller | 1 (deterministic) | 70.0% | 0.500 | 80.0% | 120 | 75 | |"
     expected = "| x | 2/2 | 80.0% [80.0, 80.0] | 0.400 [0.400, 0.400] | 90.0% [90.0, 90.0] | 200 (100-300) | 60 (50-70) | 1 |"
     assert lines[3] == expected
+
+
+def test_the_learning_curve_figure_shows_its_whole_y_label() -> None:
+    """The y-axis label of learning_curves.png lies inside the figure (it was cut off at the top)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.study_report import EntryScores, learning_curve_figure
+
+    curve = {"timesteps": [7000, 14000, 21000, 28000], "mean_reward": [-350.0, -340.0, -330.0, -320.0],
+             "wall_time_s": [25.0, 50.0, 75.0, 100.0]}  # fmt: skip
+    scores = {"sac": EntryScores("sac", "sac", ["sac/s0", "sac/s1"], 2, curves=[curve, curve])}
+    fig = learning_curve_figure(scores, {"sac": "C0"})
+    fig.set_dpi(120)  # as the report saves it
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    ax = fig.axes[0]
+    box = ax.yaxis.label.get_window_extent(renderer)
+    assert fig.bbox.y0 <= box.y0 and box.y1 <= fig.bbox.y1 and fig.bbox.x0 <= box.x0
+    assert box.height <= ax.get_window_extent(renderer).height  # no taller than its axes: nothing reaches the edge
+    plt.close(fig)
