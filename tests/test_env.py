@@ -400,3 +400,38 @@ def test_an_env_pickles_mid_episode_in_every_named_scenario(name: str) -> None:
         np.testing.assert_array_equal(a[0], b[0])
         if a[2]:
             break
+
+
+def test_a_recording_can_be_slowed_down_to_watch(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """docs/environment.md's advice: RecordVideo's own ``fps`` plays the one-frame-per-step video slower than the
+    control rate (the env's ``render_fps``) it defaults to.  (Without the [render] extra, stand-ins for the moviepy
+    modules RecordVideo checks for at construction: no frame is written here.)"""
+    import importlib.util
+    import sys
+    import types
+
+    from gymnasium.wrappers import RecordVideo
+
+    if importlib.util.find_spec("moviepy") is None:
+        for name in ("moviepy", "moviepy.video", "moviepy.video.io", "moviepy.video.io.ImageSequenceClip"):
+            module = types.ModuleType(name)
+            module.__path__ = []  # a package, so its submodules import
+            module.ImageSequenceClip = object
+            monkeypatch.setitem(sys.modules, name, module)
+    env = gym.make(ENV_ID, render_mode="rgb_array", scenario="rest")
+    assert RecordVideo(env, str(tmp_path / "real"), disable_logger=True).frames_per_sec == 230.0
+    slow = RecordVideo(env, str(tmp_path / "slow"), fps=30, disable_logger=True)
+    assert slow.frames_per_sec == 30 and 200 / slow.frames_per_sec == pytest.approx(6.67, abs=0.01)
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "environment.md").read_text()
+    assert 'RecordVideo(env, "videos", fps=30)' in doc
+
+
+def test_the_render_extra_does_not_downgrade_pillow() -> None:
+    """moviepy 2.x pins pillow<12 (pip then replaces matplotlib's pillow 13 with 11): [render] asks for moviepy 1."""
+    tomllib = pytest.importorskip("tomllib")
+    from packaging.requirements import Requirement
+
+    root = Path(__file__).resolve().parent.parent
+    render = tomllib.loads((root / "pyproject.toml").read_text())["project"]["optional-dependencies"]["render"]
+    (moviepy,) = [Requirement(r) for r in render if r.startswith("moviepy")]
+    assert "1.0.3" in moviepy.specifier and "2.2.1" not in moviepy.specifier and "2.0.0" not in moviepy.specifier
