@@ -181,7 +181,8 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
 
     One frame per control step (matplotlib: the rig and the error traces); ``metadata["render_fps"]`` is the
     control rate, ``params.sample_rate``, so a ``gymnasium.wrappers.RecordVideo`` plays in real time (200 steps:
-    0.87 s).  ``RecordVideo(env, folder, fps=30)`` plays the same frames 7.7 times slower (docs/environment.md).
+    200/230 of a second).  ``RecordVideo(env, folder, fps=30)`` plays the same frames 230/30 times slower
+    (docs/environment.md).
 
     ## Arguments
 

@@ -9,8 +9,9 @@ gc_env/ResidualGravityCompensation-v0:
   # near-zero policy (also during warm-up) instead of uniform random torques, which ring the cable and fill the
   # buffer with useless chatter.
   # The budget is a number of env steps, not a wall time (issue 28): the same seed gives the same agent on a fast
-  # machine and a slow one.  28 000 steps take about 110 s of CPU on one of our 2 cores, the whole process included
-  # (docs/training.md: the measurement and its command); a wall-time cap is opt-in (agents.train --time-limit).
+  # machine and a slow one.  28 000 steps fit in the 120 s the issue allows on our 2 cores, the whole process
+  # included (docs/training.md: the seeds' measured times and the command that wrote them); a wall-time cap is
+  # opt-in (agents.train --time-limit).
   n_timesteps: 28000
   n_envs: 4
   terminal_penalty_cap: 50
