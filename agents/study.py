@@ -127,6 +127,8 @@ class TrainedAgent:
     wall_time_s: float | None = None
     learning_curve: dict[str, list[float]] | None = None
     run_dir: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    """how the run ended, when worth saying (``agents.train.stop_notes``: an evaluation made only at its end)"""
 
 
 Trainer = Callable[[TrialJob], TrainedAgent]
@@ -146,7 +148,7 @@ def train_job(job: TrialJob) -> TrainedAgent:
     """Train with ``agents.train.train``, save the agent in the shipped format in ``<study dir>/agents/`` and load it
     back as the agent to evaluate (so the evaluation sees exactly the shipped files)."""
     from agents.pretrained import load_pretrained, save_pretrained
-    from agents.train import Args, train
+    from agents.train import Args, stop_notes, train
 
     available = {f.name for f in fields(Args)}
     defaults = Args()
@@ -188,7 +190,8 @@ def train_job(job: TrialJob) -> TrainedAgent:
         model = _model_class(kwargs["algo"]).load(run_dir / "model.zip", device="cpu")
         save_pretrained(model, job.agent_name, meta, agents_dir)
     agent = load_pretrained(job.agent_name, agents_dir)
-    return TrainedAgent(agent, job.agent_name, agents_dir, meta.get("wall_time_s"), meta.get("learning_curve"), run_dir)
+    curve = meta.get("learning_curve")
+    return TrainedAgent(agent, job.agent_name, agents_dir, meta.get("wall_time_s"), curve, run_dir, stop_notes(meta))
 
 
 @dataclass
@@ -258,6 +261,8 @@ def _record(trial: Any, job: TrialJob, trained: TrainedAgent, evaluation: Evalua
     trial.set_user_attr("run_dir", str(trained.run_dir) if trained.run_dir else None)
     trial.set_user_attr("hyperparams", job.hyperparams)
     trial.set_user_attr("learning_curve", trained.learning_curve)
+    if trained.notes:
+        trial.set_user_attr("notes", trained.notes)
     trial.set_user_attr("train_wall_time_s", trained.wall_time_s if trained.wall_time_s is not None else round(train_s, 2))
     trial.set_user_attr("eval_wall_time_s", round(eval_s, 2))
 
@@ -371,6 +376,8 @@ def work(
         try:
             trained = trainer(job)
             t1 = time.perf_counter()
+            for note in trained.notes:
+                log(f"trial {trial.number} {slot}: note: {note}")
             evaluation = evaluate(trained.agent, spec.suite)
             if PRIMARY not in evaluation.metrics:
                 raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(evaluation.metrics)})")

@@ -526,6 +526,9 @@ def test_no_message_file_or_attribute_holds_the_storage_password(postgres_url: s
                 printed.write(err)
     finally:
         os.environ.pop("STUDY_MARKS", None)
+    code, err = _cli(["status", "nosuchstudy", "--storage", url], tmp_path)  # the missing-study message
+    assert code == 2 and "no study 'nosuchstudy' in postgresql" in err and "postgres:***@127.0.0.1" in err, err
+    printed.write(err)
     text = printed.getvalue()
     assert "postgres:***@127.0.0.1" in text and "could not reach postgresql://postgres:***@" in text
     import sqlalchemy
@@ -626,7 +629,39 @@ def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> N
     assert "Partial: 4 planned trials have not completed**" in md
 
 
+def test_study_and_report_do_not_import_each_other() -> None:
+    """agents.study imports agents.study_report; the report and the storage module never import agents.study (the
+    one import circle the project had): what both need lives in agents.study_storage and agents.study_spec."""
+    import ast
+
+    for name in ("study_report", "study_storage", "study_spec"):
+        tree = ast.parse((ROOT / "agents" / f"{name}.py").read_text())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert "agents.study" not in imported, name
+
+
 # --- one real trial -----------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_a_study_shorter_than_one_evaluation_period_runs_to_a_report(tmp_path: Path) -> None:
+    """The issue's spec: 1500 env steps (below the default evaluation period), the quick suite and an entry with
+    only a name (the recommended configuration, which keeps its best-acc evaluation): the trial evaluates its final
+    model at the end, says so, completes, and the study reports."""
+    spec = {"timesteps": 1500, "seeds": [0], "suite": "quick", "entries": [{"name": "recommended"}]}
+    (tmp_path / "spec.yml").write_text(yaml.safe_dump(spec))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        for argv in (["create", "short", "--spec", "spec.yml"], ["work", "short", "--heartbeat", "5"],
+                     ["status", "short"], ["report", "short", "--out", "report"]):  # fmt: skip
+            code, err = _cli(argv, tmp_path)
+            assert code == 0, err
+    text = out.getvalue()
+    assert "note: no evaluation ran within the 1500 env steps" in text and "1 complete" in text
+    (trial,) = _trials("short", f"sqlite:///{tmp_path / 'runs' / 'studies.db'}")
+    assert trial.state.name == "COMPLETE" and trial.user_attrs["learning_curve"]["timesteps"] == [1500]
+    assert (tmp_path / "report" / "report.md").is_file()
 
 
 @pytest.mark.slow
