@@ -331,6 +331,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     ``callbacks``: more SB3 callbacks (``experiments.train_bench`` times the run with one)."""
     import gymnasium as gym
     import torch
+    import yaml  # [rl]: imported where used, so a missing extra is one line, not a failed import
     from stable_baselines3.common.callbacks import (
         CallbackList,
         CheckpointCallback,
@@ -364,8 +365,6 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
     with _removed_on_failure(run_dir):  # a run that fails leaves nothing behind
         model.tensorboard_log = str(run_dir / "tb")  # read by learn()
         config = {"args": asdict(args), "hyperparams": hyper, "timesteps": timesteps, "n_envs": n_envs}
-        import yaml  # [rl]: imported where used, so a missing extra is one line, not a failed import
-
         (run_dir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
         callbacks = list(callbacks or [])
         eval_env = eval_callback = None
