@@ -9,9 +9,10 @@
 # The env: agents.train's recommended one (agents.config.DEFAULT_ENV_KWARGS: a 0.03 N m residual through a 5 ms
 # low-pass on the paper's controller with the cable damping and the breakaway kick, acceleration-scaled reward,
 # ramp-rich random motion on randomised plants).  The budget: 40 000 env steps (agents.train's default when the
-# study ran; 28 000 since issue 28), from four rigs on the native vector env, and the recommended model selection (the best-acc evaluation of agents.train) for every
-# entry.  The hyperparameters are agents/hyperparams/<algo>.yml's with the recommended data flow (four rigs, one
-# gradient step per vector step, a terminated step's reward capped during training), which sac.yml has already.
+# study ran; 28 000 since issue 28), from four rigs on the native vector env, and the recommended model selection
+# (the best-acc evaluation of agents.train) for every entry.  The hyperparameters are
+# agents/hyperparams/<algo>.yml's with the recommended data flow (four rigs, one gradient step per vector step, a
+# terminated step's reward capped during training), which sac.yml has already.
 timesteps: 40000
 seeds: [0, 1, 2, 3, 4]
 suite: validation      # every choice (which seed of each algorithm is shipped) is made on it

@@ -1,6 +1,7 @@
 # Closing the gap to the damped oracle (issue 18): candidates for the residual agent, each with agents.train's
 # recommended choices (SB3 SAC of agents/hyperparams/sac.yml, the best-acc checkpoint, 40 000 env steps: the
-# default budget when the study ran) and the same five seeds; only the env differs.  Chosen on the validation suite, reported on the test suite.
+# default budget when the study ran) and the same five seeds; only the env differs.  Chosen on the validation
+# suite, reported on the test suite.
 #
 #   python -m agents.study create gap --spec agents/studies/gap.yml
 #   python -m agents.study work gap                 # one per core
