@@ -775,3 +775,42 @@ def test_the_learning_curve_figure_shows_its_whole_y_label() -> None:
     assert fig.bbox.y0 <= box.y0 and box.y1 <= fig.bbox.y1 and fig.bbox.x0 <= box.x0
     assert box.height <= ax.get_window_extent(renderer).height  # no taller than its axes: nothing reaches the edge
     plt.close(fig)
+
+
+@pytest.mark.parametrize(
+    ("url", "shown"),
+    [
+        ("postgresql://alice:S3CRETpw@host:5432/db", "postgresql://alice:***@host:5432/db"),
+        ("alice:S3CRETpw@host", "alice:***@host"),  # no scheme: not parsable, masked all the same
+        ("postgresql://alice:S3CRETpw@host:notaport/db", "postgresql://alice:***@host:notaport/db"),
+        ("postgresql://alice:S3C@RET:pw@host/db", "postgresql://alice:***@host/db"),  # an @ and a : in the password
+        ("postgresql://alice@host/db", "postgresql://alice@host/db"),  # no password: nothing to mask
+        ("sqlite:///runs/studies.db", "sqlite:///runs/studies.db"),
+    ],
+)
+def test_display_url_masks_the_password_parsable_or_not(url: str, shown: str) -> None:
+    from agents.study_storage import display_url, scrub
+
+    assert display_url(url) == shown
+    for secret in ("S3CRETpw", "S3C@RET:pw"):
+        if secret in url:  # a database error that repeats the URL, or the password alone
+            assert secret not in scrub(f"error at {url}: password {secret!r} refused", url)
+
+
+@pytest.mark.parametrize(
+    ("url", "said"),
+    [
+        ("alice:S3CRETpw@host", "has no scheme"),
+        ("postgresql://alice:S3CRETpw@host:notaport/db", "the port 'notaport' after the host is not a number"),
+        ("postgresql://alice:S3CRETpw@host", "names no database"),
+        ("://alice:S3CRETpw@host/db", "is not a scheme"),
+    ],
+)
+def test_a_url_that_is_not_one_says_what_is_wrong(url: str, said: str) -> None:
+    from agents.study_storage import check_url
+
+    with pytest.raises(ValueError, match=said) as err:
+        check_url(url)
+    assert "S3CRET" not in str(err.value)
+    for fine in ("sqlite:///x.db", "postgresql://u:p@[::1]:5432/db", "postgresql:///db", "mysql+pymysql://u:p@h/db"):
+        check_url(fine)
