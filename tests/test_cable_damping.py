@@ -213,3 +213,15 @@ def test_the_rest_gate_gives_a_resting_unforced_payload_the_papers_command() -> 
     assert np.array_equal(gated[:20], paper[:20]) and np.abs(gated[40:] - paper[40:]).max() > 1e-3  # damps once moving
     with pytest.raises(ValueError, match="rest_gate"):
         CableDampingController(_env(), rest_gate=1)  # type: ignore[arg-type]
+
+
+def test_both_critical_gains_are_one_search() -> None:
+    """``critical_damping_gain`` and ``design.critical_gain`` share ``first_unstable_gain`` (they were twins): on a
+    radius known in closed form, r = k / (1 + z), it finds the smallest threshold over the positions, 1 + min z,
+    to its relative 1e-4, and returns k_max when nothing is unstable below it."""
+    from baselines import damping_design, design
+
+    found = design.first_unstable_gain(lambda k, z: k / (1.0 + z), (0.5, 0.2, 0.9), 1e-6, 10.0)
+    assert found == pytest.approx(1.2, rel=1e-4) and found <= 1.2
+    assert design.first_unstable_gain(lambda k, z: 0.5, (0.0,), 1e-6, 10.0) == 10.0
+    assert damping_design.first_unstable_gain is design.first_unstable_gain
