@@ -1,5 +1,5 @@
 # Agents a rig owner can trust (issue 27): still at rest, the whole state deviation, seeds that generalise.  SAC, the
-# recommended algorithm, as a residual on two bases with the rest gate (gc_env.residual: the residual cannot act on
+# recommended algorithm, as a residual on three bases with the rest gate (gc_env.residual: the residual cannot act on
 # a payload the sensors say is resting and unforced), five seeds each, at agents.train's default budget and model
 # selection.  Select on the validation suite (its 40 held-out rigs); report on test.
 #
@@ -10,7 +10,9 @@
 # state: the paper's controller with the cable damping and the feedback of the estimated velocity and position
 #   deviation (baselines.StateFeedbackController), the estimator's outputs in the observation;
 # damped: the paper's controller with the cable damping (the former recommended base without the breakaway kick,
-#   whose kick moves resting payloads on low-friction rigs).
+#   whose kick moves resting payloads on low-friction rigs);
+# paper: the paper's controller itself, so that with the gate the agent holds still wherever the paper's does, by
+#   construction (the other bases hold still where the paper's does by their own rest gates).
 # Both keep the recommended residual (0.03 N m through a 5 ms low-pass), reward and training motion.
 timesteps: 28000       # agents.train's default budget (sac.yml), evaluations every 7000 steps
 eval_freq: 7000
@@ -38,6 +40,18 @@ entries:
       randomize: true
       base: pi_fuzzy_damped
       rest_gate: true
+      smoothness: 0.1
+      residual_torque: 0.03
+      residual_time_constant: 0.005
+      reward_weights: {velocity: 0.1, position: 0.02, acceleration_scale: 0.25}
+      scenario: {random: {weights: [0.3, 0.2, 0.5], ramp_period: [0.4, 4.0]}}
+  - name: paper
+    algo: sac
+    env_kwargs:
+      randomize: true
+      base: pi_fuzzy
+      rest_gate: true
+      estimator_obs: true
       smoothness: 0.1
       residual_torque: 0.03
       residual_time_constant: 0.005
