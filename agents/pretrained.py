@@ -113,6 +113,9 @@ def batch_invariant_predict(
     apart alone and in a batch of cases.  Every batch is padded to a multiple of :data:`BATCH_MULTIPLE` rows by
     repeating its last row, so every row goes through the same kernel (measured with MKL on this project's
     machines: rows agree bit for bit in batches of 1 to 3000; tests/test_batched.py checks it on a suite's cases)."""
+    torch_policy = _torch_policy(policy)
+    if torch_policy is None:  # another kind of policy (SBX's, a classical controller): its own predict as it is
+        return policy.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
     obs = np.asarray(observation)
     single = obs.ndim == 1
     rows = obs.reshape(1, -1) if single else obs
@@ -120,12 +123,7 @@ def batch_invariant_predict(
     padded = -(-n // BATCH_MULTIPLE) * BATCH_MULTIPLE
     if n and padded > n:
         rows = np.concatenate([rows, np.repeat(rows[-1:], padded - n, axis=0)])
-    torch_policy = _torch_policy(policy)
-    if torch_policy is not None:
-        action = _predict_torch(torch_policy, rows, deterministic)
-    else:
-        action, state = policy.predict(rows, state=state, episode_start=episode_start, deterministic=deterministic)
-    action = np.asarray(action)[:n]
+    action = _predict_torch(torch_policy, rows, deterministic)[:n]
     return (action[0] if single else action), state
 
 

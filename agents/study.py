@@ -382,6 +382,7 @@ def work(
             if PRIMARY not in evaluation.metrics:
                 raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(evaluation.metrics)})")
             reported = evaluate(trained.agent, spec.report_suite) if spec.report_suite else None
+            swept = sweep_scores(trained.agent) if spec.robustness else None
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
             _requeue(study, trial, slot, entry.name, seed)
             raise
@@ -401,6 +402,9 @@ def work(
             trial.set_user_attr(prefix + "metrics", {k: float(v) for k, v in reported.metrics.items()})
             trial.set_user_attr(prefix + "cases", reported.cases)
             trial.set_user_attr(prefix + "paper_cases", reported.paper_cases)
+        if swept is not None:  # the robustness score of every axis (agents.robustness), nothing chooses on it
+            trial.set_user_attr("robustness", swept)
+            trial.set_user_attr("robustness_mean", sum(swept.values()) / len(swept))
         value = float(evaluation.metrics[PRIMARY])
         log(f"trial {trial.number} {slot}: {PRIMARY} {value:.4f} (train {t1 - t0:.0f} s, evaluate {t2 - t1:.0f} s)")
         return value
@@ -574,6 +578,13 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
 
 #: the choosing suite's scores a shipped agent's metadata records
 PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", "beats_paper")
+
+
+def sweep_scores(agent: Any) -> dict[str, float]:
+    """A trial's agent swept over every robustness axis (``agents.robustness.agent_scores``): axis -> score."""
+    from agents.robustness import agent_scores
+
+    return {s["axis"]: float(s["score"]) for s in agent_scores(agent)}
 
 
 def pick(trials: list[Any], entry: str) -> Any | None:

@@ -389,6 +389,36 @@ def _on_suite(trials: list[Any], suite: str) -> list[Any]:
     return out
 
 
+def robustness_lines(final: dict[str, Any]) -> list[str]:
+    """The robustness section of a study whose spec asks for it (``robustness: true``): per entry and axis, the mean
+    score over its complete runs with the lowest and highest run's (each run's score: ``agents.robustness``)."""
+    runs: dict[str, list[dict[str, float]]] = {}
+    for t in final.values():
+        if _complete(t) and t.user_attrs.get("robustness"):
+            runs.setdefault(t.user_attrs["entry"], []).append(t.user_attrs["robustness"])
+    if not runs:
+        return []
+    axes = list(dict.fromkeys(a for rs in runs.values() for r in rs for a in r))
+    lines = [
+        "## Robustness over seeds",
+        "",
+        "Each run's agent swept over the robustness axes (`agents.robustness`: the share of an axis's values with no "
+        "failure, jolt or rest motion and at least half the nominal acceleration error reduction); per entry, the mean "
+        "score over its runs [lowest run, highest run].",
+        "",
+        "| entry | runs | " + " | ".join(axes) + " | mean |",
+        "|---|---|" + "---|" * (len(axes) + 1),
+    ]
+    for entry, rs in runs.items():
+        cells = []
+        for a in axes:
+            v = [r[a] for r in rs if a in r]
+            cells.append(f"{np.mean(v):.2f} [{min(v):.2f}, {max(v):.2f}]" if v else "n/a")
+        mean = np.mean([np.mean(list(r.values())) for r in rs])
+        lines.append(f"| {entry} | {len(rs)} | " + " | ".join(cells) + f" | {mean:.2f} |")
+    return [*lines, ""]
+
+
 def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list[Path]:
     """Write ``results.csv``, ``report.md`` and the figures into ``out``; returns their paths.  ``suite``: the
     spec's own suite (default; where choices are made) or its ``report_suite`` (e.g. ``"test"``: where results are
@@ -460,6 +490,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
         lines += [f"![{p.stem}]({p.name})" for p in figures] + [""]
     else:
         lines += ["No (entry, seed) with per-case scores has completed yet.", ""]
+    lines += robustness_lines(final)
     for e in spec.entries:
         if e.search is None:
             continue

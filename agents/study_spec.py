@@ -75,6 +75,9 @@ class StudySpec:
     """which model of each trial is its agent, for every entry alike (``agents.train --keep``: ``best-acc``,
     ``best`` or ``final``); None: the final model for an entry that names its ``algo``, the recommended
     configuration's own choice (``best-acc``) for an entry with only a name"""
+    robustness: bool = False
+    """also sweep every trial's agent over the robustness axes (``agents.robustness.agent_scores``, run by the
+    workers like the training); ``report`` then gives each entry's scores over its seeds"""
 
     def slots(self) -> list[tuple[str, str, int]]:
         """``(slot, entry, seed)`` of every planned trial, seed-major (early results cover every entry)."""
@@ -106,11 +109,12 @@ class StudySpec:
             "eval_episodes": self.eval_episodes,
             "report_suite": self.report_suite,
             "keep": self.keep,
+            "robustness": self.robustness,
             "entries": entries,
         }
 
 
-_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite", "keep"}
+_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite", "keep", "robustness"}
 _ENTRY_KEYS = {"name", "algo", "lib", "env", "env_kwargs", "hyperparams", "search"}
 
 
@@ -209,6 +213,9 @@ def parse_spec(data: Any) -> StudySpec:
     keep = data.get("keep")
     if keep is not None and keep not in KEEP:
         raise ValueError(f"keep {keep!r} is not one of {list(KEEP)}")
+    robustness = data.get("robustness", False)
+    if not isinstance(robustness, bool):
+        raise ValueError(f"robustness {robustness!r} must be true or false")
     timesteps = data.get("timesteps")
     if timesteps is not None:
         if isinstance(timesteps, float) and timesteps.is_integer():  # YAML's 3e4 is a float
@@ -223,6 +230,7 @@ def parse_spec(data: Any) -> StudySpec:
         eval_episodes=_int(data.get("eval_episodes", 5), "eval_episodes", 1),
         report_suite=report_suite,
         keep=keep,
+        robustness=robustness,
     )
 
 

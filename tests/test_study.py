@@ -814,3 +814,41 @@ def test_a_url_that_is_not_one_says_what_is_wrong(url: str, said: str) -> None:
     assert "S3CRET" not in str(err.value)
     for fine in ("sqlite:///x.db", "postgresql://u:p@[::1]:5432/db", "postgresql:///db", "mysql+pymysql://u:p@h/db"):
         check_url(fine)
+
+
+def test_a_spec_may_ask_for_the_robustness_sweep_of_every_trial() -> None:
+    from agents.study_spec import parse_spec
+
+    base = {"seeds": [0], "entries": [{"name": "a", "algo": "sac"}]}
+    assert parse_spec(base).robustness is False
+    spec = parse_spec({**base, "robustness": True})
+    assert spec.robustness and parse_spec(spec.to_dict()) == spec
+    with pytest.raises(ValueError, match="robustness"):
+        parse_spec({**base, "robustness": "yes"})
+
+
+def test_the_report_gives_each_entrys_robustness_over_its_seeds() -> None:
+    from types import SimpleNamespace
+
+    from agents.study_report import robustness_lines
+
+    def trial(entry: str, seed: int, scores: dict[str, float]) -> SimpleNamespace:
+        return SimpleNamespace(user_attrs={"entry": entry, "seed": seed, "robustness": scores},
+                               state=SimpleNamespace(name="COMPLETE"), value=0.5)  # fmt: skip
+
+    final = {"a/s0": trial("a", 0, {"x": 0.5, "y": 1.0}), "a/s1": trial("a", 1, {"x": 1.0, "y": 1.0})}
+    text = "\n".join(robustness_lines(final))
+    assert "| a | 2 | 0.75 [0.50, 1.00] | 1.00 [1.00, 1.00] | 0.88 |" in text
+    assert robustness_lines({}) == []
+
+
+def test_a_trials_agent_is_swept_by_the_workers_function() -> None:
+    """agents.robustness.agent_scores on an agent in the study's form (make_env and predict): one score an axis."""
+    import baselines
+    from agents import robustness
+    from agents.scoring import LiveAgent
+    from gc_env import PlantParams
+
+    agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
+    scores = robustness.agent_scores(agent, axes=robustness.parse_axes(["sensing_delay=0,3"]), rigs=1)
+    assert [s["axis"] for s in scores] == ["sensing_delay"] and 0.0 <= scores[0]["score"] <= 1.0
