@@ -37,12 +37,15 @@ BASE_ENV_ID = "gc_env/GravityCompensation-v0"
 TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
 
 #: the recommended residual env (``python -m agents.train`` with no ``--env-kwargs``): the paper's controller with
-#: the cable damping and the breakaway kick (``baselines.CableDampingKickController``) as the base, a 0.03 N m
-#: residual through a 5 ms low-pass, the reward's acceleration scale at 0.25 m/s^2 and training motion rich in slow
-#: ramps (docs/training.md says what each part bought on the validation suite)
+#: the cable damping (``baselines.CableDampingController``, whose damping rests at rest) as the base, the rest gate
+#: (the residual cannot act on a payload the sensors say is resting and unforced), a 0.03 N m residual through a
+#: 5 ms low-pass, the reward's acceleration scale at 0.25 m/s^2 and training motion rich in slow ramps.  Chosen on the
+#: validation suite by the `trusted` study (agents/studies/trusted.yml, entry ``damped``: the fewest jolts of its
+#: three bases); the former base, with the breakaway kick, moved resting payloads on low-friction rigs.
 DEFAULT_ENV_KWARGS: dict[str, Any] = {
     "randomize": True,
-    "base": "pi_fuzzy_damped_kick",
+    "base": "pi_fuzzy_damped",
+    "rest_gate": True,
     "smoothness": 0.1,
     "residual_torque": 0.03,
     "residual_time_constant": 0.005,

@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         for item in args.training:
             block, _, folder = item.rpartition("=")
             # seeds of the recommended configuration (seeds.md), or the race to the first win (train_bench.md)
-            found = [Path(folder) / n for n in ("seeds.md", "train_bench.md") if (Path(folder) / n).is_file()]
+            found = [Path(folder) / n for n in ("seeds.md", "train_bench.md", "fresh_draws.md") if (Path(folder) / n).is_file()]
             if not found:
                 raise FileNotFoundError(
                     f"no seeds.md or train_bench.md in {folder}: run python -m experiments.train_bench "
