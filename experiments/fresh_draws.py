@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import agents
     from agents.pretrained import available
-    from agents.scoring import score
+    from agents.scoring import PAPER, score
 
     torch.set_num_threads(1)
     names = args.agents or available(args.agents_dir)
@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         agent = agents.load_pretrained(name, args.agents_dir)
         for seed in args.suite_seeds:
             s = score(agent, suite="test", seed=seed, name=name)
+            paper_jolts = sum(int(r["jolt"]) for r in s.rows if r["controller"] == PAPER and r["group"] in ("ramp", "rest"))
             rows.append({
                 "agent": name, "suite_seed": seed, "beats_paper": int(s.beats_paper),
                 "acc_vs_paper": s.acc_vs_paper.mean, "acc_lo": s.acc_vs_paper.lo, "acc_hi": s.acc_vs_paper.hi,
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
                 "random_vs_paper": _paired_group(s.rows, name, "random").mean,
                 "friction_vs_paper": s.friction_vs_paper.mean, "friction_hi": s.friction_vs_paper.hi,
                 "position_vs_paper": s.position_vs_paper.mean, "position_lo": s.position_vs_paper.lo,
-                "jolts": s.jolts, "rigs": s.acc_vs_paper.rigs, "cases": s.acc_vs_paper.n,
+                "jolts": s.jolts, "paper_jolts": paper_jolts, "rigs": s.acc_vs_paper.rigs, "cases": s.acc_vs_paper.n,
             })  # fmt: skip
             print(f"{name} on draw {seed}: beats the paper {'yes' if s.beats_paper else 'no'} "
                   f"(acc {s.acc_vs_paper.format(100, 1, '%', True)}, jolts {s.jolts})", flush=True)  # fmt: skip
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         "position error) and whether the agent beats the paper (rig-level intervals, no jolt, no rest motion).",
         "",
         "| agent | draw | beats the paper | RMS acc. error vs paper | steps | random motion | static friction (N) | "
-        "peak position error | jolts |",
+        "peak position error | jolts (the paper's on the draw) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -89,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['agent']} | {r['suite_seed']} | {'yes' if r['beats_paper'] else 'no'} | {100 * r['acc_vs_paper']:+.1f}% "
             f"[{100 * r['acc_lo']:+.1f}, {100 * r['acc_hi']:+.1f}] | {100 * r['steps_vs_paper']:+.1f}% | "
             f"{100 * r['random_vs_paper']:+.1f}% | {r['friction_vs_paper']:+.4f} | {100 * r['position_vs_paper']:+.1f}% | "
-            f"{r['jolts']} |"
+            f"{r['jolts']} ({r['paper_jolts']}) |"
         )
     every = [n for n in names if all(r["beats_paper"] for r in rows if r["agent"] == n)]
     lines += ["", f"Beat the paper on every one of the {len(seeds)} draws: **{len(every)} of {len(names)}** agents"
