@@ -47,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--repeat", type=int, default=1, help="runs of each command (median quoted; default %(default)s)")
     parser.add_argument("--no-sweep", action="store_true", help="leave out the robustness sweeps")
+    parser.add_argument("--full-sweep", action="store_true", help="also the full sweep (else --quick only; the full "
+                        "sweep writes its own time into its run.csv)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("results/compare_bench"))
     args = parser.parse_args(argv)
     if args.repeat < 1 or any(r < 1 for r in args.rigs):
@@ -65,8 +67,9 @@ def main(argv: list[str] | None = None) -> int:
                     [py, "-m", "experiments.robustness", "--quick", "--no-progress", "--out", f"{tmp}/rq"],
                 )
             )
-            commands.append(("python -m experiments.robustness",
-                             [py, "-m", "experiments.robustness", "--no-progress", "--out", f"{tmp}/rf"]))  # fmt: skip
+            if args.full_sweep:
+                commands.append(("python -m experiments.robustness",
+                                 [py, "-m", "experiments.robustness", "--no-progress", "--out", f"{tmp}/rf"]))  # fmt: skip
         rows = []
         for shown, cmd in commands:
             runs = [time_command(cmd) for _ in range(args.repeat)]
