@@ -84,15 +84,20 @@ def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Cas
     return gym.make_vec(env_id, num_envs=len(cases), vectorization_mode="vector_entry_point", **kwargs)
 
 
+#: episodes this short (control steps: the 1.2 s step tests) are batched apart from the longer ones
+SHORT_EPISODE = 300
+
+
 def batched_rows(
     cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None, metrics: Any = suites.case_metrics
 ) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
-    """:func:`rollout_rows` with every case of the same length and gravity in one batch: ``make_batch(cases) ->
+    """:func:`rollout_rows` with the cases of the same gravity in two batches, the short and the long episodes (each
+    episode ends at its own step; a rig past its end runs on, ignored): ``make_batch(cases) ->
     (vector env, policy)``.  The rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case,
     trajectory)`` makes a row's numbers (default ``gc_env.suites.case_metrics``)."""
-    groups: dict[tuple[float, int], list[int]] = {}
-    for i, case in enumerate(cases):
-        groups.setdefault((case.target_gravity, case.steps), []).append(i)
+    groups: dict[tuple[float, bool], list[int]] = {}
+    for i, case in enumerate(cases):  # short episodes (steps) apart from long ones: fewer batch steps, little padding
+        groups.setdefault((case.target_gravity, case.steps <= SHORT_EPISODE), []).append(i)
     rows: list[dict[str, Any] | None] = [None] * len(cases)
     kept = {}
     for index in groups.values():

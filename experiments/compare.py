@@ -188,17 +188,29 @@ class SuiteSpec:
 _WORKER: dict[str, Any] = {}
 
 
-def _worker_start(spec: Any, metrics: Callable) -> None:
+def _worker_start() -> None:
     import torch
 
     torch.set_num_threads(1)  # one core per worker (and the same numbers as a serial run, which sets the same)
-    _WORKER["cases"], _WORKER["entries"] = spec.build()
-    _WORKER["metrics"] = metrics
 
 
-def _worker_run(index: int) -> tuple[int, list[dict[str, Any]], dict]:
-    rows, traces = _rollouts(_WORKER["cases"], _WORKER["entries"][index], _WORKER["metrics"])
+def _worker_run(spec: Any, metrics: Callable, index: int) -> tuple[int, list[dict[str, Any]], dict]:
+    """Controller ``index`` of ``spec`` on its cases, in a worker: the cases and controllers built once per spec and
+    worker (one pool serves both suites of the main job, its workers started once)."""
+    if spec not in _WORKER:
+        _WORKER[spec] = spec.build()
+    cases, entries = _WORKER[spec]
+    rows, traces = _rollouts(cases, entries[index], metrics)
     return index, rows, traces
+
+
+def worker_pool(jobs: int) -> Any:
+    """The spawned worker processes :func:`evaluate` spreads controllers over (no fork of a process holding torch
+    and numba threads)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_worker_start)
 
 
 def evaluate(
@@ -208,33 +220,38 @@ def evaluate(
     jobs: int = 1,
     spec: Any = None,
     metrics: Callable = suites.case_metrics,
+    pool: Any = None,
 ) -> tuple[list[dict[str, Any]], dict]:
     """Roll out every controller on every case; returns one scored row per (case, controller), case by case
     (``gc_env.suites.score_rows``), and the step traces.  ``jobs > 1`` spreads the controllers over that many
     worker processes, which rebuild ``cases`` and ``entries`` from ``spec`` (anything with ``build() -> (cases,
     entries)``, e.g. a :class:`SuiteSpec`; ``metrics``, a module-level function, makes each row's numbers; the
     rollouts are seeded by their
-    case, so the numbers do not depend on ``jobs``).  The workers are spawned: a script that calls this with
-    ``jobs > 1`` needs ``if __name__ == "__main__":``."""
+    case, so the numbers do not depend on ``jobs``).  ``pool``: a :func:`worker_pool` to use (else one is started and
+    stopped here).  The workers are spawned: a script that calls this with ``jobs > 1`` needs
+    ``if __name__ == "__main__":``."""
     from tqdm.auto import tqdm
 
     per_entry: list[tuple[list[dict[str, Any]], dict]] = [([], {})] * len(entries)
     bar = tqdm(total=len(cases) * len(entries), desc="compare", disable=not progress, unit="episode")
-    if jobs > 1 and len(entries) > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    if (jobs > 1 or pool is not None) and len(entries) > 1:
+        from concurrent.futures import as_completed
 
         if spec is None:
             raise ValueError("evaluate(jobs > 1) needs the SuiteSpec the workers rebuild cases and entries from")
-        ctx = mp.get_context("spawn")  # no fork of a process holding torch and numba threads
-        with ProcessPoolExecutor(
-            min(jobs, len(entries)), mp_context=ctx, initializer=_worker_start, initargs=(spec, metrics)
-        ) as pool:
-            futures = [pool.submit(_worker_run, i) for i in range(len(entries))]
+        own = pool is None
+        pool = worker_pool(min(jobs, len(entries))) if own else pool
+        try:
+            # the slowest controllers (agents) first, so that no worker is left with one at the end
+            order = sorted(range(len(entries)), key=lambda i: "agent" not in entries[i].kind)
+            futures = [pool.submit(_worker_run, spec, metrics, i) for i in order]
             for future in as_completed(futures):
                 i, rows, traces = future.result()
                 per_entry[i] = (rows, traces)
                 bar.update(len(cases))
+        finally:
+            if own:
+                pool.shutdown()
     else:
         for i, entry in enumerate(entries):
             per_entry[i] = _rollouts(cases, entry, metrics)
@@ -639,12 +656,13 @@ def main(argv: list[str] | None = None) -> int:
     built = {s: spec.build() for s, spec in specs.items()}  # raises on unknown agents before anything is written
     chosen_on: dict[str, dict[str, Any]] | None = None
     takeaways = []
+    pool = worker_pool(args.jobs) if args.jobs > 1 else None
     for suite in plan:
         cases, entries = built[suite]
         out = outs[suite]
         out.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
-        rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=specs[suite])
+        rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=specs[suite], pool=pool)
         overall = summarise(rows)
         if suite == "validation":
             chosen_on = overall
@@ -656,6 +674,8 @@ def main(argv: list[str] | None = None) -> int:
         (out / "summary.md").write_text("\n".join(text) + "\n")
         write_csv(rows, out / "results.csv")
         takeaways.append(takeaway(suite, rows, entries, ranking, out))
+    if pool is not None:
+        pool.shutdown()
     print("\n\n".join(takeaways))
     return 0
 
