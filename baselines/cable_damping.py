@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 from gc_env._jit import njit
-from gc_env.residual import GATE_PERSIST, GATE_SPEED, GATE_TENSION, GATE_WINDOW
+from gc_env.residual import GATE_PERSIST, GATE_SPEED, GATE_TENSION, GATE_WINDOW, rest_gate_step
 
 from .damping_design import DampingGains, default_damping
 from .design import PIGains
@@ -76,6 +76,7 @@ class CableDampingController(PaperController):
         self._encoder = np.zeros((n, GATE_WINDOW))  # the rest gate's window of encoder readings (a ring per env)
         self._slot = np.zeros(n, dtype=np.int64)
         self._forced = np.zeros(n, dtype=np.int64)  # samples running with the tension error above GATE_TENSION
+        self._open = np.ones(n, dtype=bool)
 
     def _start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         super()._start(obs, mask)
@@ -87,7 +88,7 @@ class CableDampingController(PaperController):
         self._forced[mask] = 0
 
     def _state_arrays(self) -> list[tuple[Any, str]]:
-        names = ("_t_prev", "_v_prev", "_y", "_encoder", "_slot", "_forced")
+        names = ("_t_prev", "_v_prev", "_y", "_encoder", "_slot", "_forced", "_open")
         return super()._state_arrays() + [(self, name) for name in names]
 
     def damping_torque(self, obs: np.ndarray) -> np.ndarray:
@@ -106,7 +107,8 @@ class CableDampingController(PaperController):
             return torque
         damping = self.damping_torque(obs)
         if self.rest_gate:
-            _rest_gate(obs, self._encoder, self._slot, self._forced, self._travel, GATE_TENSION, GATE_PERSIST, damping)
+            rest_gate_step(obs, self._encoder, self._slot, self._forced, self._travel, GATE_TENSION, GATE_PERSIST, self._open)
+            damping[~self._open] = 0.0
         return torque + damping
 
 
@@ -133,26 +135,3 @@ def _damping_step(
         t_prev[i], v_prev[i], y[i] = tension[i], v, yi
         out[i] = -kd * yi
 
-
-@njit()
-def _rest_gate(
-    obs: np.ndarray,
-    encoder: np.ndarray,
-    slot: np.ndarray,
-    forced: np.ndarray,
-    travel: float,
-    tension: float,
-    persist: int,
-    damping: np.ndarray,
-) -> None:
-    """Zero ``damping`` (in place) for the envs resting unforced (module docstring): the encoder moved less than
-    ``travel`` over the window, and the tension error has not stayed above ``tension`` for ``persist`` samples."""
-    window = encoder.shape[1]
-    for i in range(obs.shape[0]):
-        oldest = encoder[i, slot[i]]
-        encoder[i, slot[i]] = obs[i, 2]
-        slot[i] = (slot[i] + 1) % window
-        forced[i] = forced[i] + 1 if abs(obs[i, 1] - obs[i, 0]) > tension else 0
-        moving = abs(obs[i, 2] - oldest) >= travel
-        if not moving and forced[i] < persist:
-            damping[i] = 0.0

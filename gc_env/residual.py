@@ -188,7 +188,7 @@ class ResidualCore:
         #: per rig: the residual may act (always, without the gate)
         self.gate_open = np.ones(num, dtype=bool)
         self._encoder = np.zeros((num, GATE_WINDOW))  # ring buffer of the encoder readings, the gate's window
-        self._slot = 0
+        self._slot = np.zeros(num, dtype=np.int64)  # where each rig's ring is written next (they advance together)
         self._forced_run = np.zeros(num, dtype=np.int64)
         self._gate_travel = GATE_SPEED * GATE_WINDOW * p.sample_period
         self.estimator = ESTIMATOR["default"](env) if estimator_obs else None
@@ -230,13 +230,8 @@ class ResidualCore:
 
     def _gate(self, obs: np.ndarray) -> None:
         """The rest gate after a new reading: open where the payload moves or a force acts (see GATE_WINDOW)."""
-        oldest = self._encoder[:, self._slot].copy()  # the reading GATE_WINDOW samples ago
-        self._encoder[:, self._slot] = obs[:, 2]
-        self._slot = (self._slot + 1) % GATE_WINDOW
-        forced = np.abs(obs[:, 1] - obs[:, 0]) > GATE_TENSION
-        self._forced_run = np.where(forced, self._forced_run + 1, 0)
-        moving = np.abs(obs[:, 2] - oldest) >= self._gate_travel
-        self.gate_open = moving | (self._forced_run >= GATE_PERSIST)
+        rest_gate_step(obs, self._encoder, self._slot, self._forced_run, self._gate_travel, GATE_TENSION, GATE_PERSIST,
+                       self.gate_open)  # fmt: skip
 
     def start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         """Begin the episodes of the rigs in ``mask`` from their first observations ``obs`` (num, 5), between
@@ -294,6 +289,30 @@ class ResidualCore:
             return out
         est = np.column_stack([self.estimator.deviation, self.estimator.external_force]) / ESTIMATOR_SCALES
         return np.hstack([out, np.clip(est, -10.0, 10.0).astype(np.float32)])
+
+
+@njit()
+def rest_gate_step(
+    obs: np.ndarray,
+    encoder: np.ndarray,
+    slot: np.ndarray,
+    forced: np.ndarray,
+    travel: float,
+    tension: float,
+    persist: int,
+    gate_open: np.ndarray,
+) -> None:
+    """One sample of the rest gate (:data:`GATE_WINDOW`), in place, for observations (n, 5): push the encoder reading
+    into each rig's ring ``encoder`` (n, window) at ``slot``, count the samples running with the tension error above
+    ``tension`` in ``forced``, and set ``gate_open`` where the encoder moved at least ``travel`` over the window or a
+    force has acted ``persist`` samples running.  The residual envs' gate and the cable damping's share it."""
+    window = encoder.shape[1]
+    for i in range(obs.shape[0]):
+        oldest = encoder[i, slot[i]]
+        encoder[i, slot[i]] = obs[i, 2]
+        slot[i] = (slot[i] + 1) % window
+        forced[i] = forced[i] + 1 if abs(obs[i, 1] - obs[i, 0]) > tension else 0
+        gate_open[i] = abs(obs[i, 2] - oldest) >= travel or forced[i] >= persist
 
 
 @njit()
