@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from gc_env.evaluation import MOVE_THRESHOLD
+from gc_env.protocol.evaluation import MOVE_THRESHOLD
 
 from .vec_env import EpisodeRecorder
 
@@ -111,7 +111,7 @@ class AccuracyEval(EvalCallback):
       action's on the very same episode (the residual env's base controller), averaged over the episodes; an
       episode that ends early counts as :data:`EARLY_END_RATIO`.  Below 1 beats the base.
     - **Stillness** (with ``rest_env``, rests on randomised rigs, one per env): the rests on which the policy moves
-      the payload faster than ``gc_env.evaluation.MOVE_THRESHOLD`` while the base holds it, the suites' jolt.
+      the payload faster than ``gc_env.protocol.evaluation.MOVE_THRESHOLD`` while the base holds it, the suites' jolt.
 
     A checkpoint is better with fewer such jolts, then with a lower ratio.  The return, which the EvalCallback ranks
     by, is a bounded per-step reward that saturates on the large errors the RMS is made of; this ranks by what the

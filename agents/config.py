@@ -6,7 +6,8 @@ import ast
 from pathlib import Path
 from typing import Any
 
-from gc_env.suites import SUITE_SEEDS
+from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
+from gc_env.protocol.suites import SUITE_SEEDS
 
 __all__ = [
     "ALGOS",
@@ -30,8 +31,6 @@ __all__ = [
 #: sac, td3, ppo from Stable-Baselines3; tqc, crossq from sb3-contrib
 ALGOS = ("sac", "td3", "ppo", "tqc", "crossq")
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
-RESIDUAL_ENV_ID = "gc_env/ResidualGravityCompensation-v0"
-BASE_ENV_ID = "gc_env/GravityCompensation-v0"
 
 #: training draws randomised plants and random robot motion with rests (the env's default scenario)
 TRAIN_ENV_KWARGS: dict[str, Any] = {"randomize": True}
@@ -74,7 +73,7 @@ def default_env_kwargs(env_id: str) -> dict[str, Any]:
 
 
 #: seeds: training envs use ``seed + i`` (< 1000); the EvalCallback uses EVAL_SEED + ...; the validation suite
-#: (every choice) VALIDATION_SEED + ..., the test suite (reports only) TEST_SEED + ... (``gc_env.suites``): disjoint.
+#: (every choice) VALIDATION_SEED + ..., the test suite (reports only) TEST_SEED + ... (``gc_env.protocol.suites``): disjoint.
 EVAL_SEED = 10_000
 #: the rests of agents.train's evaluations (rigs drawn like training's, apart from every other seed)
 REST_SEED = 20_000

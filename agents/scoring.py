@@ -4,7 +4,7 @@
     s = score(agents.load_pretrained("sac_recommended"), suite="validation")
     s.beats_paper, s.acc_vs_paper, s.friction_vs_paper, s.jolts
 
-Choose on ``suite="validation"``; report on ``"test"`` (``gc_env.suites``).  The agent is anything with the SB3
+Choose on ``suite="validation"``; report on ``"test"`` (``gc_env.protocol.suites``).  The agent is anything with the SB3
 ``predict`` and ``make_env(**overrides)`` (:class:`agents.PretrainedAgent`, or :class:`LiveAgent` around a model
 being trained).  The passive system's and the paper's rows of a suite are computed once per process.
 """
@@ -18,8 +18,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from gc_env import evaluation as ev
-from gc_env import suites
+from gc_env.constants import BASE_ENV_ID
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import robustness, suites
 
 __all__ = [
     "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_batch_maker", "agent_maker", "batched_rows", "case_env",
@@ -46,13 +47,13 @@ def case_env(make_env: Any, case: suites.Case) -> gym.Env:
 def base_make_env(**kwargs: Any) -> gym.Env:
     import gc_env  # noqa: F401  (registers the envs)
 
-    return gym.make("gc_env/GravityCompensation-v0", **kwargs)
+    return gym.make(BASE_ENV_ID, **kwargs)
 
 
 def rollout_rows(
     cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None, metrics: Any = suites.case_metrics
 ) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
-    """One controller on every case: ``make(case) -> (env, policy)``; its raw rows (``gc_env.suites.case_metrics``)
+    """One controller on every case: ``make(case) -> (env, policy)``; its raw rows (``gc_env.protocol.suites.case_metrics``)
     and the trajectories of the cases ``keep(case)`` selects."""
     rows, kept = [], {}
     for case in cases:
@@ -69,7 +70,7 @@ def rollout_rows(
 def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Case]) -> gym.vector.VectorEnv:
     """One native vector env of ``env_id`` (with the agent's or controller's ``env_kwargs``) holding ``cases``, one
     rig each: their true plants, and their gravity (which must be the same; :func:`batched_rows` groups by it).
-    Scenarios and seeds are given at reset (:func:`gc_env.evaluation.rollout_batch`)."""
+    Scenarios and seeds are given at reset (:func:`gc_env.protocol.evaluation.rollout_batch`)."""
     import gc_env  # noqa: F401  (registers the envs)
 
     gravity = {c.target_gravity for c in cases}
@@ -94,7 +95,7 @@ def batched_rows(
     """:func:`rollout_rows` with the cases of the same gravity in two batches, the short and the long episodes (each
     episode ends at its own step; a rig past its end runs on, ignored): ``make_batch(cases) ->
     (vector env, policy)``.  The rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case,
-    trajectory)`` makes a row's numbers (default ``gc_env.suites.case_metrics``)."""
+    trajectory)`` makes a row's numbers (default ``gc_env.protocol.suites.case_metrics``)."""
     groups: dict[tuple[float, bool], list[int]] = {}
     for i, case in enumerate(cases):  # short episodes (steps) apart from long ones: fewer batch steps, little padding
         groups.setdefault((case.target_gravity, case.steps <= SHORT_EPISODE), []).append(i)
@@ -118,7 +119,7 @@ def classical_batch_maker(cls: type, **kwargs: Any) -> Any:
     """``make_batch(cases) -> (vector env, cls(env, **kwargs))`` of a classical controller (or an oracle)."""
 
     def make(cases: list[suites.Case]) -> tuple[gym.vector.VectorEnv, Any]:
-        env = case_vec_env("gc_env/GravityCompensation-v0", {}, cases)
+        env = case_vec_env(BASE_ENV_ID, {}, cases)
         return env, cls(env, **kwargs)
 
     return make
@@ -197,7 +198,7 @@ class Score:
     controller, case by case; ``friction_vs_paper``: change of the apparent static friction, N (both negative is
     better, failures scored as the worst outcome); ``jolts``: ramps and rests on which it moved the payload by
     itself (a rest on which it moved the payload is one); ``position_vs_paper``: relative change of the peak position
-    error; ``beats_paper``: :func:`gc_env.suites.better_than` (the rig-level intervals of the acceleration error and
+    error; ``beats_paper``: :func:`gc_env.protocol.suites.better_than` (the rig-level intervals of the acceleration error and
     the static friction below zero, the position error's not above it, and no jolt or rest motion on any rig).  Every
     interval resamples rigs."""
 
@@ -271,3 +272,18 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
         failures=sum(1 for r in mine if r["note"]),
         rows=rows,
     )
+
+
+def agent_scores(agent: Any, axes: tuple[robustness.Axis, ...] = robustness.AXES, rigs: int = robustness.RIGS, name: str = "agent") -> list[dict[str, Any]]:
+    """The sweep of one agent (``make_env`` and ``predict``, e.g. a study trial's), beside the passive system its
+    reductions are against, run in this process: its :func:`gc_env.protocol.robustness.score_axis` row for every axis."""
+    import baselines
+
+    cases = robustness.build_cases(axes, rigs)
+    rows = batched_rows(cases, PASSIVE, "classical", classical_batch_maker(baselines.PassiveController),
+                                metrics=robustness.case_metrics)[0]  # fmt: skip
+    rows += batched_rows(cases, name, "agent", agent_batch_maker(agent), metrics=robustness.case_metrics)[0]
+    suites.score_rows(rows)
+    robustness.label_rows(rows, axes)
+    points = robustness.point_table(rows, axes)
+    return [robustness.score_axis(points, a, name) for a in axes]

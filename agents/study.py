@@ -402,7 +402,7 @@ def work(
             trial.set_user_attr(prefix + "metrics", {k: float(v) for k, v in reported.metrics.items()})
             trial.set_user_attr(prefix + "cases", reported.cases)
             trial.set_user_attr(prefix + "paper_cases", reported.paper_cases)
-        if swept is not None:  # the robustness score of every axis (agents.robustness), nothing chooses on it
+        if swept is not None:  # the robustness score of every axis (gc_env.protocol.robustness), nothing chooses on it
             trial.set_user_attr("robustness", swept)
             trial.set_user_attr("robustness_mean", sum(swept.values()) / len(swept))
         value = float(evaluation.metrics[PRIMARY])
@@ -581,8 +581,8 @@ PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", 
 
 
 def sweep_scores(agent: Any) -> dict[str, float]:
-    """A trial's agent swept over every robustness axis (``agents.robustness.agent_scores``): axis -> score."""
-    from agents.robustness import agent_scores
+    """A trial's agent swept over every robustness axis (``agents.scoring.agent_scores``): axis -> score."""
+    from agents.scoring import agent_scores
 
     return {s["axis"]: float(s["score"]) for s in agent_scores(agent)}
 

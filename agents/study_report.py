@@ -391,7 +391,7 @@ def _on_suite(trials: list[Any], suite: str) -> list[Any]:
 
 def robustness_lines(final: dict[str, Any]) -> list[str]:
     """The robustness section of a study whose spec asks for it (``robustness: true``): per entry and axis, the mean
-    score over its complete runs with the lowest and highest run's (each run's score: ``agents.robustness``)."""
+    score over its complete runs with the lowest and highest run's (each run's score: ``gc_env.protocol.robustness``)."""
     runs: dict[str, list[dict[str, float]]] = {}
     for t in final.values():
         if _complete(t) and t.user_attrs.get("robustness"):
@@ -402,7 +402,7 @@ def robustness_lines(final: dict[str, Any]) -> list[str]:
     lines = [
         "## Robustness over seeds",
         "",
-        "Each run's agent swept over the robustness axes (`agents.robustness`: the share of an axis's values with no "
+        "Each run's agent swept over the robustness axes (`gc_env.protocol.robustness`: the share of an axis's values with no "
         "failure, jolt or rest motion and at least half the nominal acceleration error reduction); per entry, the mean "
         "score over its runs [lowest run, highest run].",
         "",

@@ -76,7 +76,7 @@ class StudySpec:
     ``best`` or ``final``); None: the final model for an entry that names its ``algo``, the recommended
     configuration's own choice (``best-acc``) for an entry with only a name"""
     robustness: bool = False
-    """also sweep every trial's agent over the robustness axes (``agents.robustness.agent_scores``, run by the
+    """also sweep every trial's agent over the robustness axes (``agents.scoring.agent_scores``, run by the
     workers like the training); ``report`` then gives each entry's scores over its seeds"""
 
     def slots(self) -> list[tuple[str, str, int]]:

@@ -49,7 +49,7 @@ from agents.config import (
 )
 from agents.libs import LIBS
 from agents.pretrained import PRETRAINED_DIR, check_agent_name
-from gc_env.suites import REST_STEPS
+from gc_env.protocol.suites import REST_STEPS
 
 __all__ = ["Args", "check_args", "main", "stop_notes", "train"]
 

@@ -21,7 +21,10 @@ on one observation (5,) or a batch (n, 5).
 
 from __future__ import annotations
 
-from gc_env.residual import (
+from gymnasium.envs.registration import register, registry
+
+from gc_env.constants import EPISODE_STEPS, RESIDUAL_ENV_ID
+from baselines.residual_env import (
     ResidualGravityCompensationEnv,
     ResidualGravityCompensationVectorEnv,
     register_base,
@@ -50,7 +53,7 @@ from .state_feedback import (
     design_state_feedback,
 )
 
-# the residual envs' base controllers (gc_env gets them passed in; gym.make of the residual ids imports this module)
+# the residual envs' base controllers, by the names of their ``base=`` argument
 register_base("pi", PIController)
 register_base("pi_fuzzy", PaperController)
 register_base("pi_fuzzy_kick", BreakawayKickController)
@@ -58,6 +61,15 @@ register_base("pi_fuzzy_damped", CableDampingController)
 register_base("pi_fuzzy_damped_kick", CableDampingKickController)
 register_base("pi_fuzzy_state", StateFeedbackController)
 register_estimator(StateDeviationEstimator)
+
+# the residual env is built on these controllers, so it is registered here, beside them
+if RESIDUAL_ENV_ID not in registry:
+    register(
+        id=RESIDUAL_ENV_ID,
+        entry_point="baselines.residual_env:ResidualGravityCompensationEnv",  # a string: EnvSpec.to_json needs one
+        vector_entry_point="baselines.residual_env:ResidualGravityCompensationVectorEnv",
+        max_episode_steps=EPISODE_STEPS,
+    )
 
 __all__ = [
     "DEVIATION_NAMES",

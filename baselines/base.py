@@ -16,7 +16,7 @@ import numpy as np
 
 from gc_env import PlantParams
 from gc_env._jit import nan_max, nan_min, njit
-from gc_env.dynamics import OBS_SIZE
+from gc_env.sim.dynamics import OBS_SIZE
 
 __all__ = ["BatchController", "nominal_params"]
 

@@ -11,7 +11,7 @@ command is the paper controller's exactly.
 At rest the tension reading still moves by its noise and its A/D steps, and their differentiated rate would dither
 the pulley: on a low-friction rig that dither breaks a resting payload free where the paper's controller holds it
 still.  So the damping term has a rest gate (``rest_gate=True``, the default; the residual envs' gate,
-``gc_env.residual``): while the encoder has moved less than ``GATE_SPEED`` on average over the last ``GATE_WINDOW``
+``baselines.residual_env``): while the encoder has moved less than ``GATE_SPEED`` on average over the last ``GATE_WINDOW``
 samples and the tension error ``|T_ref - T|`` has not exceeded ``GATE_TENSION`` for ``GATE_PERSIST`` samples
 running, ``u_d`` is zero (the filter keeps running), so a resting, unforced payload sees the paper's command.
 """
@@ -23,8 +23,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from baselines.residual_env import GATE_PERSIST, GATE_SPEED, GATE_TENSION, GATE_WINDOW, rest_gate_step
 from gc_env._jit import njit
-from gc_env.residual import GATE_PERSIST, GATE_SPEED, GATE_TENSION, GATE_WINDOW, rest_gate_step
 
 from .damping_design import DampingGains, default_damping
 from .design import PIGains
@@ -134,4 +134,3 @@ def _damping_step(
             v, yi = 0.0, 0.0
         t_prev[i], v_prev[i], y[i] = tension[i], v, yi
         out[i] = -kd * yi
-

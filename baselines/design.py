@@ -8,7 +8,7 @@ So the design here draws the root locus of the open loop
     L(z) = C(z) B(z) G(z),   C(z) = K2 (z - a) / (z (z - 1))   (PI + one-sample delay)
 
 with ``B`` the 2nd-order Butterworth at ``fs/20`` and ``G`` the torque -> payload-tension transfer of the *elastic*
-model (``gc_env.linear.elastic_state_space``, with the servo lag) discretised with a zero-order hold (exact for
+model (``gc_env.sim.linear.elastic_state_space``, with the servo lag) discretised with a zero-order hold (exact for
 the env's held command), at several payload positions across the stroke, where the cable modes move.
 
 The torque -> tension transfer differentiates (a constant torque moves the rig at a constant speed with the tension
@@ -37,7 +37,7 @@ import numpy as np
 from scipy import signal
 
 from gc_env import PlantParams
-from gc_env import linear as lin
+from gc_env.sim import linear as lin
 
 __all__ = [
     "PIDesign",

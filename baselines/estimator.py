@@ -48,7 +48,7 @@ import gymnasium as gym
 import numpy as np
 
 from gc_env._jit import njit
-from gc_env.dynamics import OBS_SIZE
+from gc_env.sim.dynamics import OBS_SIZE
 
 from .base import nominal_params
 

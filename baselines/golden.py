@@ -18,7 +18,8 @@ import gymnasium as gym
 import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
-from gc_env import scenarios as sc
+from gc_env.constants import BASE_ENV_ID
+from gc_env.sim import scenarios as sc
 
 from .paper import PaperController
 
@@ -35,7 +36,7 @@ def golden_scenario() -> sc.Scenario:
 
 def golden_trajectory(steps: int = GOLDEN_STEPS, seed: int = GOLDEN_SEED) -> dict[str, np.ndarray]:
     """Run the paper's controller on the golden scenario; arrays per control step."""
-    env = gym.make("gc_env/GravityCompensation-v0", scenario=golden_scenario(), max_episode_steps=steps + 10)
+    env = gym.make(BASE_ENV_ID, scenario=golden_scenario(), max_episode_steps=steps + 10)
     ctrl = PaperController(env)
     obs, _ = env.reset(seed=seed)
     rows: dict[str, list] = {"observation": [], "action": [], "internal_state": [], "payload_pos": [], "payload_acc": []}

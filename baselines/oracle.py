@@ -31,7 +31,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from gc_env import dynamics as dyn
+from gc_env.sim import dynamics as dyn
 
 from .base import BatchController
 

@@ -41,7 +41,7 @@ reference, a weight change, does not count as one) nothing asks the payload to f
 and the controller uses faster *unforced gains*: the critically damped shape (``zeta = 1``) with the smallest ``w``
 on the grid whose error dynamics settle (to 2%, ``5.83 / w``) within ``settle_target`` (default 2 s, the offsets'
 target), again with the gain margin.  That is what brings a payload back to rest after an offset the fuzzy
-adaptation cannot recover from (a mistrimmed counterweight, a weight change): :mod:`gc_env.offsets`.
+adaptation cannot recover from (a mistrimmed counterweight, a weight change): :mod:`gc_env.protocol.offsets`.
 
 Three rules keep the payload still where the paper's controller holds it: the estimator's rest detector (a resting,
 unforced payload's velocity deviation leaks to zero), a dead band on the position deviation (``position_dead_band``,

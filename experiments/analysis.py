@@ -6,8 +6,8 @@ and the identification of the cable dynamics on the simulated rig.
 
 Each figure is also a function returning a ``matplotlib`` figure (``figure_5(params)``, ...).  The experiments,
 functions returning data (``sine_sweep``, ``fit_sweep``, ``torque_step_test``, ``disturbance_env``, ...), live in
-the library, :mod:`gc_env.identification` (importable from here too), so a researcher can run the same analysis on
-another parameter set without matplotlib, or feed the estimators in :mod:`gc_env.linear` (``sine_response``,
+the library, :mod:`gc_env.frequency_response` (importable from here too), so a researcher can run the same analysis on
+another parameter set without matplotlib, or feed the estimators in :mod:`gc_env.sim.linear` (``sine_response``,
 ``fit_modal_model``) with measurements from a real rig.
 
 Figures (``results/analysis/``):
@@ -62,8 +62,7 @@ from matplotlib.figure import Figure
 
 import gc_env  # noqa: F401  (registers the env ids)
 from gc_env import PlantParams
-from gc_env import linear as lin
-from gc_env.identification import (  # the tools live in the library layer; their old names stay importable here
+from gc_env.frequency_response import (
     DisturbanceResponse,
     SineSweep,
     TorqueStepTest,
@@ -78,6 +77,7 @@ from gc_env.identification import (  # the tools live in the library layer; thei
     step_start_height,
     torque_step_test,
 )
+from gc_env.sim import linear as lin
 
 __all__ = [
     "Args",
@@ -112,8 +112,6 @@ __all__ = [
     "torque_step_test",
 ]
 
-ENV_ID = "gc_env/GravityCompensation-v0"
-
 
 # --- the gains (from the controller design) ----------------------------------------------------------------------
 
@@ -146,7 +144,6 @@ def disturbance_elastic(
     t = start + np.arange(len(y)) * p.sample_period
     label = f"linear elastic model at z = {z0:+.2f} m (ZOH), " + ("passive" if gains is None else "PI")
     return DisturbanceResponse(np.concatenate([[0.0], t]), np.concatenate([[0.0], y]), label)
-
 
 
 # --- figures -----------------------------------------------------------------------------------------------------
@@ -310,7 +307,11 @@ def disturbance_curves(
         disturbance_elastic(p, gains, force=force, duration=duration),
         disturbance_env(p, ctrl, force=force, duration=duration, label=f"nonlinear env, {name}"),
         disturbance_env(
-            p, ctrl, force=force, duration=duration, true_params=identification_plant(p),
+            p,
+            ctrl,
+            force=force,
+            duration=duration,
+            true_params=identification_plant(p),
             label=f"nonlinear env, {name}, friction off",
         ),
     ]

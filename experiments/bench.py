@@ -54,15 +54,14 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from tqdm import tqdm
 
 import gc_env
-from experiments.cli import usable_cores
 from gc_env import PlantParams
-from gc_env import dynamics as dyn
-from gc_env.scenarios import RandomMotion
+from gc_env.cli import usable_cores
+from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
+from gc_env.sim import dynamics as dyn
+from gc_env.sim.scenarios import RandomMotion
 
 __all__ = ["Args", "main", "run", "single_env_rate", "vector_env_rate"]
 
-BASE_ID = "gc_env/GravityCompensation-v0"
-RESIDUAL_ID = "gc_env/ResidualGravityCompensation-v0"
 EPISODE = gc_env.EPISODE_STEPS
 VECTOR_SIZES = (1, 64, 1024)
 SUBSTEPS = (2, 4, 8, 16, 32)
@@ -212,12 +211,12 @@ def bench_single(args: Args, bar: tqdm, rng: np.random.Generator) -> dict[str, A
     # short runs, many of them: finer interleaving makes the paired ratios robust to the machine's slow phases
     steps = EPISODE * (2 if args.quick else 4)
     max_seconds = 1.0 if args.quick else 3.0
-    base = gym.make(BASE_ID)
+    base = gym.make(BASE_ENV_ID)
     hold = hold_command(base.unwrapped.params)
     pendulum = gym.make("Pendulum-v1")
     envs: dict[str, gym.Env] = {"Pendulum-v1": pendulum, "GravityCompensation-v0": base}
-    if RESIDUAL_ID in gym.registry:
-        envs["ResidualGravityCompensation-v0"] = gym.make(RESIDUAL_ID)
+    if RESIDUAL_ENV_ID in gym.registry:
+        envs["ResidualGravityCompensation-v0"] = gym.make(RESIDUAL_ENV_ID)
     # the residual env's action is a residual on the paper's controller: 0 is that controller alone
     hold_of = {"Pendulum-v1": 0.0, "GravityCompensation-v0": hold, "ResidualGravityCompensation-v0": 0.0}
     cases: list[Case] = []
@@ -244,7 +243,7 @@ def bench_single(args: Args, bar: tqdm, rng: np.random.Generator) -> dict[str, A
         })  # fmt: skip
     for env in envs.values():
         env.close()
-    return {"rows": rows, "residual_registered": RESIDUAL_ID in gym.registry}
+    return {"rows": rows, "residual_registered": RESIDUAL_ENV_ID in gym.registry}
 
 
 def bench_vector(args: Args, bar: tqdm, rng: np.random.Generator) -> dict[str, Any]:
@@ -254,7 +253,7 @@ def bench_vector(args: Args, bar: tqdm, rng: np.random.Generator) -> dict[str, A
     hold = hold_command(PlantParams())
     rows = []
     for num in args.sizes:
-        ours = gym.make_vec(BASE_ID, num_envs=num, vectorization_mode="vector_entry_point")
+        ours = gym.make_vec(BASE_ENV_ID, num_envs=num, vectorization_mode="vector_entry_point")
         cart = CartPoleVectorEnv(num_envs=num)
         cycles = max(1, round(target / (num * EPISODE)))
         # "hold": whole episodes, one autoreset of every rig (after 1 warm-up step the window ends on the autoreset)
@@ -294,7 +293,7 @@ _SHORT_MOTION = RandomMotion(duration=10.0)
 def _vector_step_costs(num: int, substeps: int, windows: int, seed: int) -> list[float]:
     """Seconds per vector-env step with the holding command, over ``windows`` windows of a whole signal block
     (one refill per rig in each, as in a long run) without an episode end."""
-    from gc_env.plant import BLOCK
+    from gc_env.sim.plant import BLOCK
 
     env = gc_env.GravityCompensationVectorEnv(num, params=PlantParams(substeps=substeps), scenario=_SHORT_MOTION)
     acts = np.full((num, 1), hold_command(env.params), dtype=np.float32)
@@ -351,7 +350,7 @@ def _signal_costs(seed: int, rigs: int = 8, rounds: int = 3, batch: int = 1024) 
     """What each rig costs besides the kernel, with the default scenario: its share of refilling the precomputed
     signals of ``batch`` rigs at once (every ``BLOCK`` steps; rigs that started together refill together), and one
     episode set-up (``reset_plant``: the plant drawn and validated, the scenario realised, the plant settled)."""
-    from gc_env.plant import BLOCK
+    from gc_env.sim.plant import BLOCK
 
     env = gc_env.GravityCompensationVectorEnv(rigs, randomize=True)
     env.reset(seed=seed)
@@ -505,7 +504,7 @@ SB3_RUNS = 4
 def bench_sb3(args: Args, bar: tqdm) -> list[dict[str, Any]]:
     """Table 4: SB3 SAC and PPO training, the fraction of wall time inside the env (the median of the runs
     after a first, warm-up one)."""
-    ids = [BASE_ID] + ([RESIDUAL_ID] if RESIDUAL_ID in gym.registry else [])
+    ids = [BASE_ENV_ID] + ([RESIDUAL_ENV_ID] if RESIDUAL_ENV_ID in gym.registry else [])
     runs = 1 if args.quick else SB3_RUNS
     rows = []
     for env_id in ids:
@@ -526,7 +525,7 @@ import gymnasium as gym, numpy as np
 import gc_env
 out = {}
 for num in (None, 256):
-    env = gym.make("gc_env/GravityCompensation-v0") if num is None else gc_env.GravityCompensationVectorEnv(num)
+    env = gym.make(BASE_ENV_ID) if num is None else gc_env.GravityCompensationVectorEnv(num)
     env.reset(seed=0)
     a = np.zeros(1 if num is None else (num, 1), dtype=np.float32)
     times = []
@@ -603,7 +602,7 @@ def report(res: dict[str, Any]) -> str:
             f"{r['steps_per_episode']:.0f} | {r['reset_ms']:.3f} |"
         )
     if not res["single"]["residual_registered"]:
-        lines.append(f"\n({RESIDUAL_ID} is not registered: skipped.)")
+        lines.append(f"\n({RESIDUAL_ENV_ID} is not registered: skipped.)")
     lines += [
         "",
         "## 2. Native vector env against CartPoleVectorEnv (env-steps/s, autoresets included)",
@@ -745,10 +744,10 @@ def run(args: Args) -> dict[str, Any]:
     res: dict[str, Any] = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(args).items()}}
     res["load_before"] = os.getloadavg()[0]
     start = time.perf_counter()
-    n_single = SINGLE_ROUNDS * args.repeats * (5 if RESIDUAL_ID in gym.registry else 3)
+    n_single = SINGLE_ROUNDS * args.repeats * (5 if RESIDUAL_ENV_ID in gym.registry else 3)
     n_vector = args.repeats * 3 * len(args.sizes)
     n_scaling = len(SUBSTEPS) * len(args.sizes) + 1
-    n_sb3 = 0 if args.skip_sb3 else len(SB3_CASES) * (2 if RESIDUAL_ID in gym.registry else 1)
+    n_sb3 = 0 if args.skip_sb3 else len(SB3_CASES) * (2 if RESIDUAL_ENV_ID in gym.registry else 1)
     with tqdm(total=n_single + n_vector + n_scaling + n_sb3 + 2, desc="bench", unit="run") as bar:
         res["single"] = bench_single(args, bar, rng)
         res["vector"] = bench_vector(args, bar, rng)
@@ -811,6 +810,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))

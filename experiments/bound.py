@@ -52,10 +52,11 @@ from scipy.optimize import lsq_linear
 import baselines
 import gc_env  # noqa: F401  (registers the env ids)
 from gc_env import PlantParams, Randomization
-from gc_env.identification import identification_plant
+from gc_env.constants import BASE_ENV_ID
+from gc_env.frequency_response import identification_plant
+from gc_env.protocol import evaluation as ev
 
 from . import compare as cmp
-from . import evaluation as ev
 
 __all__ = ["ROBUST_PLANTS", "StepBound", "main", "robust_step_bound", "step_bound", "training_plants"]
 
@@ -151,8 +152,8 @@ def step_bound(
     inside = traj.window(start, duration)
 
     kwargs = _vec_kwargs(rig)
-    jacobian_env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=free.size + 1, **kwargs)
-    search_env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=len(LINE_SEARCH), **kwargs)
+    jacobian_env = gym.make_vec(BASE_ENV_ID, num_envs=free.size + 1, **kwargs)
+    search_env = gym.make_vec(BASE_ENV_ID, num_envs=len(LINE_SEARCH), **kwargs)
     alphas = np.asarray(LINE_SEARCH)
 
     def rms(err: np.ndarray) -> np.ndarray:
@@ -256,8 +257,8 @@ def robust_step_bound(
         change = np.clip(start.action[own.free, 0] - own.hold[own.free], lo, hi)
     alphas = np.asarray(LINE_SEARCH)
     make = gym.make_vec
-    jac_envs = [make("gc_env/GravityCompensation-v0", num_envs=nfree + 1, **r.kwargs) for r in rigs]
-    search = [make("gc_env/GravityCompensation-v0", num_envs=alphas.size, **r.kwargs) for r in rigs]
+    jac_envs = [make(BASE_ENV_ID, num_envs=nfree + 1, **r.kwargs) for r in rigs]
+    search = [make(BASE_ENV_ID, num_envs=alphas.size, **r.kwargs) for r in rigs]
     probe = np.tile(change, (nfree + 1, 1))
 
     def jacobian() -> tuple[np.ndarray, np.ndarray]:
@@ -303,7 +304,7 @@ def robust_rms(case: cmp.Case, change: np.ndarray) -> tuple[float, bool]:
     """RMS window error of the plant-robust ``change`` on ``case``'s own rig without friction, and whether a
     cable went slack."""
     r = _rig(case, case.true_params)
-    env = gym.make_vec("gc_env/GravityCompensation-v0", num_envs=1, **r.kwargs)
+    env = gym.make_vec(BASE_ENV_ID, num_envs=1, **r.kwargs)
     err, ended = _apply(r, change[None], env)
     env.close()
     return float(np.sqrt(np.mean(err[0] ** 2))), bool(ended[0])

@@ -2,7 +2,7 @@
 
     python -m experiments.compare                      # validation (every choice is made on it), then test (report)
     python -m experiments.compare --suite test         # one suite alone (--suite-seed S: a fresh draw of its design)
-    python -m experiments.compare --rigs 160           # more held-out rigs per suite (default gc_env.suites.RIGS)
+    python -m experiments.compare --rigs 160           # more held-out rigs per suite (default gc_env.protocol.suites.RIGS)
     python -m experiments.compare --quick              # smoke run (its own cases and output folder)
 
 Controllers: the passive counterweight, PI, PI + fuzzy (the paper's complete system), the paper's controller with
@@ -15,7 +15,7 @@ Each controller runs on all the cases of a suite at once, one native vector env 
 (``agents.scoring.batched_rows``: the rows are those of a case-by-case run, bit for bit), the controllers spread
 over ``--jobs`` worker processes.
 
-Suites (``gc_env.suites``): validation and test have the same design and disjoint rigs, motions and seeds.  Every
+Suites (``gc_env.protocol.suites``): validation and test have the same design and disjoint rigs, motions and seeds.  Every
 case counts: a ramp on which a controller jolts the payload, or that it cannot score, is its worst outcome (no
 friction reduction), an acceleration case it ends early is no better than passive, and every aggregate says how
 many cases and rigs it rests on; every interval resamples rigs.  Writes ``summary.md``, ``results.csv`` and PNG
@@ -39,26 +39,24 @@ import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
-from experiments.cli import existing_file, usable_cores
-from gc_env import PlantParams, suites
-from gc_env import evaluation as ev
-from gc_env.suites import (
-    ACC_GROUPS,
-    STEP_START,
-    STEP_WINDOW,  # noqa: F401  (re-exported: experiments.bound and its tests use it)
-    Case,
-    Stat,
-    held_out_plants,
-)
+from gc_env import PlantParams
+from gc_env.cli import existing_file, usable_cores
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import suites
+from gc_env.protocol.suites import ACC_GROUPS, STEP_START, Case, Stat, held_out_plants
 
 __all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "summarise"]
 
 
 def build_suite(
-    suite: str = "test", seed: int | None = None, *, quick: bool = False, rigs: int | None = None,
+    suite: str = "test",
+    seed: int | None = None,
+    *,
+    quick: bool = False,
+    rigs: int | None = None,
     nominal: PlantParams | None = None,
 ) -> list[Case]:
-    """``gc_env.suites.build_suite``: the cases of ``suite`` (``quick=True``: the smoke suite)."""
+    """``gc_env.protocol.suites.build_suite``: the cases of ``suite`` (``quick=True``: the smoke suite)."""
     return suites.build_suite("quick" if quick else suite, seed, rigs, nominal=nominal)
 
 
@@ -223,7 +221,7 @@ def evaluate(
     pool: Any = None,
 ) -> tuple[list[dict[str, Any]], dict]:
     """Roll out every controller on every case; returns one scored row per (case, controller), case by case
-    (``gc_env.suites.score_rows``), and the step traces.  ``jobs > 1`` spreads the controllers over that many
+    (``gc_env.protocol.suites.score_rows``), and the step traces.  ``jobs > 1`` spreads the controllers over that many
     worker processes, which rebuild ``cases`` and ``entries`` from ``spec`` (anything with ``build() -> (cases,
     entries)``, e.g. a :class:`SuiteSpec`; ``metrics``, a module-level function, makes each row's numbers; the
     rollouts are seeded by their
@@ -279,7 +277,7 @@ _ROWS = {
 
 
 def summarise(rows: list[dict[str, Any]], subset: Callable[[dict], bool] = lambda r: True) -> dict[str, dict[str, Any]]:
-    """controller -> column -> :class:`gc_env.suites.Stat` over the rows in ``subset`` (each column over its own
+    """controller -> column -> :class:`gc_env.protocol.suites.Stat` over the rows in ``subset`` (each column over its own
     groups: acceleration metrics over the acceleration cases, friction over the ramps; intervals resample rigs),
     plus ``jolts`` (ramps and rests on which the controller moved the payload itself, of how many), ``jolt_rigs``
     (the rigs it did that on), ``failures`` and the rests' stillness."""
@@ -347,9 +345,9 @@ def failures_table(rows: list[dict[str, Any]]) -> str:
 
 
 def offsets_table(rows: list[dict[str, Any]]) -> str:
-    """The offset group (``gc_env.offsets``): per controller, the cases back at rest within the target time and
+    """The offset group (``gc_env.protocol.offsets``): per controller, the cases back at rest within the target time and
     drifting less than the target after, the median and worst time to rest, and the largest drift."""
-    from gc_env import offsets
+    from gc_env.protocol import offsets
 
     lines = [f"| controller | target met (at rest within {offsets.SETTLE_TARGET:g} s, then drift < "
              f"{1e3 * offsets.DRIFT_TARGET:g} mm) | median time to rest (s) | worst time to rest (s) | largest drift (mm) |",
@@ -389,13 +387,13 @@ PAIRED_REFERENCE = scoring.PAPER
 
 def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> dict[str, dict[str, Stat]]:
     """controller -> {"acc": relative change of the RMS acceleration error against ``reference`` on the same case,
-    "friction": change of the apparent static friction (N)}: ``gc_env.suites.paired_differences`` on scored rows."""
+    "friction": change of the apparent static friction (N)}: ``gc_env.protocol.suites.paired_differences`` on scored rows."""
     return suites.paired_differences(rows, reference)
 
 
 def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> str:
     """Markdown: each controller against ``reference``, case by case, with rig-level intervals; "better than the
-    paper" by :func:`gc_env.suites.better_than`."""
+    paper" by :func:`gc_env.protocol.suites.better_than`."""
     paired = paired_differences(rows, reference)
     summary = summarise(rows)
     lines = [
@@ -615,7 +613,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
     parser.add_argument("--suite-seed", type=int, default=None,
-                        help="first seed of the suite's plants and motions (default: the suite's own, gc_env.suites.SUITE_SEEDS; "
+                        help="first seed of the suite's plants and motions (default: the suite's own, gc_env.protocol.suites.SUITE_SEEDS; "
                              "another value >= 100000: a fresh suite of the same design; needs --suite)")  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -715,9 +713,16 @@ def suite_report(
         "moves faster than that before any force acts, or against the force, or at rest) counts as no friction "
         "reduction on that ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
         "",
-        *([f"**Your rig**: the suite is built around `{rig}` (its held-out rigs drawn from the training randomisation "
-           "around it) and every controller is designed on it; the shipped agents were trained around the paper's rig "
-           "(Table 2), and their base controllers here are designed on yours.", ""] if rig else []),
+        *(
+            [
+                f"**Your rig**: the suite is built around `{rig}` (its held-out rigs drawn from the training randomisation "
+                "around it) and every controller is designed on it; the shipped agents were trained around the paper's rig "
+                "(Table 2), and their base controllers here are designed on yours.",
+                "",
+            ]
+            if rig
+            else []
+        ),
         "**Jolts (moved the payload before any force, against it, or at rest; see the stillness table for rests):** "
         + (", ".join(f"{n} ({overall[n]['jolts'][0]} on {len(overall[n]['jolt_rigs'])} rigs)" for n in moving) or "none"),
         "",
@@ -741,7 +746,7 @@ def suite_report(
         "## Offsets the paper could not recover from",
         "",
         "The counterweight's trim off by up to 1.5x the rig's static friction either way (at rest, and after a balanced "
-        "push pair), and a sudden change of 1 N in the supported weight at rest (`gc_env.offsets`): the time until the "
+        "push pair), and a sudden change of 1 N in the supported weight at rest (`gc_env.protocol.offsets`): the time until the "
         "payload is at rest again, then how far it drifts.",
         "",
         offsets_table(rows),
@@ -803,6 +808,6 @@ def takeaway(
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))

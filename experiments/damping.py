@@ -31,9 +31,9 @@ from agents import scoring
 from baselines.damping_design import default_design
 from experiments import compare
 from experiments.compare import DAMPED
-from gc_env import dynamics as dyn
-from gc_env import suites
-from gc_env.suites import Stat, mean_ci
+from gc_env.protocol import suites
+from gc_env.protocol.suites import Stat, mean_ci
+from gc_env.sim import dynamics as dyn
 
 __all__ = ["Args", "estimator_table", "evaluate", "main", "table"]
 
@@ -41,7 +41,7 @@ __all__ = ["Args", "estimator_table", "evaluate", "main", "table"]
 @dataclass
 class Args:
     suite: str = "validation"
-    """the evaluation suite (gc_env.suites): choose on validation, report on test"""
+    """the evaluation suite (gc_env.protocol.suites): choose on validation, report on test"""
     kd: list[float] = field(default_factory=list)
     """extra rows: CableDampingController with these damping gains (N m per N/s), the design's lead"""
     agents: list[str] = field(default_factory=list)
@@ -76,7 +76,7 @@ def entries(extra_kd: Sequence[float] = (), agent_names: Sequence[str] = ()) -> 
 
 
 def evaluate(suite: str, extra_kd: Sequence[float] = (), agent_names: Sequence[str] = ()) -> list[dict[str, Any]]:
-    """Every controller on every case of ``suite``: the scored rows (``gc_env.suites.score_rows``)."""
+    """Every controller on every case of ``suite``: the scored rows (``gc_env.protocol.suites.score_rows``)."""
     cases = suites.build_suite(suite)
     rows: list[dict[str, Any]] = []
     for name, kind, make in entries(extra_kd, agent_names):

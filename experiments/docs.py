@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments import compare
-from gc_env import suites
+from gc_env.protocol import suites
 
 __all__ = ["headline_table", "main", "read_rows", "replace_block"]
 
@@ -45,7 +45,7 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
     """Per controller (``names``, default all, in the rows' order): the reductions against passive, the three state
     deviations (RMS acceleration error, peak velocity and position error), jolts and the rigs they were on, and the
     paired change against the paper's, every interval over rigs; "better than the paper" as
-    :func:`gc_env.suites.better_than`."""
+    :func:`gc_env.protocol.suites.better_than`."""
     summary = compare.summarise(rows)
     paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
     kinds = {r["controller"]: r["kind"] for r in rows}
@@ -61,8 +61,10 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
         j, n = cols["jolts"]
         if name in paired:
             d = paired[name]
-            pa, pf, pp = d["acc"].format(100, 1, "%", True), d["friction"].format(1, 4, "", True), d["position"].format(
-                100, 1, "%", True
+            pa, pf, pp = (
+                d["acc"].format(100, 1, "%", True),
+                d["friction"].format(1, 4, "", True),
+                d["position"].format(100, 1, "%", True),
             )
             b = "yes" if suites.better_than(d, j) else "no"
         else:
@@ -106,6 +108,7 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     if val_rows is not None:
         val_better = verdict(val_rows)[0]
         text[-1] += " On the validation suite: " + (", ".join(val_better) if val_better else "no controller") + "."
+
     def count(k: int, what: str) -> str:
         return f"{k} {what}" + ("" if k == 1 else "s")
 
@@ -223,13 +226,19 @@ def main(argv: list[str] | None = None) -> int:
         "(default: leave it)",
     )  # fmt: skip
     parser.add_argument(
-        "--bound", type=Path, default=None, metavar="DIR",
+        "--bound",
+        type=Path,
+        default=None,
+        metavar="DIR",
         help="where python -m experiments.bound wrote bound.csv: results.md then shows the step tests' hierarchy up to "
         "each rig's best command sequence (default: bound/ beside --results' folder, results/bound; left out if it "
         "has none)",
     )
     parser.add_argument(
-        "--install", type=Path, default=None, metavar="DIR",
+        "--install",
+        type=Path,
+        default=None,
+        metavar="DIR",
         help="also what each extra's install adds (python -m experiments.bench --install-extra EXTRA writes "
         "DIR/install-EXTRA.md) into docs/training.md's blocks install-EXTRA (default: leave them)",
     )
@@ -349,7 +358,7 @@ def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) ->
     """docs/robustness.md from ``folder`` (``python -m experiments.robustness`` wrote it): the definition, the score
     table (controllers x axes), each controller's least robust axes, where learned residuals and the paper's
     controller part ways, and the figures; and the README block ``robustness`` (the heatmap and the command)."""
-    from agents import robustness as rb
+    from gc_env.protocol import robustness as rb
 
     scores = _read_csv(folder / "scores.csv")
     run = _read_csv(folder / "run.csv")[0] if (folder / "run.csv").is_file() else {}
@@ -516,6 +525,6 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))

@@ -25,14 +25,13 @@ import gymnasium as gym
 import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
-from experiments import evaluation as ev
-from experiments.cli import run_cli
 from gc_env import PlantParams
-from gc_env import scenarios as sc
+from gc_env.cli import run_cli
+from gc_env.constants import BASE_ENV_ID
+from gc_env.protocol import evaluation as ev
+from gc_env.sim import scenarios as sc
 
 __all__ = ["CASES", "SMOOTH", "Args", "FaultCase", "main", "measure", "run"]
-
-ENV_ID = "gc_env/GravityCompensation-v0"
 
 
 @dataclass(frozen=True)
@@ -70,9 +69,7 @@ CASES: tuple[FaultCase, ...] = (
         lambda at: _moving(sc.sensor_fault("gauge_spikes", at, magnitude=2.0, rate=0.05)),
         "+/-2 N spikes on 5% of samples",
     ),
-    FaultCase(
-        "gauge_drift", lambda at: _moving(sc.sensor_fault("gauge_drift", at, magnitude=0.1)), "reading drifts 0.1 N/s"
-    ),
+    FaultCase("gauge_drift", lambda at: _moving(sc.sensor_fault("gauge_drift", at, magnitude=0.1)), "reading drifts 0.1 N/s"),
     FaultCase(
         "encoder_missed_counts",
         lambda at: _moving(sc.sensor_fault("encoder_missed_counts", at, rate=0.2)),
@@ -107,7 +104,7 @@ def _controllers() -> dict[str, Callable[[gym.Env], Any]]:
 
 def measure(case: FaultCase, controller: str, seeds: int, at: float, params: PlantParams | None = None) -> dict[str, Any]:
     """Run ``seeds`` episodes of one case; the figures of one table row (SI units)."""
-    env = gym.make(ENV_ID, params=params or PlantParams(), scenario=case.build(at))
+    env = gym.make(BASE_ENV_ID, params=params or PlantParams(), scenario=case.build(at))
     policy = _controllers()[controller](env)
     ends: Counter[str] = Counter()
     end_times, peak_acc, peak_acc_err, peak_pos_err, max_cmd = [], [], [], [], []

@@ -3,8 +3,8 @@
     python -m experiments.fresh_draws --agents-dir my_agents/ --suite-seeds 681317 965827 1271331
 
 Each agent is scored (``agents.scoring.score``) on the test suite's design drawn afresh from each ``--suite-seed``
-(other rigs, motions and seeds: ``gc_env.suites.build_suite(seed=...)``), against the paper's controller on the same
-cases.  "Beats the paper" is :func:`gc_env.suites.better_than` (the rig-level intervals of the paired RMS
+(other rigs, motions and seeds: ``gc_env.protocol.suites.build_suite(seed=...)``), against the paper's controller on the same
+cases.  "Beats the paper" is :func:`gc_env.protocol.suites.better_than` (the rig-level intervals of the paired RMS
 acceleration error and static friction changes below zero, the peak position error's not above zero, no jolt and
 no motion at rest on any rig).  Writes ``fresh_draws.md`` and ``fresh_draws.csv`` to ``--out``.
 """
@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gc_env import suites
+from gc_env.protocol import suites
 
 __all__ = ["main"]
 
@@ -102,6 +102,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))

@@ -9,7 +9,7 @@ friction scaled 1.6x-2x, the rest of the draw as usual), the default plan's log 
 (:func:`gc_env.identify.simulate_log`, seeded per plant) and fitted (:func:`gc_env.identify.fit_log`).  Per field:
 the relative error against the issue's target, and whether the reported 95% interval holds the truth.  On the
 first ``--controllers`` plants, the paper's controller built from the fitted rig and one built from the true rig
-run the same held-out cases on the true rig (steps, ramps, random motion: :mod:`gc_env.suites`' design), scored as
+run the same held-out cases on the true rig (steps, ramps, random motion: :mod:`gc_env.protocol.suites`' design), scored as
 the suites score (acceleration error reduction against the passive system, friction reduction, in points).
 
 Writes ``plants.csv``, ``controllers.csv`` and ``summary.md`` to ``--out``; with ``--docs``, the sections of that
@@ -32,16 +32,16 @@ import gymnasium as gym
 import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
-from gc_env import evaluation as ev
 from gc_env import identify as idf
-from gc_env import scenarios as sc
-from gc_env import suites
 from gc_env.cli import invocation, run_cli
-from gc_env.params import PlantParams, Randomization
+from gc_env.constants import BASE_ENV_ID
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import suites
+from gc_env.sim import scenarios as sc
+from gc_env.sim.params import PlantParams, Randomization
 
 __all__ = ["TARGETS", "Args", "bench_plants", "controller_rows", "fit_rows", "main", "summary_markdown"]
 
-ENV_ID = "gc_env/GravityCompensation-v0"
 
 #: the issue's targets: relative error allowed per field, %
 TARGETS: dict[str, float] = {
@@ -127,7 +127,7 @@ def _cases(p: PlantParams, seed: int) -> list[suites.Case]:
 
 def controller_rows(plants: list[tuple[str, PlantParams]], fitted: list[PlantParams], seed: int) -> list[dict[str, Any]]:
     """Per plant and case: the passive system, the paper's controller built on the true rig and on the fitted one,
-    all on the true rig; scored by :func:`gc_env.suites.score_rows`."""
+    all on the true rig; scored by :func:`gc_env.protocol.suites.score_rows`."""
     import baselines
 
     rows: list[dict[str, Any]] = []
@@ -137,7 +137,7 @@ def controller_rows(plants: list[tuple[str, PlantParams]], fitted: list[PlantPar
         for name, design, cls in (("passive", p, baselines.PassiveController), ("paper, true rig", p, baselines.PaperController),
                                   ("paper, fitted rig", q, baselines.PaperController)):  # fmt: skip
             for case in cases:
-                env = gym.make(ENV_ID, params=design, true_params=p, scenario=case.scenario, max_episode_steps=case.steps)
+                env = gym.make(BASE_ENV_ID, params=design, true_params=p, scenario=case.scenario, max_episode_steps=case.steps)
                 traj = ev.rollout(env, cls(env), seed=case.seed)
                 env.close()
                 plant_rows.append({"case": case.name, "group": case.group, "plant": label, "controller": name,

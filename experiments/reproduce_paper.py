@@ -38,13 +38,14 @@ from baselines import (
     design_pi,
 )
 from baselines import design as dsg
-from experiments import evaluation as ev
 from gc_env import PlantParams
-from gc_env import scenarios as sc
+from gc_env.constants import BASE_ENV_ID
+from gc_env.protocol import evaluation as ev
+from gc_env.sim import scenarios as sc
 
 __all__ = ["Args", "main", "robust_plants", "run"]
 
-STEP_START = 0.1  # s, gc_env.scenarios.step's default
+STEP_START = 0.1  # s, gc_env.sim.scenarios.step's default
 WINDOW = 1.0  # s: step metrics over 1 s after the step
 RAMP_RATE = 0.2  # N/s
 RAMP_SECONDS = 6.0
@@ -90,7 +91,7 @@ def robust_plants(nominal: PlantParams) -> dict[str, PlantParams]:
 
 def make_env(nominal: PlantParams, true_params: PlantParams | None = None, seconds: float = RAMP_SECONDS) -> gym.Env:
     steps = math.ceil(seconds * nominal.sample_rate) + 10
-    return gym.make("gc_env/GravityCompensation-v0", params=nominal, true_params=true_params, max_episode_steps=steps)
+    return gym.make(BASE_ENV_ID, params=nominal, true_params=true_params, max_episode_steps=steps)
 
 
 def step_metrics(traj: ev.Trajectory) -> dict[str, float]:

@@ -13,7 +13,7 @@ a set of rigs drawn from the training randomisation (``--rigs``, from seeds of t
 the cases that tell the story (:data:`CASES`: two steps, a ramp, a rest, random motion), so that at the nominal
 value a point is those rigs as they are.
 
-Each point gives the suite's metrics (``gc_env.suites``: failures scored as the worst outcome, never dropped):
+Each point gives the suite's metrics (``gc_env.protocol.suites``: failures scored as the worst outcome, never dropped):
 RMS acceleration error reduction against passive, static friction reduction, peak velocity and position errors,
 motion at rest, jolts, and failures (slack cable, end stop, and a diverging oscillation, detected as such before it
 turns into NaN: :func:`oscillation`).  The **robustness score** of a controller on an axis is the fraction of the
@@ -38,7 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.robustness import (
+from experiments import compare
+from gc_env.cli import usable_cores
+from gc_env.protocol import suites
+from gc_env.protocol.robustness import (
     AXES,
     AXIS_NAMES,
     CASES,
@@ -56,15 +59,11 @@ from agents.robustness import (
     quick_axes,
     score_axis,
 )
-from experiments import compare
-from experiments.cli import usable_cores
-from gc_env import suites
 
 __all__ = [
     "AXES", "AXIS_NAMES", "CASES", "KEEP_SHARE", "QUICK_RIGS", "RIGS", "SEED", "Axis", "RobustnessSpec", "build_cases",
     "case_metrics", "main", "oscillation", "parse_axes", "point_table", "quick_axes", "score_axis", "sweep",
 ]  # fmt: skip
-
 
 
 @dataclass(frozen=True)
@@ -87,7 +86,7 @@ class RobustnessSpec:
 
 
 def sweep(spec: RobustnessSpec, jobs: int = 1, progress: bool = True) -> list[dict[str, Any]]:
-    """Every controller on every case of the sweep: the scored rows (``gc_env.suites.score_rows``), with ``axis``,
+    """Every controller on every case of the sweep: the scored rows (``gc_env.protocol.suites.score_rows``), with ``axis``,
     ``value`` and ``rig`` columns."""
     cases, entries = spec.build()
     rows, _ = compare.evaluate(cases, entries, progress=progress, jobs=jobs, spec=spec, metrics=case_metrics)
@@ -272,6 +271,6 @@ def takeaway(scores: list[dict[str, Any]], names: list[str], axes: tuple[Axis, .
 
 
 if __name__ == "__main__":
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     sys.exit(run_cli(main))

@@ -1,11 +1,11 @@
 """Where the residual agents' reward stops seeing the acceleration error the comparison scores.
 
-The env's reward is bounded, ``r = -c / (1 + c)`` (see :mod:`gc_env.reward`), so that one large error does not swamp
+The env's reward is bounded, ``r = -c / (1 + c)`` (see :mod:`gc_env.sim.reward`), so that one large error does not swamp
 the return.  The comparison's RMS acceleration error is a plain sum of squares, dominated by the large errors of
 the transients after steps and pushes.  For each shipped residual agent (and the paper's controller, scored with
 the reward of the best agent) this prints, over the held-out suite's cases that score acceleration (their scoring
 windows), the share of the squared error on samples where the agent's own training reward is within
-``1 - level`` of its floor (:func:`experiments.evaluation.saturated_error_share`), and the acceleration error at
+``1 - level`` of its floor (:func:`gc_env.protocol.evaluation.saturated_error_share`), and the acceleration error at
 which the acceleration term alone takes the reward there::
 
     python -m experiments.saturation [--level 0.9] [--agents NAME ...] [--agents-dir DIR] [--quick]
@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from gc_env import RewardWeights
-from gc_env.suites import ACC_GROUPS
+from gc_env.cli import invocation, run_cli
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol.suites import ACC_GROUPS
 
 from . import compare as cmp
-from . import evaluation as ev
-from .cli import invocation, run_cli
 
 __all__ = ["saturation_rows", "threshold_error"]
 

@@ -29,10 +29,11 @@ import numpy as np
 import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
-from gc_env import evaluation as ev
-from gc_env import offsets, suites
-from gc_env import scenarios as sc
-from gc_env.params import PlantParams, Randomization
+from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import offsets, suites
+from gc_env.sim import scenarios as sc
+from gc_env.sim.params import PlantParams, Randomization
 
 __all__ = ["CONTROLLERS", "Args", "estimator_table", "gate_table", "main", "offsets_table", "suite_table"]
 
@@ -56,7 +57,7 @@ class Args:
     part: str = "suite"
     """estimator, suite, offsets or gate"""
     suite: str = "validation"
-    """the evaluation suite (gc_env.suites): choose on validation, report on test"""
+    """the evaluation suite (gc_env.protocol.suites): choose on validation, report on test"""
     docs: bool = False
     """also write the table into docs/controllers.md"""
     out: Path = Path("results/state")
@@ -206,14 +207,14 @@ def suite_table(suite: str) -> str:
                 f"{len(late)} step case(s) ended at an end stop after the metric window "
                 f"({names}; the ideal body past the end stop by then: "
                 f"{sum(x['ideal_beyond_stroke'] for x in late)} of {len(late)}), measured in full and scored by their "
-                "window (gc_env.suites.case_metrics: no failure)"
+                "window (gc_env.protocol.suites.case_metrics: no failure)"
             )
         lines.append(
             (name, step, rand, fric, pv, pp, worst_pp, ramp_jolts, moved, len([x for x in r if x["group"] == "rest"]), term)
         )
     out = [
         f"Written by `{PROG} suite --suite {suite}` ({time.perf_counter() - start:.0f} s of rollouts): the {suite} "
-        "suite (`gc_env.suites`), scored as `experiments.compare` scores it; 95% cluster-bootstrap intervals over the "
+        "suite (`gc_env.protocol.suites`), scored as `experiments.compare` scores it; 95% cluster-bootstrap intervals over the "
         "rigs (n cases on so many rigs). Peak errors over the acceleration cases (steps, random motion, lunar, truss), "
         "each case's peak in its window.",
         "",
@@ -253,7 +254,7 @@ def suite_table(suite: str) -> str:
 
 
 def offset_plants(suite: str) -> list[PlantParams]:
-    """The nominal rig and the suite's four held-out rigs (``gc_env.suites.held_out_plants``)."""
+    """The nominal rig and the suite's four held-out rigs (``gc_env.protocol.suites.held_out_plants``)."""
     return [PlantParams(), *suites.held_out_plants(4, suites.suite_seed(suite))]
 
 
@@ -300,7 +301,7 @@ def offsets_table(suite: str) -> str:
             )
     head = [
         f"Written by `{PROG} offsets --suite {suite}` ({time.perf_counter() - start:.0f} s of rollouts): "
-        f"`gc_env.offsets.offset_cases` on the nominal rig and the {suite} suite's four held-out rigs "
+        f"`gc_env.protocol.offsets.offset_cases` on the nominal rig and the {suite} suite's four held-out rigs "
         f"({len(cases)} cases, 6 s each): counterweight trims off by {', '.join(f'{k:+g}' for k in offsets.TRIMS)} "
         f"breakaway forces, at rest from the start and after a balanced +-{offsets.PUSH} N push pair at "
         f"{offsets.EVENT_TIME:g} s; sudden weight changes of {', '.join(f'{w:+g}' for w in offsets.WEIGHT_CHANGES)} N "
@@ -351,7 +352,7 @@ def gate_table(rigs: int = 24) -> str:
     start = time.perf_counter()
     held = []
     for i, p in enumerate(low_friction_rigs(rigs)):
-        env = gym.make("gc_env/GravityCompensation-v0", true_params=p, scenario=sc.rest(0.0), max_episode_steps=690)
+        env = gym.make(BASE_ENV_ID, true_params=p, scenario=sc.rest(0.0), max_episode_steps=690)
         ctrl = baselines.PaperController(env)
         traj = ev.rollout(env, ctrl, seed=i)
         if ev.max_speed(traj) <= ev.MOVE_THRESHOLD:
@@ -367,7 +368,7 @@ def gate_table(rigs: int = 24) -> str:
         for gate in (False, True):
             for i, p in held:
                 env = gym.make(
-                    "gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy", true_params=p, scenario=sc.rest(0.0),
+                    RESIDUAL_ENV_ID, base="pi_fuzzy", true_params=p, scenario=sc.rest(0.0),
                     max_episode_steps=690, rest_gate=gate,
                 )  # fmt: skip
                 speed = _rest_speed(env, act, seed=i)
@@ -380,7 +381,7 @@ def gate_table(rigs: int = 24) -> str:
         f"with static friction 0.2-0.6x nominal (`experiments.state.low_friction_rigs`); the {len(held)} the paper's "
         "controller holds still for 3 s at rest with no force (slower than 1 mm/s throughout) carry the residual env "
         '(`base="pi_fuzzy"`, residual up to 0.01 N m) driven by each action sequence, without and with '
-        "`rest_gate=True`. A rig counts as moved when the payload is faster than `gc_env.evaluation.MOVE_THRESHOLD`.",
+        "`rest_gate=True`. A rig counts as moved when the payload is faster than `gc_env.protocol.evaluation.MOVE_THRESHOLD`.",
     ]
     return "\n".join(head + lines)
 

@@ -10,7 +10,7 @@ The plan (:func:`make_plan`) is a command sequence at the rig's sample rate: hol
 (:class:`Log`, :data:`LOG_COLUMNS`) is what the paper's hardware records, one row per sample.  The fit
 (:func:`fit_log`) runs in stages: the rigid model's linear regressor (filtered derivatives of the encoder angle
 against the command and the gauge: damping, Coulomb friction, imbalance, the gauge's calibration against the payload
-mass), then ``scipy.optimize.least_squares`` on the plant's own kernel (:func:`gc_env.dynamics._step_one`) run
+mass), then ``scipy.optimize.least_squares`` on the plant's own kernel (:func:`gc_env.sim.dynamics._step_one`) run
 through the whole log and compared with the recorded gauge and encoder (output error): below 8 Hz for the static
 friction, the Stribeck velocity and the rigid inertia, above 8 Hz for the cable (the payload mass, the pulley's
 inertia, the cable's stiffness and loss).  A parametric bootstrap widens the intervals.  ``docs/identification.md``
@@ -34,10 +34,12 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, signal
 
-from . import dynamics as dyn
+from gc_env.constants import BASE_ENV_ID
+from gc_env.sim import dynamics as dyn
+from gc_env.sim.params import PlantParams
+
 from ._jit import njit
 from .cli import existing_file, invocation, run_cli
-from .params import PlantParams
 
 __all__ = [
     "FITTED",
@@ -340,13 +342,13 @@ def simulate_log(plan: Plan, params: PlantParams, seed: int = 0, *, centered: bo
     ``centered``: add the :func:`centering` loop to the plan's commands (as the plan's player does)."""
     import gymnasium as gym
 
-    from . import scenarios as sc
+    from gc_env.sim import scenarios as sc
 
     _check_no_sensing_delay(params)
     if abs(plan.sample_rate - params.sample_rate) > 1e-9 * params.sample_rate:
         raise ValueError(f"the plan runs at {plan.sample_rate:g} Hz, the rig's sample_rate is {params.sample_rate:g} Hz")
     n = len(plan.command)
-    env = gym.make("gc_env/GravityCompensation-v0", params=params, scenario=sc.rest(), max_episode_steps=n + 1)
+    env = gym.make(BASE_ENV_ID, params=params, scenario=sc.rest(), max_episode_steps=n + 1)
     try:
         env.reset(seed=seed)
         plant = env.unwrapped.plant

@@ -16,7 +16,7 @@ import agents
 from agents.config import load_hyperparams, parse_policy_kwargs
 from agents.pretrained import PRETRAINED_DIR, load_pretrained, save_pretrained
 from gc_env import PlantParams
-from gc_env import scenarios as sc
+from gc_env.sim import scenarios as sc
 
 
 def test_pretrained_names_match_the_files() -> None:

@@ -11,7 +11,7 @@ import pytest
 
 from experiments import analysis as an
 from gc_env import PlantParams
-from gc_env import linear as lin
+from gc_env.sim import linear as lin
 
 P = PlantParams()
 PID = an.identification_plant(P)
@@ -131,7 +131,7 @@ def test_quick_command_writes_every_figure(tmp_path: Path) -> None:
 
 
 def test_the_tools_live_in_the_library_and_stay_importable_from_the_script() -> None:
-    from gc_env import identification as ident
+    from gc_env import frequency_response as ident
 
     for name in ident.__all__:
         if hasattr(an, name):
@@ -148,7 +148,7 @@ def test_the_library_tools_import_without_matplotlib() -> None:
     code = (
         "import sys\n"
         "sys.modules['matplotlib'] = None\n"  # any import of matplotlib now raises ImportError
-        "import gc_env.identification as ident\n"
+        "import gc_env.frequency_response as ident\n"
         "assert ident.spectrum_peaks\n"
         "print('baselines' in sys.modules, 'experiments' in sys.modules)\n"
     )

@@ -10,8 +10,8 @@ import pytest
 import baselines
 import gc_env  # noqa: F401
 from agents import scoring
-from gc_env import evaluation as ev
-from gc_env import suites
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import suites
 
 
 def _sample() -> list[suites.Case]:

@@ -13,9 +13,9 @@ import pytest
 import baselines
 from experiments import bound
 from experiments import compare as cmp
-from experiments import evaluation as ev
 from gc_env import PlantParams
-from gc_env import scenarios as sc
+from gc_env.protocol import evaluation as ev
+from gc_env.sim import scenarios as sc
 
 
 def _step_case(p: PlantParams, amplitude: float) -> cmp.Case:
@@ -128,7 +128,7 @@ def test_robust_sequence_cannot_beat_a_rigs_own_bound() -> None:
 def test_where_the_oracles_run_into_an_end_stop_the_search_starts_from_the_paper() -> None:
     """A test-suite step on which both oracles end the episode early (their near-weightless motion reaches an end
     stop within the test): the bound starts from the paper's controller, never ends early and is no worse than it."""
-    from gc_env.identification import identification_plant
+    from gc_env.frequency_response import identification_plant
 
     suite = [c for c in cmp.build_suite("test", rigs=4) if c.group in ("step", "lunar")]
     ended = []

@@ -18,9 +18,9 @@ from baselines.damping_design import (
 )
 from baselines.design import _butterworth
 from gc_env import PlantParams
-from gc_env import linear as lin
-from gc_env import scenarios as sc
-from gc_env.evaluation import rollout
+from gc_env.protocol.evaluation import rollout
+from gc_env.sim import linear as lin
+from gc_env.sim import scenarios as sc
 
 
 def _env(**kw: object) -> gym.Env:
@@ -198,8 +198,8 @@ def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.Capt
 def test_the_rest_gate_gives_a_resting_unforced_payload_the_papers_command() -> None:
     """At rest with no force the damping term is zero (the paper's command exactly); once a force moves the payload
     it acts; and with the gate off, the gauge noise's differentiated rate dithers the command at rest."""
-    from gc_env import evaluation as ev
-    from gc_env import scenarios as sc
+    from gc_env.protocol import evaluation as ev
+    from gc_env.sim import scenarios as sc
 
     def commands(cls: type, scenario: sc.Scenario, **kw: object) -> np.ndarray:
         env = gym.make("gc_env/GravityCompensation-v0", scenario=scenario, max_episode_steps=300)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import gc_env  # noqa: F401
-from gc_env import PlantParams, scenarios
+from gc_env import PlantParams
+from gc_env.sim import scenarios
 
 
 def _readings(delay: int, steps: int = 120, vector: bool = False) -> np.ndarray:

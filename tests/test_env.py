@@ -12,8 +12,8 @@ from gymnasium.utils.env_checker import check_env
 
 import gc_env
 from gc_env import PlantParams
-from gc_env import scenarios as sc
-from gc_env.dynamics import INFO_KEYS, S_TIME
+from gc_env.sim import scenarios as sc
+from gc_env.sim.dynamics import INFO_KEYS, S_TIME
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 
@@ -95,8 +95,8 @@ def test_out_of_range_actions_are_clipped() -> None:
     a.reset(seed=0)
     b.reset(seed=0)
     for _ in range(3):
-        oa, _ra, *_ , ia = a.step(np.array([7.0]))
-        ob, _rb, *_ , ib = b.step(np.array([1.0]))
+        oa, _ra, *_, ia = a.step(np.array([7.0]))
+        ob, _rb, *_, ib = b.step(np.array([1.0]))
     np.testing.assert_array_equal(oa, ob)
     assert ia["motor_torque"] == ib["motor_torque"] == pytest.approx(a.params.max_torque, rel=1e-3)  # servo lag
 
@@ -273,7 +273,7 @@ def test_vector_env_declares_autoreset_mode() -> None:
 
 
 def test_reward_is_the_documented_function_of_the_errors() -> None:
-    from gc_env.reward import RewardWeights, reward
+    from gc_env.sim.reward import RewardWeights, reward
 
     env = gym.make(ENV_ID, randomize=True)
     env.reset(seed=5)

@@ -12,11 +12,11 @@ import pytest
 
 import gc_env  # noqa: F401  (registers the env ids)
 from baselines import PaperController, PassiveController, PIController
-from experiments import evaluation as ev
 from experiments.faults import CASES
 from gc_env import PlantParams
-from gc_env import dynamics as dyn
-from gc_env import scenarios as sc
+from gc_env.protocol import evaluation as ev
+from gc_env.sim import dynamics as dyn
+from gc_env.sim import scenarios as sc
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 QUIET = PlantParams(gauge_noise=0.0)
@@ -314,8 +314,11 @@ def test_paper_controller_under_each_fault_ends_as_documented_and_never_emits_na
 
 def test_vector_env_rigs_see_the_same_faults_as_single_envs() -> None:
     """Rig i of a vector env seeded s reproduces a single env seeded s + i, faults and overload included."""
-    scenario = sc.rest() + sc.overload(0.2, at=0.3) + sc.sensor_fault("gauge_spikes", 0.2, rate=0.3) + sc.sensor_fault(
-        "encoder_missed_counts", 0.2, rate=0.3
+    scenario = (
+        sc.rest()
+        + sc.overload(0.2, at=0.3)
+        + sc.sensor_fault("gauge_spikes", 0.2, rate=0.3)
+        + sc.sensor_fault("encoder_missed_counts", 0.2, rate=0.3)
     )
     commands = moving_commands(300)
     vec = gym.make_vec(ENV_ID, num_envs=3, scenario=scenario)

@@ -17,7 +17,7 @@ import pytest
 import gc_env  # noqa: F401  (registers the envs)
 from gc_env import identify as idf
 from gc_env.cli import USAGE_ERROR, run_cli
-from gc_env.params import PlantParams, Randomization
+from gc_env.sim.params import PlantParams, Randomization
 
 NOMINAL = PlantParams()
 #: the shortest plan (keeps the round trip to seconds)

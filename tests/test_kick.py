@@ -8,9 +8,9 @@ import pytest
 
 import gc_env  # noqa: F401
 from baselines import BreakawayKickController, PaperController
-from experiments import evaluation as ev
 from gc_env import PlantParams
-from gc_env import scenarios as sc
+from gc_env.protocol import evaluation as ev
+from gc_env.sim import scenarios as sc
 
 
 def _ramp_env() -> gym.Env:
@@ -64,7 +64,7 @@ def test_cable_damping_kick_adds_both_terms_to_the_papers_command() -> None:
     import numpy as np
 
     import baselines
-    from gc_env import scenarios
+    from gc_env.sim import scenarios
 
     env = gym.make("gc_env/GravityCompensation-v0", scenario=scenarios.ramp(0.25, start=0.5), max_episode_steps=400)
     obs, _ = env.reset(seed=1)

@@ -1,4 +1,5 @@
-"""The layers run one way: ``gc_env`` <- ``baselines`` <- ``agents`` <- ``experiments``.
+"""The layers run one way: ``gc_env`` <- ``baselines`` <- ``agents`` <- ``experiments``; inside ``gc_env``,
+``sim`` <- ``envs`` <- ``protocol``.
 
 Every module of the four packages is parsed with ``ast`` and each import (at module level, inside a function or a
 ``__main__`` block: the command-line helpers live in the lowest layer, ``gc_env.cli``, so no runner needs to reach
@@ -17,10 +18,12 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: the layers, lowest first
 LAYERS = ("gc_env", "baselines", "agents", "experiments")
+#: gc_env's sub-packages, lowest first: the simulation, the environments over it, the evaluation protocol over both
+SUBLAYERS = ("sim", "envs", "protocol")
 
 #: known upward imports, each a (module, imported package) pair with the reason it is still there.  Remove an entry
 #: with the import it excuses; the test fails on a stale entry too, so the list cannot outlive its reason.  (Empty
-#: since the residual env gets its base controller registered by baselines, gc_env.residual.register_base.)
+#: since the residual env moved into baselines, beside the controllers it is built on.)
 ALLOWED: dict[tuple[str, str], str] = {}
 
 
@@ -48,13 +51,36 @@ def imported_modules(source: str, module: str, is_package: bool = False) -> list
     return found
 
 
+def entry_point_modules(source: str) -> list[tuple[int, str]]:
+    """``(line, module)`` of every entry-point string (``"package.module:Name"``) passed as ``entry_point=`` or
+    ``vector_entry_point=`` in ``source``: Gymnasium imports it at ``gym.make``, so it is a dependency too."""
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call):
+            for kw in node.keywords:
+                if kw.arg in ("entry_point", "vector_entry_point") and isinstance(kw.value, ast.Constant):
+                    if isinstance(kw.value.value, str) and ":" in kw.value.value:
+                        found.append((kw.value.lineno, kw.value.value.split(":", 1)[0]))
+    return found
+
+
+def _rank(name: str) -> tuple[int, int | None]:
+    """A module's layer, and inside ``gc_env`` its sub-layer (None for the package's own top-level modules)."""
+    parts = name.split(".")
+    sub = SUBLAYERS.index(parts[1]) if parts[0] == "gc_env" and len(parts) > 1 and parts[1] in SUBLAYERS else None
+    return LAYERS.index(parts[0]), sub
+
+
 def upward_imports(source: str, module: str, is_package: bool = False) -> list[tuple[int, str]]:
-    """Imports in ``source`` of a project package above ``module``'s layer, as ``(line, imported module)``."""
-    own = LAYERS.index(module.split(".")[0])
+    """Imports (and entry-point strings) in ``source`` of a project package above ``module``'s layer, or of a
+    ``gc_env`` sub-package above ``module``'s, as ``(line, imported module)``."""
+    own, own_sub = _rank(module)
     out = []
-    for line, name in imported_modules(source, module, is_package):
-        top = name.split(".")[0]
-        if top in LAYERS and LAYERS.index(top) > own:
+    for line, name in [*imported_modules(source, module, is_package), *entry_point_modules(source)]:
+        if name.split(".")[0] not in LAYERS:
+            continue
+        layer, sub = _rank(name)
+        if layer > own or (layer == own and own_sub is not None and sub is not None and sub > own_sub):
             out.append((line, name))
     return out
 
@@ -96,6 +122,13 @@ def test_no_upward_imports() -> None:
         ("from . import dynamics", "gc_env.env", []),
         ("from ..baselines import x", "gc_env.sub.m", []),  # resolves to gc_env.baselines: same layer
         ("import numpy, gymnasium", "gc_env.env", []),
+        ("from gc_env.envs.env import X", "gc_env.sim.plant", ["gc_env.envs.env"]),
+        ("from gc_env.protocol import suites", "gc_env.envs.vector_env", ["gc_env.protocol"]),
+        ("from gc_env.sim import params", "gc_env.protocol.suites", []),
+        ("from gc_env.protocol import suites", "gc_env.identify", []),
+        ("register(id='x', entry_point='baselines.residual_env:E')", "gc_env", ["baselines.residual_env"]),
+        ("register(id='x', vector_entry_point='agents.v:E')", "baselines", ["agents.v"]),
+        ("register(id='x', entry_point='gc_env.envs.env:E')", "baselines", []),
     ],
 )
 def test_the_checker_sees_upward_imports(source: str, module: str, expected: list[str]) -> None:

@@ -1,4 +1,4 @@
-"""gc_env.linear against the paper's numbers and against closed-form results (no numbers printed once)."""
+"""gc_env.sim.linear against the paper's numbers and against closed-form results (no numbers printed once)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gc_env import PlantParams
-from gc_env import linear as lin
+from gc_env.sim import linear as lin
 
 P = PlantParams()
 T = P.sample_period

@@ -8,9 +8,7 @@ from pathlib import Path
 import pytest
 
 
-def test_the_golden_trajectory_is_written_under_the_current_directory(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_the_golden_trajectory_is_written_under_the_current_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from baselines import golden
 
     before = golden.GOLDEN_PATH.read_bytes()

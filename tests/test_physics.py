@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 import gc_env  # noqa: F401  (registers the env ids)
-from gc_env import PlantParams, linear
-from gc_env import dynamics as dyn
-from gc_env import scenarios as sc
-from gc_env.friction import pulley_velocity_update, tustin_friction
+from gc_env import PlantParams
+from gc_env.sim import dynamics as dyn
+from gc_env.sim import linear
+from gc_env.sim import scenarios as sc
+from gc_env.sim.friction import pulley_velocity_update, tustin_friction
 
 FRICTIONLESS = {"static_friction": 0.0, "coulomb_friction": 0.0}
 QUIET = {"gauge_noise": 0.0, "motor_time_constant": 0.0}

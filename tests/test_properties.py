@@ -24,11 +24,11 @@ from hypothesis import strategies as st
 
 import gc_env
 from gc_env import PlantParams
-from gc_env import dynamics as dyn
-from gc_env import scenarios as sc
 from gc_env._jit import HAVE_NUMBA, njit
-from gc_env.plant import BLOCK, PlantBatch
-from gc_env.reward import RewardWeights
+from gc_env.sim import dynamics as dyn
+from gc_env.sim import scenarios as sc
+from gc_env.sim.plant import BLOCK, PlantBatch
+from gc_env.sim.reward import RewardWeights
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 RESIDUAL_ID = "gc_env/ResidualGravityCompensation-v0"
@@ -471,9 +471,23 @@ def test_residual_env_same_seed_same_trajectory_and_seeds_differ() -> None:
 
 @njit()
 def _track_block(
-    state: np.ndarray, params: np.ndarray, weights: np.ndarray, force: np.ndarray, support: np.ndarray,
-    gain: np.ndarray, noise: np.ndarray, cursor: np.ndarray, obs: np.ndarray, reward: np.ndarray, code: np.ndarray,
-    hold_command: float, kp: float, kd: float, steps: int, peaks: np.ndarray, worst_code: np.ndarray,
+    state: np.ndarray,
+    params: np.ndarray,
+    weights: np.ndarray,
+    force: np.ndarray,
+    support: np.ndarray,
+    gain: np.ndarray,
+    noise: np.ndarray,
+    cursor: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    code: np.ndarray,
+    hold_command: float,
+    kp: float,
+    kd: float,
+    steps: int,
+    peaks: np.ndarray,
+    worst_code: np.ndarray,
 ) -> None:
     """``steps`` kernel steps of every plant under a PD command tracking the ideal body on the true state (compiled,
     so a million steps take a second); records peak |z|, peak |z_ideal| and the worst termination code."""

@@ -11,8 +11,8 @@ import pytest
 
 import baselines
 import gc_env  # noqa: F401
-from gc_env import evaluation as ev
-from gc_env import suites
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import suites
 
 FS = 230.0
 
@@ -166,7 +166,7 @@ def test_validation_and_test_suites_are_disjoint_and_reproducible() -> None:
 def test_compare_refuses_silent_mistakes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("torch")
     from experiments import compare
-    from experiments.cli import USAGE_ERROR, run_cli
+    from gc_env.cli import USAGE_ERROR, run_cli
 
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -198,8 +198,8 @@ def test_quick_writes_to_its_own_folder(tmp_path: Path, monkeypatch: pytest.Monk
 def test_compare_runs_on_a_rig_of_ones_own(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("torch")
     from experiments import compare
-    from experiments.cli import USAGE_ERROR, run_cli
     from gc_env import PlantParams
+    from gc_env.cli import USAGE_ERROR, run_cli
 
     rig = PlantParams(static_friction=9e-3, payload_mass=0.3)
     path = tmp_path / "rig.json"

@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import gc_env
 from baselines import BreakawayKickController, PaperController, PIController
 from gc_env import PlantParams
-from gc_env import scenarios as sc
+from gc_env.sim import scenarios as sc
 
 RESIDUAL_ID = "gc_env/ResidualGravityCompensation-v0"
 BASE_ID = "gc_env/GravityCompensation-v0"
@@ -209,7 +209,7 @@ def test_the_residual_env_gets_its_base_controller_from_baselines() -> None:
 def test_history_holds_the_past_readings_and_the_rest_is_the_default_observation() -> None:
     """``history=H``: entries 7..6+H are the tension error 1..H steps ago and 7+H..6+2H the velocity estimate, exactly
     as the env observed them then; every other entry equals the default (history 4) env's on the same episode."""
-    from gc_env.residual import residual_obs_names
+    from baselines.residual_env import residual_obs_names
 
     h = 12
     short = gym.make(RESIDUAL_ID, base="pi_fuzzy", randomize=True)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from gc_env import suites
+from gc_env.protocol import suites
 
 
 def _clustered(rng: np.random.Generator, rigs: int = 40, cases: int = 9) -> tuple[np.ndarray, list[int]]:

@@ -11,8 +11,9 @@ pytest.importorskip("torch")
 
 from agents import scoring
 from experiments import robustness as rb
-from experiments.cli import USAGE_ERROR, run_cli
-from gc_env import PlantParams, suites
+from gc_env import PlantParams
+from gc_env.cli import USAGE_ERROR, run_cli
+from gc_env.protocol import suites
 
 
 def _axes(*items: str) -> tuple[rb.Axis, ...]:

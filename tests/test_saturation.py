@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import evaluation as ev
 from experiments import saturation
 from gc_env import RewardWeights
-from gc_env.dynamics import INFO_KEYS
+from gc_env.protocol import evaluation as ev
+from gc_env.sim.dynamics import INFO_KEYS
 
 
 def _traj(acc_error: np.ndarray, vel_error: np.ndarray | None = None) -> ev.Trajectory:
@@ -56,7 +56,7 @@ def test_window_and_edge_cases() -> None:
 def test_threshold_error_is_where_the_reward_reaches_the_level() -> None:
     w = RewardWeights(acceleration=2.0, velocity=0.0, position=0.0, acceleration_scale=0.5)
     e = saturation.threshold_error(w, 0.9)
-    from gc_env.reward import reward
+    from gc_env.sim.reward import reward
 
     assert float(reward(e, 0.0, 0.0, 0.0, w)) == pytest.approx(-0.9, rel=1e-12)
     assert saturation.threshold_error(RewardWeights(acceleration=0.0), 0.9) == math.inf

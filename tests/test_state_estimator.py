@@ -12,8 +12,8 @@ import pytest
 import gc_env  # noqa: F401
 from baselines import PaperController, StateDeviationEstimator
 from gc_env import PlantParams
-from gc_env import scenarios as sc
-from gc_env.evaluation import rollout
+from gc_env.protocol.evaluation import rollout
+from gc_env.sim import scenarios as sc
 
 P = PlantParams()
 DT = P.sample_period

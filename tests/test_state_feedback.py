@@ -12,8 +12,8 @@ from baselines import CableDampingController, StateFeedbackController, StateGain
 from baselines.design import stroke_positions
 from baselines.state_feedback import state_closed_loop_poles, state_step_response
 from gc_env import PlantParams
-from gc_env import scenarios as sc
-from gc_env.evaluation import rollout
+from gc_env.protocol.evaluation import rollout
+from gc_env.sim import scenarios as sc
 
 P = PlantParams()
 

@@ -9,9 +9,9 @@ import pytest
 
 import gc_env  # noqa: F401
 from baselines import StateDeviationEstimator
+from baselines.residual_env import ESTIMATOR_NAMES, GATE_PERSIST
 from gc_env import PlantParams
-from gc_env import scenarios as sc
-from gc_env.residual import ESTIMATOR_NAMES, GATE_PERSIST
+from gc_env.sim import scenarios as sc
 
 #: a rig with a fifth of the nominal friction, trimmed as the controller assumes: the paper's controller holds it still
 LOW_FRICTION = PlantParams().replace(static_friction=0.2 * 6.65e-3, coulomb_friction=0.2 * 3.3e-3)

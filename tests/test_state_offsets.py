@@ -1,4 +1,4 @@
-"""gc_env.offsets: the trim's imbalance, the case group, the metrics on trajectories with known answers, the weight
+"""gc_env.protocol.offsets: the trim's imbalance, the case group, the metrics on trajectories with known answers, the weight
 change scenario against its definition, and the paper's open problem against the state-feedback controller."""
 
 from __future__ import annotations
@@ -11,9 +11,10 @@ import pytest
 
 import gc_env  # noqa: F401
 from baselines import PaperController, PassiveController, StateFeedbackController
-from gc_env import PlantParams, offsets, suites
-from gc_env import scenarios as sc
-from gc_env.evaluation import Trajectory, rollout
+from gc_env import PlantParams
+from gc_env.protocol import offsets, suites
+from gc_env.protocol.evaluation import Trajectory, rollout
+from gc_env.sim import scenarios as sc
 
 P = PlantParams()
 

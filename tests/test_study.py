@@ -208,7 +208,7 @@ BAD_SPECS = {
 
 def _cli(argv: list[str], cwd: Path) -> tuple[int, str]:
     from agents.study import main
-    from experiments.cli import run_cli
+    from gc_env.cli import run_cli
 
     err = io.StringIO()
     old = Path.cwd()
@@ -843,12 +843,12 @@ def test_the_report_gives_each_entrys_robustness_over_its_seeds() -> None:
 
 
 def test_a_trials_agent_is_swept_by_the_workers_function() -> None:
-    """agents.robustness.agent_scores on an agent in the study's form (make_env and predict): one score an axis."""
+    """agents.scoring.agent_scores on an agent in the study's form (make_env and predict): one score an axis."""
     import baselines
-    from agents import robustness
-    from agents.scoring import LiveAgent
+    from agents.scoring import LiveAgent, agent_scores
     from gc_env import PlantParams
+    from gc_env.protocol import robustness
 
     agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
-    scores = robustness.agent_scores(agent, axes=robustness.parse_axes(["sensing_delay=0,3"]), rigs=1)
+    scores = agent_scores(agent, axes=robustness.parse_axes(["sensing_delay=0,3"]), rigs=1)
     assert [s["axis"] for s in scores] == ["sensing_delay"] and 0.0 <= scores[0]["score"] <= 1.0

@@ -16,7 +16,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents.pretrained import PRETRAINED_DIR, available, check_agent_name, load_pretrained, save_pretrained
 from agents.train import main, parse_args
-from experiments.cli import USAGE_ERROR, run_cli
+from gc_env.cli import USAGE_ERROR, run_cli
 
 #: the smallest run: no gradient step (64 < learning_starts), no evaluation (so the final model is kept), no checkpoint
 TINY = ["--timesteps", "64", "--eval-freq", "0", "--keep", "final", "--checkpoint-freq", "0", "--no-progress"]

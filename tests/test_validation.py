@@ -28,11 +28,11 @@ from gymnasium.envs.registration import registry
 from gymnasium.error import ResetNeeded
 
 import gc_env
-from experiments.cli import USAGE_ERROR, existing_file, one_line, run_cli
 from gc_env import PlantParams, Randomization, RewardWeights
-from gc_env import dynamics as dyn
-from gc_env import scenarios as sc
-from gc_env.plant import PlantBatch
+from gc_env.cli import USAGE_ERROR, existing_file, one_line, run_cli
+from gc_env.sim import dynamics as dyn
+from gc_env.sim import scenarios as sc
+from gc_env.sim.plant import PlantBatch
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 RESIDUAL_ID = "gc_env/ResidualGravityCompensation-v0"
@@ -167,8 +167,8 @@ BAD_KWARGS = [
     ({"target_gravity": True}, r"target_gravity=True must be a number in \[0, 9\) m/s\^2 or a preset"),
     ({"target_gravity": "mars", "params": PlantParams(gravity=3.0)}, r"target_gravity=3.71 m/s\^2 must be below .*gravity=3.0"),
     ({"scenario": "stairs"}, r"unknown scenario 'stairs'; known scenarios: random, rest, step_1.03"),
-    ({"scenario": 3}, r"scenario=3 must be a gc_env.scenarios.Scenario, one of \['random'"),
-    ({"scenario": {}}, r"scenario=\{\} must be a gc_env.scenarios.Scenario, one of"),
+    ({"scenario": 3}, r"scenario=3 must be a gc_env.sim.scenarios.Scenario, one of \['random'"),
+    ({"scenario": {}}, r"scenario=\{\} must be a gc_env.sim.scenarios.Scenario, one of"),
     ({"scenario": {"stairs": {}}}, r"scenario \{'stairs': ...\}: unknown kind; configurable kinds: random, rest, step"),
     ({"scenario": {"random": 0.5}}, r"scenario \{'random': 0.5\}: the value must be a mapping of keyword arguments"),
     ({"scenario": {"random": {"rests": [1, 2]}}}, r"unexpected keyword argument 'rests'; RandomMotion takes \['max_force'"),
@@ -477,7 +477,6 @@ def test_vector_env_accepts_mappings_and_keeps_a_json_spec() -> None:
     assert sc.as_scenario(venv.spec.kwargs["scenario"]) == sc.Step(1.0) + sc.Step(-1.0, start=2.0)
 
 
-
 def test_a_truncated_weights_file_is_named_as_such_and_a_directory_may_be_a_str(tmp_path: Path) -> None:
     pytest.importorskip("torch")
     from agents import PRETRAINED
@@ -573,7 +572,11 @@ def test_the_residual_torque_may_reach_the_motor_limit() -> None:
 @pytest.mark.parametrize(
     ("value", "shown"),
     [
-        (1.0, "1.0"), ("ab", "'ab'"), ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"), (("a", "b"), r"\('a', 'b'\)"), (None, "None"),
+        (1.0, "1.0"),
+        ("ab", "'ab'"),
+        ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"),
+        (("a", "b"), r"\('a', 'b'\)"),
+        (None, "None"),
         ((True, 2.0), r"\(True, 2.0\)"),
     ],
 )
@@ -612,6 +615,7 @@ def test_a_scenario_field_of_the_wrong_type_is_named(build: Callable[[], object]
 
 def test_every_scenario_field_annotation_is_checked() -> None:
     """Each field type of every scenario class is one the type check knows (a new one must be added to it)."""
+
     def subclasses(cls: type) -> list[type]:
         return [c for s in cls.__subclasses__() for c in (s, *subclasses(s))]
 

@@ -1,6 +1,6 @@
 """The native vector env against the single env, and the compiled kernels against each other and the Python fallback.
 
-The vector env and the single env drive the same kernel through the same :class:`gc_env.plant.PlantBatch`, so rig
+The vector env and the single env drive the same kernel through the same :class:`gc_env.sim.plant.PlantBatch`, so rig
 ``i`` of a vector env reset with seed ``s`` must reproduce a single env reset with seed ``s + i`` to the bit,
 episode ends included: with ``NEXT_STEP`` autoreset the step after an episode end returns the new episode's first
 observation (reward 0, the action ignored), which for the single env is a ``reset()`` without a seed.
@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 import gc_env
-from gc_env import dynamics as dyn
-from gc_env import plant as plant_mod
-from gc_env import scenarios as sc
+from gc_env.sim import dynamics as dyn
+from gc_env.sim import plant as plant_mod
+from gc_env.sim import scenarios as sc
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 ROOT = Path(__file__).resolve().parents[1]
@@ -223,7 +223,7 @@ def test_pure_python_fallback_matches_the_compiled_kernel() -> None:
 
 
 class _FakeClock:
-    """Stands in for the ``time`` module inside gc_env.plant: fake kernels advance it by their cost."""
+    """Stands in for the ``time`` module inside gc_env.sim.plant: fake kernels advance it by their cost."""
 
     def __init__(self) -> None:
         self.now = 0.0

@@ -1,5 +1,5 @@
 # Agents a rig owner can trust (issue 27): still at rest, the whole state deviation, seeds that generalise.  SAC, the
-# recommended algorithm, as a residual on three bases with the rest gate (gc_env.residual: the residual cannot act on
+# recommended algorithm, as a residual on three bases with the rest gate (baselines.residual_env: the residual cannot act on
 # a payload the sensors say is resting and unforced), five seeds each, at agents.train's default budget and model
 # selection.  Select on the validation suite (its 40 held-out rigs); report on test.
 #

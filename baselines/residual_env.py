@@ -11,13 +11,13 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._jit import nan_max, nan_min, njit
-from .env import GravityCompensationEnv, JsonSpec, check_action
-from .params import PlantParams, Randomization
-from .plant import PlantBatch
-from .reward import RewardWeights
-from .scenarios import Scenario
-from .vector_env import GravityCompensationVectorEnv
+from gc_env._jit import nan_max, nan_min, njit
+from gc_env.envs.env import GravityCompensationEnv, JsonSpec, check_action
+from gc_env.envs.vector_env import GravityCompensationVectorEnv
+from gc_env.sim.params import PlantParams, Randomization
+from gc_env.sim.plant import PlantBatch
+from gc_env.sim.reward import RewardWeights
+from gc_env.sim.scenarios import Scenario
 
 __all__ = [
     "BASES",
@@ -74,7 +74,7 @@ def register_estimator(factory: Callable[[Any], Any]) -> None:
 
 #: the rest gate (``rest_gate=True``): a payload counts as resting while its encoder has moved less than
 #: ``GATE_SPEED * GATE_WINDOW / sample_rate`` over the last ``GATE_WINDOW`` samples (slower than
-#: gc_env.evaluation.MOVE_THRESHOLD on average) ...
+#: gc_env.protocol.evaluation.MOVE_THRESHOLD on average) ...
 GATE_WINDOW = 46  # samples: 0.2 s at 230 Hz
 GATE_SPEED = 1e-3  # m/s
 #: ... and as unforced unless the tension error ``|T_ref - T|`` has exceeded GATE_TENSION for GATE_PERSIST samples
@@ -438,7 +438,7 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     | 18 (10+2H) | fuzzy friction compensation torque (0 with ``base="pi"``) | residual_torque |
 
     ``history`` (default 4, at most :data:`MAX_HISTORY`): the past samples of the tension error and the velocity
-    estimate in the observation (``gc_env.residual.residual_obs_names(history)`` names every entry).  The cable
+    estimate in the observation (``baselines.residual_env.residual_obs_names(history)`` names every entry).  The cable
     modes' periods are 8-13 samples at 230 Hz: a history of about 12 spans one.
 
     ## Rewards
@@ -459,7 +459,7 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
       reading's noise and A/D steps) for 2 samples running; a closed gate gives the motor the base command alone
       and restarts the residual's low-pass from zero.  An episode starts with the gate closed (the rig at rest), so
       on a rest with no force the command is the base controller's at every step as long as the sensors stay
-      quiet: a payload the base holds still (slower than ``gc_env.evaluation.MOVE_THRESHOLD``) stays still, whatever
+      quiet: a payload the base holds still (slower than ``gc_env.protocol.evaluation.MOVE_THRESHOLD``) stays still, whatever
       the agent does.  ``info["rest_gate_open"]`` says whether the residual acted.
     * ``estimator_obs``: four entries appended to the observation (``ESTIMATOR_NAMES``): the estimated
       acceleration, velocity and position deviation from the ideal body and the external force

@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from . import dynamics as dyn
-from ._jit import njit
-from .params import PlantParams, Randomization
-from .reward import RewardWeights
-from .scenarios import Profile, Scenario, SensorFault, _MotionForce, _ones, _zeros, segment_force_blocks
+from gc_env._jit import njit
+from gc_env.sim import dynamics as dyn
+from gc_env.sim.params import PlantParams, Randomization
+from gc_env.sim.reward import RewardWeights
+from gc_env.sim.scenarios import Profile, Scenario, SensorFault, _MotionForce, _ones, _zeros, segment_force_blocks
 
 __all__ = ["BLOCK", "PlantBatch"]
 
@@ -403,6 +403,6 @@ class PlantBatch:
         return dyn.TERMINATION_REASONS.get(code) if code else None
 
     def info(self, b: int) -> dict[str, float]:
-        """The SI info dict of plant ``b`` (see ``gc_env.dynamics.INFO_KEYS``)."""
+        """The SI info dict of plant ``b`` (see ``gc_env.sim.dynamics.INFO_KEYS``)."""
         # = dyn.info_row(self.state[b]).tolist(), without numpy's fancy indexing: built at every step of the env
         return dict(zip(dyn.INFO_KEYS, _info_values(self.state[b].tolist()), strict=True))

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from ._jit import njit
+from gc_env._jit import njit
 
 __all__ = ["pulley_velocity_update", "tustin_friction"]
 

@@ -12,18 +12,17 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
-from . import dynamics as dyn
-from ._jit import nan_max, nan_min, njit
-from .params import PlantParams, Randomization, resolve_gravity
-from .plant import PlantBatch
-from .reward import RewardWeights
-from .scenarios import Scenario, as_scenario, scenario_config
+from gc_env._jit import nan_max, nan_min, njit
+from gc_env.sim import dynamics as dyn
+from gc_env.sim.params import PlantParams, Randomization, resolve_gravity
+from gc_env.sim.plant import PlantBatch
+from gc_env.sim.reward import RewardWeights
+from gc_env.sim.scenarios import Scenario, as_scenario, scenario_config
 
 __all__ = ["OBS_NAMES", "GravityCompensationEnv", "JsonSpec", "check_action", "observation_bounds"]
 
 #: names of the observation entries, in order
 OBS_NAMES = ("tension", "tension_reference", "encoder_position", "velocity_estimate", "last_command")
-
 
 
 def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
@@ -39,7 +38,7 @@ def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 
 class JsonSpec:
     """Mixin of the envs: ``env.spec`` keeps a scenario object in ``spec.kwargs`` in its JSON form
-    (:func:`gc_env.scenarios.scenario_config`), so ``EnvSpec.from_json(env.spec.to_json())`` makes the same env.
+    (:func:`gc_env.sim.scenarios.scenario_config`), so ``EnvSpec.from_json(env.spec.to_json())`` makes the same env.
 
     The dataclass arguments need nothing: ``to_json`` writes ``params``, ``true_params``, ``randomization`` and
     ``reward_weights`` as mappings of their fields, which the envs accept.  A scenario, though, would become the
@@ -134,7 +133,7 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     as if weightless.  The agent commands the motor; it is scored on how closely the payload follows the *ideal
     body*, the same payload under the same external force with no gravity compensation system attached.
 
-    The plant (``gc_env.dynamics``): elastic cable segments with lightly damped modes near 18 Hz and 28 Hz at
+    The plant (``gc_env.sim.dynamics``): elastic cable segments with lightly damped modes near 18 Hz and 28 Hz at
     mid-stroke (or the paper's rigid model), Tustin static/Coulomb/viscous friction on the pulley with true
     sticking, a torque servo with saturation and a short lag, a strain gauge through a 12-bit A/D, an encoder, and
     one sample of delay between sensing and actuation.
@@ -162,7 +161,7 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``gc_env.reward``: ``-c / (1 + c)`` with ``c = w_a (e_a/s_a)^2 + w_v (e_v/s_v)^2 + w_p (e_p/s_p)^2 + w_u u^2``,
+    ``gc_env.sim.reward``: ``-c / (1 + c)`` with ``c = w_a (e_a/s_a)^2 + w_v (e_v/s_v)^2 + w_p (e_p/s_p)^2 + w_u u^2``,
     the weighted squared acceleration, velocity and position error against the ideal body and the command ``u``
     (scales 1 m/s^2, 0.1 m/s, 0.05 m): in (-1, 0], 0 for a perfect match.  A terminated step also costs -1 for every
     step left of a 5 s episode, so ending early never pays.
@@ -191,9 +190,9 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
     * ``params``: :class:`gc_env.PlantParams` (nominal plant; default: the paper's rig), a mapping of its
       fields (``{"static_friction": 0.008}``; the others keep their defaults), or the path of a JSON file of
       them (``"rig.json"``: an identified rig, ``docs/identification.md``).
-    * ``scenario``: a :class:`gc_env.scenarios.Scenario`, a name in ``gc_env.scenarios.SCENARIO_NAMES``
+    * ``scenario``: a :class:`gc_env.sim.scenarios.Scenario`, a name in ``gc_env.sim.scenarios.SCENARIO_NAMES``
       (default ``"random"``: random robot motion with rests) or a mapping ``{kind: keyword arguments}``
-      (``gc_env.scenarios.as_scenario``); per episode also ``reset(options={"scenario": ...})``.
+      (``gc_env.sim.scenarios.as_scenario``); per episode also ``reset(options={"scenario": ...})``.
     * ``randomize``: draw a plant around ``params`` at every reset (``randomization``, a
       :class:`gc_env.Randomization` or a mapping of its ranges such as ``{"friction": [0.5, 2.0]}``, sets them).
     * ``target_gravity``: m/s^2 or ``"lunar"`` / ``"mars"``; the static support carries the target weight.
@@ -334,7 +333,7 @@ class GravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
 
     def _ensure_renderer(self) -> Any:
         if self._renderer is None:
-            from .render import Renderer
+            from gc_env.envs.render import Renderer
 
             self._renderer = Renderer(self.params, self.render_mode)
         return self._renderer

@@ -1,6 +1,6 @@
 """The robustness sweep's core: the axes along which a rig departs from its model, the cases of a point, and the
 score (the command, its figures and its parallel run are ``experiments.robustness``; a study's workers sweep a
-trial's agent with :func:`agent_scores`).
+trial's agent with :func:`agents.scoring.agent_scores`).
 
 An axis is a name, its values and a way to change the true parameters (:data:`AXES`, the one table the sweep, the
 docs and the tests read): ``scale`` multiplies the rig's own value, ``offset`` adds to it, ``set`` replaces it.
@@ -20,17 +20,18 @@ from typing import Any
 
 import numpy as np
 
-from gc_env import PlantParams, suites
-from gc_env import evaluation as ev
-from gc_env import scenarios as sc
-from gc_env.params import GRAVITY_PRESETS
+from gc_env import PlantParams
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol import suites
+from gc_env.sim import scenarios as sc
+from gc_env.sim.params import GRAVITY_PRESETS
 
 __all__ = [
-    "AXES", "AXIS_NAMES", "CASES", "KEEP_SHARE", "SEED", "Axis", "agent_scores", "build_cases", "case_metrics",
+    "AXES", "AXIS_NAMES", "CASES", "KEEP_SHARE", "SEED", "Axis", "build_cases", "case_metrics",
     "diverged", "is_failure", "oscillation", "parse_axes", "point_table", "quick_axes", "score_axis",
 ]  # fmt: skip
 
-#: first seed of the sweep's rigs and episodes: its own range, apart from the suites' (gc_env.suites.SUITE_SEEDS)
+#: first seed of the sweep's rigs and episodes: its own range, apart from the suites' (gc_env.protocol.suites.SUITE_SEEDS)
 SEED = 400_000
 #: rigs per point by default (the intervals resample them; at least suites.MIN_INTERVAL_RIGS for an interval)
 RIGS = 6
@@ -208,7 +209,7 @@ def diverged(traj: ev.Trajectory) -> bool:
 
 
 def case_metrics(case: suites.Case, traj: ev.Trajectory) -> dict[str, Any]:
-    """``gc_env.suites.case_metrics`` plus ``diverged`` (:func:`diverged`), which the note then says."""
+    """``gc_env.protocol.suites.case_metrics`` plus ``diverged`` (:func:`diverged`), which the note then says."""
     out = suites.case_metrics(case, traj)
     out["diverged"] = int(diverged(traj))
     if out["diverged"] and "diverging" not in out["note"]:
@@ -301,22 +302,6 @@ def parse_axes(items: list[str] | None) -> tuple[Axis, ...]:
 def quick_axes(axes: tuple[Axis, ...]) -> tuple[Axis, ...]:
     """Each axis at its two ends and its nominal value."""
     return tuple(a.with_values(tuple(sorted({a.values[0], a.nominal, a.values[-1]}))) for a in axes)
-
-
-def agent_scores(agent: Any, axes: tuple[Axis, ...] = AXES, rigs: int = RIGS, name: str = "agent") -> list[dict[str, Any]]:
-    """The sweep of one agent (``make_env`` and ``predict``, e.g. a study trial's), beside the passive system its
-    reductions are against, run in this process: its :func:`score_axis` row for every axis."""
-    import baselines
-    from agents import scoring
-
-    cases = build_cases(axes, rigs)
-    rows = scoring.batched_rows(cases, scoring.PASSIVE, "classical", scoring.classical_batch_maker(baselines.PassiveController),
-                                metrics=case_metrics)[0]  # fmt: skip
-    rows += scoring.batched_rows(cases, name, "agent", scoring.agent_batch_maker(agent), metrics=case_metrics)[0]
-    suites.score_rows(rows)
-    label_rows(rows, axes)
-    points = point_table(rows, axes)
-    return [score_axis(points, a, name) for a in axes]
 
 
 def label_rows(rows: list[dict[str, Any]], axes: tuple[Axis, ...]) -> None:

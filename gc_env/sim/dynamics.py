@@ -4,7 +4,7 @@ Bodies and signs (Table 1 of the paper, generalised to an elastic cable):
 
 * payload ``m1`` at height ``z`` (up positive), force balance ``m1 z'' = T1 + S + F - m1 g`` where ``T1`` is the
   payload cable tension, ``F`` the external (robot) force and ``S`` the static support (truss share and the
-  target-gravity weight, see :mod:`gc_env.scenarios`);
+  target-gravity weight, see :mod:`gc_env.sim.scenarios`);
 * pulley angle ``theta`` (payload up positive), ``J theta'' = Gamma + R (T2 - T1) - D theta' - friction``;
 * counterweight ``m2`` displaced ``y`` downward, ``m2 y'' = m2 g - T2``.
 
@@ -24,9 +24,9 @@ import math
 
 import numpy as np
 
-from ._jit import njit, prange
-from .friction import pulley_velocity_update
-from .params import PlantParams
+from gc_env._jit import njit, prange
+from gc_env.sim.friction import pulley_velocity_update
+from gc_env.sim.params import PlantParams
 
 __all__ = [
     "INFO_KEYS",
@@ -196,7 +196,7 @@ def sense(s: np.ndarray, p: np.ndarray, noise: float, obs: np.ndarray) -> None:
 
 @njit()
 def _reward(s: np.ndarray, w: np.ndarray, command: float) -> float:
-    """Negative bounded weighted state deviation from the ideal body plus effort: -c / (1 + c) (see gc_env.reward)."""
+    """Negative bounded weighted state deviation from the ideal body plus effort: -c / (1 + c) (see gc_env.sim.reward)."""
     ea = (s[S_ACC] - s[S_AI]) / w[W_SACC]
     ev = (s[S_VZ] - s[S_VI]) / w[W_SVEL]
     ep = (s[S_Z] - s[S_ZI]) / w[W_SPOS]
@@ -322,7 +322,6 @@ def _step_one(
     if code != 0:  # ending early must never pay: the worst reward (-1) for each step of the episode left
         reward -= max(w[W_TERM] - s[S_TIME], 0.0) * p[P_FS]
     return reward, code
-
 
 
 @njit()

@@ -11,13 +11,20 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import dynamics as dyn
-from ._jit import njit
-from .env import JsonSpec, check_action, check_true_params, clip_observations, coerce_plant_args, observation_bounds
-from .params import PlantParams, Randomization, resolve_gravity
-from .plant import PlantBatch
-from .reward import RewardWeights
-from .scenarios import Scenario, as_scenario
+from gc_env._jit import njit
+from gc_env.envs.env import (
+    JsonSpec,
+    check_action,
+    check_true_params,
+    clip_observations,
+    coerce_plant_args,
+    observation_bounds,
+)
+from gc_env.sim import dynamics as dyn
+from gc_env.sim.params import PlantParams, Randomization, resolve_gravity
+from gc_env.sim.plant import PlantBatch
+from gc_env.sim.reward import RewardWeights
+from gc_env.sim.scenarios import Scenario, as_scenario
 
 __all__ = ["GravityCompensationVectorEnv"]
 
@@ -31,7 +38,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
     Same arguments as :class:`gc_env.GravityCompensationEnv`, plus ``num_envs`` and ``max_episode_steps``
     (truncation, 1150 = 5 s by default from the registration); ``true_params`` may also be a list of one plant per
     rig, and ``reset(options={"scenarios": [...]})`` gives each rig its own scenario (an evaluation batch of different
-    cases, ``gc_env.evaluation.rollout_batch``).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
+    cases, ``gc_env.protocol.evaluation.rollout_batch``).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
     as ``SyncVectorEnv`` does, so rig ``i`` reproduces a single env seeded ``s + i`` step for step.
     Autoreset: ``NEXT_STEP`` (the step after an episode ends returns the new episode's first observation, with
     reward 0).  ``info`` holds an array per key of the single env's info, ``termination_reason`` (object array)

@@ -28,9 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from . import evaluation as ev
-from . import scenarios as sc
-from .params import PlantParams, Randomization
+from gc_env.protocol import evaluation as ev
+from gc_env.sim import scenarios as sc
+from gc_env.protocol.cases import Case
+from gc_env.protocol.offsets import offset_cases, offset_metrics
+from gc_env.sim.params import PlantParams, Randomization
 
 __all__ = [
     "ACC_GROUPS",
@@ -75,29 +77,6 @@ WORST_VELOCITY_ERROR = 1.0
 MAX_RIGS = 500  # case seeds then stay below the second rig's plant seed (seed + 7919)
 
 
-@dataclass(frozen=True)
-class Case:
-    """One held-out test: a plant, a scenario and a seed."""
-
-    name: str
-    group: str  # "step", "ramp", "rest", "random", "lunar", "truss"
-    plant: str  # "nominal" or "held-out #k"
-    true_params: PlantParams
-    scenario: sc.Scenario
-    seed: int
-    steps: int = 1150
-    window: tuple[float, float] | None = None  # (start, duration) of the metrics, else the whole episode
-    target_gravity: float = 0.0
-    #: the nominal parameters the controllers are designed on (the env's ``params``); None: the paper's rig
-    model: PlantParams | None = None
-
-    @property
-    def breakaway_force(self) -> float:
-        """The rig's static friction as a force at the payload, N (breakaway torque / pulley radius): what a slow
-        push must overcome with no compensation and an exactly trimmed counterweight (0.70 N nominal)."""
-        return self.true_params.static_friction / self.true_params.pulley_radius
-
-
 def held_out_plants(n: int, seed: int, nominal: PlantParams | None = None) -> list[PlantParams]:
     """``n`` plants drawn from the training randomisation with seeds no training run or EvalCallback uses."""
     nominal = PlantParams() if nominal is None else nominal
@@ -112,7 +91,7 @@ def suite_seed(name: str) -> int:
     return SUITE_SEEDS[name]
 
 
-#: the rigs (the nominal one first, then the first held-out ones) that also get the offset group (gc_env.offsets:
+#: the rigs (the nominal one first, then the first held-out ones) that also get the offset group (gc_env.protocol.offsets:
 #: counterweight trims up to 1.5x the static friction either way, sudden weight changes of 1 N at rest)
 OFFSET_RIGS = 5
 #: the offset group's case seeds start here past the suite's first seed (beyond the other cases' at MAX_RIGS rigs)
@@ -138,7 +117,7 @@ def build_suite(
     0.286 N) and a third amplitude (0.6 N, its sign alternating from rig to rig), slow force ramps both ways, a rest
     and random robot motion.  The nominal rig has both signs of every amplitude and two random motions; it and the
     first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share, and the first
-    :data:`OFFSET_RIGS` rigs the offset group (``gc_env.offsets``: the counterweight's trim off by up to 1.5x the rig's
+    :data:`OFFSET_RIGS` rigs the offset group (``gc_env.protocol.offsets``: the counterweight's trim off by up to 1.5x the rig's
     static friction either way, a sudden weight change of 1 N at rest; scored by the time until the payload is at
     rest again and its drift after)."""
     quick = name == "quick"
@@ -189,8 +168,6 @@ def build_suite(
                 add("truss share, random motion", "truss", label, p, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
                 add("truss share, rest", "truss", label, p, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
     if not quick:
-        from .offsets import offset_cases  # offsets builds on this module's Case
-
         shared = [p for _, p in plants[:OFFSET_RIGS]]
         cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
     return cases
@@ -232,8 +209,6 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
         out["note"] = "" if test.measured else test.status
         return out
     if case.group == "offset":
-        from .offsets import offset_metrics
-
         out.update(offset_metrics(case, traj))
         out["jolt"] = 0  # the offset moves the payload, not the controller: scored by settling and drift instead
         return out

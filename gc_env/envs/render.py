@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from . import dynamics as dyn
-from .params import PlantParams
+from gc_env.sim import dynamics as dyn
+from gc_env.sim.params import PlantParams
 
 __all__ = ["Renderer"]
 

@@ -3,7 +3,7 @@ modal fit of its poles and zeros, the torque step test and its spectrum, and the
 
 The experiments run on the simulated rig (:mod:`gc_env`), as the paper ran them on the real one (sections III-IV,
 figures 7-11); each returns a frozen dataclass of SI arrays and draws nothing (``experiments.analysis`` draws the
-paper's figures from them).  To identify a real rig, feed its measurements to the estimators of :mod:`gc_env.linear`
+paper's figures from them).  To identify a real rig, feed its measurements to the estimators of :mod:`gc_env.sim.linear`
 (``sine_response``, ``fit_modal_model``) as :func:`sine_sweep` and :func:`fit_sweep` do, and compare with
 :func:`linearised_response` and :func:`model_step_average`.
 
@@ -24,10 +24,11 @@ import gymnasium as gym
 import numpy as np
 from scipy import signal
 
-from . import linear as lin
-from . import scenarios as sc
-from .evaluation import Trajectory, rollout
-from .params import PlantParams
+from gc_env.constants import BASE_ENV_ID
+from gc_env.protocol.evaluation import Trajectory, rollout
+from gc_env.sim import linear as lin
+from gc_env.sim import scenarios as sc
+from gc_env.sim.params import PlantParams
 
 __all__ = [
     "DisturbanceResponse",
@@ -46,10 +47,9 @@ __all__ = [
     "torque_step_test",
 ]
 
-ENV_ID = "gc_env/GravityCompensation-v0"
-
 
 # --- the plant ---------------------------------------------------------------------------------------------------
+
 
 def identification_plant(p: PlantParams | None = None) -> PlantParams:
     """``p`` with the pulley's static and Coulomb friction set to zero (viscous damping kept): the plant the cable
@@ -107,7 +107,7 @@ def sine_sweep(
 
     Around the holding command (``imbalance_torque``), a torque sine of ``amplitude`` N m at each frequency (faded
     in over ``ramp`` s), ``settle`` s for the transient to die, then ``measure`` s read against the commanded
-    torque by :func:`gc_env.linear.sine_response`.  ``measured``: read the strain gauge through the A/D (``obs[0]``),
+    torque by :func:`gc_env.sim.linear.sine_response`.  ``measured``: read the strain gauge through the A/D (``obs[0]``),
     else the true tension.  All frequencies and positions run at once as one native vector env.  ``p`` is used as
     given (pass :func:`identification_plant` for the frictionless rig, the default when ``p`` is None).
     """
@@ -123,7 +123,7 @@ def sine_sweep(
     freqs = np.tile(freq_hz, npos)
     torque = amplitude * fade[:, None] * np.sin(2 * np.pi * freqs[None, :] * k[:, None] / fs)  # (steps, envs)
     hold = p.imbalance_torque
-    env = gym.make_vec(ENV_ID, num_envs=nf * npos, params=p, scenario=sc.rest(), max_episode_steps=steps + 10)
+    env = gym.make_vec(BASE_ENV_ID, num_envs=nf * npos, params=p, scenario=sc.rest(), max_episode_steps=steps + 10)
     try:
         env.reset(seed=seed)
         for i, z in enumerate(positions):
@@ -149,7 +149,7 @@ def sine_sweep(
 
 
 def fit_sweep(sweep: SineSweep, band: tuple[float, float] = (0.0, math.inf)) -> list[lin.ModalFit]:
-    """A :class:`gc_env.linear.ModalFit` per position of ``sweep``: two pole pairs, their anti-resonance and a real
+    """A :class:`gc_env.sim.linear.ModalFit` per position of ``sweep``: two pole pairs, their anti-resonance and a real
     zero on top of the known part, the rigid ``G(s)`` and the servo's lag (from the nominal parameters, as a
     researcher would take them from Table 2 and the servo's data sheet); fitted through the exact ZOH."""
     p = sweep.params
@@ -229,7 +229,7 @@ def torque_step_test(
     seed: int = 0,
 ) -> TorqueStepTest:
     """Apply ``n_steps`` torque steps of ``amplitude`` N m (each held ``segment`` s) about the holding torque,
-    record the tension after each step and sign-correct them (single env, :func:`gc_env.evaluation.rollout`).
+    record the tension after each step and sign-correct them (single env, :func:`gc_env.protocol.evaluation.rollout`).
 
     The pattern (:func:`_step_pattern`) keeps the payload within about ``amplitude * segment^2 / (R M)`` of its
     start, where the cable modes hardly move; ``initial_position`` defaults to centring that excursion on
@@ -242,7 +242,7 @@ def torque_step_test(
     commands = amplitude * pattern
     accel = amplitude / (p.pulley_radius * p.effective_mass)
     z0 = -accel * segment**2 if initial_position is None else initial_position  # the excursion is [0, 2 a seg^2]
-    env = gym.make(ENV_ID, params=p, scenario=sc.rest(initial_position=float(z0)), max_episode_steps=len(commands) + 1)
+    env = gym.make(BASE_ENV_ID, params=p, scenario=sc.rest(initial_position=float(z0)), max_episode_steps=len(commands) + 1)
     try:
         traj = rollout(env, _Schedule((p.imbalance_torque + commands) / p.max_torque), seed=seed, max_steps=len(commands))
     finally:
@@ -321,7 +321,7 @@ def disturbance_linear(
     pade: bool = True,
 ) -> DisturbanceResponse:
     """Figures 7 and 8 as the paper simulated them: the rigid model's ``D(s)`` (uncontrolled, ``gains=None``) or
-    ``D/(1 + G C)`` with ``C(s)`` the digital PI's continuous equivalent (:func:`gc_env.linear.
+    ``D/(1 + G C)`` with ``C(s)`` the digital PI's continuous equivalent (:func:`gc_env.sim.linear.
     pi_continuous_equivalent`: the ZOH and the one-sample delay through the (2,2) Pade approximant) and, with
     ``filtered``, the Butterworth filter's analog prototype; simulated in continuous time by python-control."""
     import control
@@ -370,9 +370,7 @@ def disturbance_env(
     class built from the env (``baselines.PIController``) or None for the passive rig (the holding torque);
     ``true_params`` simulates another plant (e.g. frictionless) under the controller designed for ``p``."""
     steps = round(duration * p.sample_rate)
-    env = gym.make(
-        ENV_ID, params=p, true_params=true_params, scenario=sc.step(force, start=start), max_episode_steps=steps
-    )
+    env = gym.make(BASE_ENV_ID, params=p, true_params=true_params, scenario=sc.step(force, start=start), max_episode_steps=steps)
     try:
         controller = policy(env) if policy is not None else _Hold(p)
         traj: Trajectory = rollout(env, controller, seed=seed, max_steps=steps)

@@ -7,7 +7,7 @@ with ``e_a, e_v, e_p`` the payload's acceleration, velocity and position error a
 the step and ``u`` the command in [-1, 1].  ``c / (1 + c)`` is the weighted squared deviation for small errors and
 saturates at 1 for large ones, so one large error (a slipped start, a drifted position) does not swamp the return.
 A terminated step (slack cable, end stop) also costs the worst reward, -1, for every step left of an
-``episode_seconds`` episode: crashing early never pays.  The kernel evaluates it (``gc_env.dynamics._reward``);
+``episode_seconds`` episode: crashing early never pays.  The kernel evaluates it (``gc_env.sim.dynamics._reward``);
 this module holds the weights.
 """
 

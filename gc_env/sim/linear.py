@@ -32,7 +32,7 @@ import numpy as np
 from scipy import linalg, optimize, signal
 from scipy.optimize import linear_sum_assignment
 
-from .params import PlantParams
+from gc_env.sim.params import PlantParams
 
 __all__ = [
     "ModalData",

@@ -14,7 +14,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from .dynamics import INFO_KEYS
+from gc_env.sim.dynamics import INFO_KEYS
 
 __all__ = [
     "MOVE_THRESHOLD",
@@ -274,7 +274,7 @@ class FrictionTest:
 
 
 def friction_test(traj: Trajectory, threshold: float = MOVE_THRESHOLD, sustain: float = SUSTAIN_TIME) -> FrictionTest:
-    """Score a slow force ramp (``gc_env.scenarios.ramp``): the apparent static friction by *sustained* motion.
+    """Score a slow force ramp (``gc_env.sim.scenarios.ramp``): the apparent static friction by *sustained* motion.
 
     Definition: the payload breaks free at the first sample from which its speed *in the force's direction* stays
     above ``threshold`` (1 mm/s) for at least ``sustain`` (50 ms, 12 samples at 230 Hz); the apparent static
@@ -364,7 +364,7 @@ def saturated_error_share(
     At ``r = -c / (1 + c) <= -level`` the reward's slope is ``(1 - level)^2`` of its slope at zero error or less: at
     0.9, a hundredth.  A share near 1 means an agent trained on that reward is nearly blind to what the RMS measures.
     """
-    from .reward import reward
+    from gc_env.sim.reward import reward
 
     if not 0.0 < level < 1.0:
         raise ValueError(f"level={level!r} must be in (0, 1)")

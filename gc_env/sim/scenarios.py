@@ -21,8 +21,8 @@ from functools import partial
 
 import numpy as np
 
-from ._jit import njit
-from .params import PlantParams
+from gc_env._jit import njit
+from gc_env.sim.params import PlantParams
 
 __all__ = [
     "CONFIGURABLE",
@@ -686,7 +686,7 @@ def as_scenario(scenario: Scenario | str | Mapping[str, Mapping[str, object]] | 
             out = out + part
         return out
     raise ValueError(
-        f"scenario={scenario!r} must be a gc_env.scenarios.Scenario, one of {list(SCENARIO_NAMES)} or a mapping "
+        f"scenario={scenario!r} must be a gc_env.sim.scenarios.Scenario, one of {list(SCENARIO_NAMES)} or a mapping "
         f"{{kind: keyword arguments}} of the kinds {list(CONFIGURABLE)}"
     )
 

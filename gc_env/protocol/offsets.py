@@ -12,11 +12,11 @@ Two kinds of offset, each on every plant given:
   and after a balanced push pair at :data:`EVENT_TIME` (the ideal body ends at rest, displaced; the payload must
   come to rest too, with the hidden trim now free to act).
 * **Weight change** (``name="weight ..."``): the weight the cable must hold changes by :data:`WEIGHT_CHANGES` N at
-  rest at :data:`EVENT_TIME` (:class:`gc_env.scenarios.WeightChange`; the ideal body stays weightless and put).
+  rest at :data:`EVENT_TIME` (:class:`gc_env.sim.scenarios.WeightChange`; the ideal body stays weightless and put).
 
 Every case is scored from the end of its event (``Case.window[0]``: 0 for the trims at rest, whose offset acts from
 the start) to the end of the episode: :func:`settle_time`, the time until the payload is at rest again (slower than
-:data:`gc_env.evaluation.MOVE_THRESHOLD` from then to the end), then :func:`rest_drift`, how far it moves after.
+:data:`gc_env.protocol.evaluation.MOVE_THRESHOLD` from then to the end), then :func:`rest_drift`, how far it moves after.
 The target (issue 27): at rest again within :data:`SETTLE_TARGET` s, then a drift below :data:`DRIFT_TARGET`.
 
 No force of a case acts in its first :data:`EVENT_TIME` s but the trim at rest's, which acts from the start: a
@@ -30,10 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from . import evaluation as ev
-from . import scenarios as sc
-from .params import PlantParams
-from .suites import Case
+from gc_env.protocol import evaluation as ev
+from gc_env.protocol.cases import Case
+from gc_env.sim import scenarios as sc
+from gc_env.sim.params import PlantParams
 
 __all__ = [
     "DRIFT_TARGET",

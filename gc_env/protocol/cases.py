@@ -1,0 +1,38 @@
+"""A test case of the evaluation protocol: one rig (its true parameters), one motion or force (a scenario), one seed.
+
+The suites (:mod:`gc_env.protocol.suites`), the offset group (:mod:`gc_env.protocol.offsets`) and the robustness
+sweep (:mod:`gc_env.protocol.robustness`) are lists of these; the runner plays each on its rig.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gc_env.constants import EPISODE_STEPS
+from gc_env.sim import scenarios as sc
+from gc_env.sim.params import PlantParams
+
+__all__ = ["Case"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One held-out test: a plant, a scenario and a seed."""
+
+    name: str
+    group: str  # "step", "ramp", "rest", "random", "lunar", "truss"
+    plant: str  # "nominal" or "held-out #k"
+    true_params: PlantParams
+    scenario: sc.Scenario
+    seed: int
+    steps: int = EPISODE_STEPS
+    window: tuple[float, float] | None = None  # (start, duration) of the metrics, else the whole episode
+    target_gravity: float = 0.0
+    #: the nominal parameters the controllers are designed on (the env's ``params``); None: the paper's rig
+    model: PlantParams | None = None
+
+    @property
+    def breakaway_force(self) -> float:
+        """The rig's static friction as a force at the payload, N (breakaway torque / pulley radius): what a slow
+        push must overcome with no compensation and an exactly trimmed counterweight (0.70 N nominal)."""
+        return self.true_params.static_friction / self.true_params.pulley_radius
