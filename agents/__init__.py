@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import baselines  # noqa: F401  (registers the residual env the agents act in)
+
 from .pretrained import PretrainedAgent, available, load_pretrained
 
 __all__ = ["PRETRAINED", "PretrainedAgent", "load_pretrained"]

@@ -43,7 +43,9 @@ def check_agent_name(name: str, directory: Path = PRETRAINED_DIR, force: bool = 
         )
 
 
-def save_pretrained(model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR, force: bool = False) -> Path:
+def save_pretrained(
+    model: Any, name: str, meta: dict[str, Any], directory: Path = PRETRAINED_DIR, force: bool = False
+) -> Path:
     """Write ``model``'s policy weights and ``meta`` as a shipped agent.  In the shipped folder an existing name is
     refused unless ``force`` (elsewhere it is replaced)."""
     import torch

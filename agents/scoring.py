@@ -20,7 +20,7 @@ import numpy as np
 
 from gc_env.constants import BASE_ENV_ID
 from gc_env.protocol import evaluation as ev
-from gc_env.protocol import robustness, suites
+from gc_env.protocol import robustness, stats, suites
 
 __all__ = [
     "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_batch_maker", "agent_maker", "batched_rows", "case_env",
@@ -204,11 +204,11 @@ class Score:
 
     name: str
     suite: str
-    acc_vs_paper: suites.Stat
-    friction_vs_paper: suites.Stat
-    position_vs_paper: suites.Stat
-    acc_reduction: suites.Stat
-    friction_reduction: suites.Stat
+    acc_vs_paper: stats.Stat
+    friction_vs_paper: stats.Stat
+    position_vs_paper: stats.Stat
+    acc_reduction: stats.Stat
+    friction_reduction: stats.Stat
     jolts: int
     jolt_cases: int
     failures: int
@@ -231,7 +231,7 @@ class Score:
                           ("position_vs_paper", self.position_vs_paper), ("acc_reduction", self.acc_reduction),
                           ("friction_reduction", self.friction_reduction)):  # fmt: skip
             out[key], out[f"{key}_lo"], out[f"{key}_hi"], out[f"{key}_n"] = stat.mean, stat.lo, stat.hi, float(stat.n)
-        out["acc_reduction_iqm"] = suites.iqm(r["acc_reduction"] for r in acc)
+        out["acc_reduction_iqm"] = stats.iqm(r["acc_reduction"] for r in acc)
         out["acc_reduction_held_out"] = float(np.mean(held)) if held else math.nan
         out["rms_acc_error"] = float(np.mean([r["acc_scored"] for r in acc])) if acc else math.nan
         out["static_friction"] = float(np.mean([r["friction_scored"] for r in own if r["group"] == "ramp"] or [math.nan]))
@@ -274,7 +274,9 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
     )
 
 
-def agent_scores(agent: Any, axes: tuple[robustness.Axis, ...] = robustness.AXES, rigs: int = robustness.RIGS, name: str = "agent") -> list[dict[str, Any]]:
+def agent_scores(
+    agent: Any, axes: tuple[robustness.Axis, ...] = robustness.AXES, rigs: int = robustness.RIGS, name: str = "agent"
+) -> list[dict[str, Any]]:
     """The sweep of one agent (``make_env`` and ``predict``, e.g. a study trial's), beside the passive system its
     reductions are against, run in this process: its :func:`gc_env.protocol.robustness.score_axis` row for every axis."""
     import baselines

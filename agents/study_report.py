@@ -1,5 +1,5 @@
 """The report of an agent study (``python -m agents.study report NAME --out DIR``): ``results.csv`` (one row per
-trial), ``report.md`` and figures, aggregated over seeds with :mod:`agents.stats` (rliable's estimators).
+trial), ``report.md`` and figures, aggregated over seeds with :mod:`gc_env.protocol.stats` (rliable's estimators).
 
 The tasks are the cases of the spec's suite: each run (seed) has an RMS acceleration error reduction vs passive on
 every acceleration case and an apparent static friction reduction on every ramp, and so does the paper's controller
@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.stats import (
+from agents.study_spec import PRIMARY, StudySpec
+from agents.study_storage import default_storage_url, display_url, open_study, spec_of, storage_errors
+from gc_env.protocol.stats import (
     aggregate_iqm,
     aggregate_mean,
     aggregate_median,
@@ -29,8 +31,6 @@ from agents.stats import (
     probability_of_improvement_ci,
     stratified_bootstrap_ci,
 )
-from agents.study_spec import PRIMARY, StudySpec
-from agents.study_storage import default_storage_url, display_url, open_study, spec_of, storage_errors
 
 __all__ = ["EntryScores", "entry_scores", "final_by_slot", "report", "trial_rows"]
 
@@ -467,7 +467,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
         n_cases = {k: m.shape[1] for es in scores.values() for k, m in es.tasks.items()}
         lines += [
             f"RMS acceleration error reduction vs passive over runs x cases ({n_cases.get(key, 0)} acceleration cases "
-            f"per run), rliable's estimators (`agents.stats`): point estimate [95% stratified-bootstrap interval: "
+            f"per run), rliable's estimators (`gc_env.protocol.stats`): point estimate [95% stratified-bootstrap interval: "
             f"runs resampled within each case]. P(... better than paper): the probability that a run beats the paper's "
             f"controller on a case (Mann-Whitney U over runs, averaged over the cases; friction over the "
             f"{n_cases.get('friction_reduction', 0)} ramps). runs: complete of planned; a run that did not complete "

@@ -23,13 +23,13 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from gc_env.constants import EPISODE_STEPS, RESIDUAL_ENV_ID
 from baselines.residual_env import (
     ResidualGravityCompensationEnv,
     ResidualGravityCompensationVectorEnv,
     register_base,
     register_estimator,
 )
+from gc_env.constants import EPISODE_STEPS, RESIDUAL_ENV_ID
 
 from .base import BatchController
 from .cable_damping import CableDampingController

@@ -134,3 +134,4 @@ def _damping_step(
             v, yi = 0.0, 0.0
         t_prev[i], v_prev[i], y[i] = tension[i], v, yi
         out[i] = -kd * yi
+

@@ -62,7 +62,7 @@ from matplotlib.figure import Figure
 
 import gc_env  # noqa: F401  (registers the env ids)
 from gc_env import PlantParams
-from gc_env.frequency_response import (
+from gc_env.frequency_response import (  # the tools live in the library layer; their old names stay importable here
     DisturbanceResponse,
     SineSweep,
     TorqueStepTest,
@@ -113,6 +113,7 @@ __all__ = [
 ]
 
 
+
 # --- the gains (from the controller design) ----------------------------------------------------------------------
 
 
@@ -144,6 +145,7 @@ def disturbance_elastic(
     t = start + np.arange(len(y)) * p.sample_period
     label = f"linear elastic model at z = {z0:+.2f} m (ZOH), " + ("passive" if gains is None else "PI")
     return DisturbanceResponse(np.concatenate([[0.0], t]), np.concatenate([[0.0], y]), label)
+
 
 
 # --- figures -----------------------------------------------------------------------------------------------------
@@ -307,11 +309,7 @@ def disturbance_curves(
         disturbance_elastic(p, gains, force=force, duration=duration),
         disturbance_env(p, ctrl, force=force, duration=duration, label=f"nonlinear env, {name}"),
         disturbance_env(
-            p,
-            ctrl,
-            force=force,
-            duration=duration,
-            true_params=identification_plant(p),
+            p, ctrl, force=force, duration=duration, true_params=identification_plant(p),
             label=f"nonlinear env, {name}, friction off",
         ),
     ]

@@ -42,18 +42,21 @@ from agents import scoring
 from gc_env import PlantParams
 from gc_env.cli import existing_file, usable_cores
 from gc_env.protocol import evaluation as ev
-from gc_env.protocol import suites
-from gc_env.protocol.suites import ACC_GROUPS, STEP_START, Case, Stat, held_out_plants
+from gc_env.protocol import stats, suites
+from gc_env.protocol.stats import Stat
+from gc_env.protocol.suites import (
+    ACC_GROUPS,
+    STEP_START,
+    STEP_WINDOW,  # noqa: F401  (re-exported: experiments.bound and its tests use it)
+    Case,
+    held_out_plants,
+)
 
 __all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "summarise"]
 
 
 def build_suite(
-    suite: str = "test",
-    seed: int | None = None,
-    *,
-    quick: bool = False,
-    rigs: int | None = None,
+    suite: str = "test", seed: int | None = None, *, quick: bool = False, rigs: int | None = None,
     nominal: PlantParams | None = None,
 ) -> list[Case]:
     """``gc_env.protocol.suites.build_suite``: the cases of ``suite`` (``quick=True``: the smoke suite)."""
@@ -277,7 +280,7 @@ _ROWS = {
 
 
 def summarise(rows: list[dict[str, Any]], subset: Callable[[dict], bool] = lambda r: True) -> dict[str, dict[str, Any]]:
-    """controller -> column -> :class:`gc_env.protocol.suites.Stat` over the rows in ``subset`` (each column over its own
+    """controller -> column -> :class:`gc_env.protocol.stats.Stat` over the rows in ``subset`` (each column over its own
     groups: acceleration metrics over the acceleration cases, friction over the ramps; intervals resample rigs),
     plus ``jolts`` (ramps and rests on which the controller moved the payload itself, of how many), ``jolt_rigs``
     (the rigs it did that on), ``failures`` and the rests' stillness."""
@@ -613,7 +616,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
     parser.add_argument("--suite-seed", type=int, default=None,
-                        help="first seed of the suite's plants and motions (default: the suite's own, gc_env.protocol.suites.SUITE_SEEDS; "
+                        help="first seed of the suite's plants and motions (default: the suite's own, "
+                             "gc_env.protocol.suites.SUITE_SEEDS; "
                              "another value >= 100000: a fresh suite of the same design; needs --suite)")  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -706,23 +710,16 @@ def suite_report(
         f"held-out rigs drawn from the training randomisation) x {len(entries)} controllers "
         f"({', '.join(f'{n} {g}' for g, n in groups.items())}). Each figure is the mean [95% cluster-bootstrap interval: "
         f"the resamples draw **rigs**, each with all its cases] (n = the cases it rests on, and on how many rigs; no "
-        f"interval below {suites.MIN_INTERVAL_RIGS} rigs). Step metrics over 1 s after the step. "
+        f"interval below {stats.MIN_INTERVAL_RIGS} rigs). Step metrics over 1 s after the step. "
         f"Apparent static friction from {suites.RAMP_RATE} N/s ramps after {suites.RAMP_START} s at rest: the force at which "
         f"the payload starts moving in the force's direction and keeps moving faster than {1e3 * ev.MOVE_THRESHOLD:g} mm/s "
         f"for {1e3 * ev.SUSTAIN_TIME:g} ms; reductions against the rig's own static friction. A **jolt** (the payload "
         "moves faster than that before any force acts, or against the force, or at rest) counts as no friction "
         "reduction on that ramp; a case ended early (cable slack, end stop) as no better than passive. No case is dropped.",
         "",
-        *(
-            [
-                f"**Your rig**: the suite is built around `{rig}` (its held-out rigs drawn from the training randomisation "
-                "around it) and every controller is designed on it; the shipped agents were trained around the paper's rig "
-                "(Table 2), and their base controllers here are designed on yours.",
-                "",
-            ]
-            if rig
-            else []
-        ),
+        *([f"**Your rig**: the suite is built around `{rig}` (its held-out rigs drawn from the training randomisation "
+           "around it) and every controller is designed on it; the shipped agents were trained around the paper's rig "
+           "(Table 2), and their base controllers here are designed on yours.", ""] if rig else []),
         "**Jolts (moved the payload before any force, against it, or at rest; see the stillness table for rests):** "
         + (", ".join(f"{n} ({overall[n]['jolts'][0]} on {len(overall[n]['jolt_rigs'])} rigs)" for n in moving) or "none"),
         "",

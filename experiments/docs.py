@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments import compare
-from gc_env.protocol import suites
+from gc_env.protocol import stats, suites
 
 __all__ = ["headline_table", "main", "read_rows", "replace_block"]
 
@@ -61,10 +61,8 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
         j, n = cols["jolts"]
         if name in paired:
             d = paired[name]
-            pa, pf, pp = (
-                d["acc"].format(100, 1, "%", True),
-                d["friction"].format(1, 4, "", True),
-                d["position"].format(100, 1, "%", True),
+            pa, pf, pp = d["acc"].format(100, 1, "%", True), d["friction"].format(1, 4, "", True), d["position"].format(
+                100, 1, "%", True
             )
             b = "yes" if suites.better_than(d, j) else "no"
         else:
@@ -108,7 +106,6 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     if val_rows is not None:
         val_better = verdict(val_rows)[0]
         text[-1] += " On the validation suite: " + (", ".join(val_better) if val_better else "no controller") + "."
-
     def count(k: int, what: str) -> str:
         return f"{k} {what}" + ("" if k == 1 else "s")
 
@@ -125,7 +122,7 @@ OPTIMUM = "each rig's best command sequence after the step"
 
 def step_levels(
     rows: list[dict[str, Any]], bound_rows: list[dict[str, Any]], names: list[str]
-) -> list[tuple[str, str, suites.Stat]]:
+) -> list[tuple[str, str, stats.Stat]]:
     """On the step tests: ``(name, what it is, mean reduction)`` of ``names`` (the RMS acceleration error reduction
     against passive, from the comparison's rows), then of each rig's best command sequence after the step
     (``experiments.bound``'s rows, on the frictionless rig: the same yardstick, the bound no controller beats), each
@@ -133,22 +130,22 @@ def step_levels(
     steps = [r for r in rows if r["group"] == "step"]
     kinds = {r["controller"]: r["kind"] for r in steps}
     cases = {(r["case"], r["plant"]) for r in steps}
-    out = [(n, kinds[n], suites.mean_ci([r["acc_reduction"] for r in steps if r["controller"] == n])) for n in names]
+    out = [(n, kinds[n], stats.mean_ci([r["acc_reduction"] for r in steps if r["controller"] == n])) for n in names]
     optimum = [1.0 - float(b["bound"]) / float(b["passive"]) for b in bound_rows if (b["case"], b["plant"]) in cases]
     if len(optimum) != len(cases):
         raise ValueError(f"the bound covers {len(optimum)} of the comparison's {len(cases)} step cases: run "
                          "python -m experiments.bound on the same suite")  # fmt: skip
-    return [*out, (OPTIMUM, "bound: knows the rig and the step (frictionless rig, `experiments.bound`)", suites.mean_ci(optimum))]
+    return [*out, (OPTIMUM, "bound: knows the rig and the step (frictionless rig, `experiments.bound`)", stats.mean_ci(optimum))]
 
 
-def step_hierarchy(levels: list[tuple[str, str, suites.Stat]]) -> str:
+def step_hierarchy(levels: list[tuple[str, str, stats.Stat]]) -> str:
     """Markdown of :func:`step_levels`."""
     lines = ["| controller | what it is | RMS acc. error reduction vs passive, step tests |", "|---|---|---|"]
     lines += [f"| {n} | {k} | {st.format(100, 1, '%')} |" for n, k, st in levels]
     return "\n".join(lines)
 
 
-def plot_step_levels(levels: list[tuple[str, str, suites.Stat]], path: Path) -> Path:
+def plot_step_levels(levels: list[tuple[str, str, stats.Stat]], path: Path) -> Path:
     """Horizontal bars of :func:`step_levels` with their intervals: controllers solid, bounds hatched."""
     import matplotlib
 
@@ -226,19 +223,13 @@ def main(argv: list[str] | None = None) -> int:
         "(default: leave it)",
     )  # fmt: skip
     parser.add_argument(
-        "--bound",
-        type=Path,
-        default=None,
-        metavar="DIR",
+        "--bound", type=Path, default=None, metavar="DIR",
         help="where python -m experiments.bound wrote bound.csv: results.md then shows the step tests' hierarchy up to "
         "each rig's best command sequence (default: bound/ beside --results' folder, results/bound; left out if it "
         "has none)",
     )
     parser.add_argument(
-        "--install",
-        type=Path,
-        default=None,
-        metavar="DIR",
+        "--install", type=Path, default=None, metavar="DIR",
         help="also what each extra's install adds (python -m experiments.bench --install-extra EXTRA writes "
         "DIR/install-EXTRA.md) into docs/training.md's blocks install-EXTRA (default: leave them)",
     )

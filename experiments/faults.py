@@ -34,6 +34,7 @@ from gc_env.sim import scenarios as sc
 __all__ = ["CASES", "SMOOTH", "Args", "FaultCase", "main", "measure", "run"]
 
 
+
 @dataclass(frozen=True)
 class FaultCase:
     """A named fault on top of a base scenario."""
@@ -69,7 +70,9 @@ CASES: tuple[FaultCase, ...] = (
         lambda at: _moving(sc.sensor_fault("gauge_spikes", at, magnitude=2.0, rate=0.05)),
         "+/-2 N spikes on 5% of samples",
     ),
-    FaultCase("gauge_drift", lambda at: _moving(sc.sensor_fault("gauge_drift", at, magnitude=0.1)), "reading drifts 0.1 N/s"),
+    FaultCase(
+        "gauge_drift", lambda at: _moving(sc.sensor_fault("gauge_drift", at, magnitude=0.1)), "reading drifts 0.1 N/s"
+    ),
     FaultCase(
         "encoder_missed_counts",
         lambda at: _moving(sc.sensor_fault("encoder_missed_counts", at, rate=0.2)),

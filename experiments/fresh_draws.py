@@ -17,19 +17,19 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gc_env.protocol import suites
+from gc_env.protocol import stats, suites
 
 __all__ = ["main"]
 
 
-def _paired_group(rows: list[dict[str, Any]], name: str, group: str) -> suites.Stat:
+def _paired_group(rows: list[dict[str, Any]], name: str, group: str) -> stats.Stat:
     """The paired relative change of the RMS acceleration error against the paper's, over one group's cases."""
     from agents.scoring import PAPER
 
     ref = {(r["case"], r["plant"]): r for r in rows if r["controller"] == PAPER}
     mine = [r for r in rows if r["controller"] == name and r["group"] == group]
     values = [r["acc_scored"] / ref[(r["case"], r["plant"])]["acc_scored"] - 1.0 for r in mine]
-    return suites.mean_ci(values, rigs=[r["plant"] for r in mine])
+    return stats.mean_ci(values, rigs=[r["plant"] for r in mine])
 
 
 def main(argv: list[str] | None = None) -> int:

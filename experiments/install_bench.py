@@ -67,7 +67,9 @@ def measure(extra: str) -> dict[str, Any]:
             .strip()
         )  # fmt: skip
         # site.addsitedir also runs the parents' .pth files (the project's editable install is one)
-        (site / "_installed_project.pth").write_text("".join(f"import site; site.addsitedir({p!r})\n" for p in parents))
+        (site / "_installed_project.pth").write_text(
+            "".join(f"import site; site.addsitedir({p!r})\n" for p in parents)
+        )
         before, size0 = _packages(python, site), tree_size(site)
         start = time.perf_counter()
         subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--no-cache-dir", *requirements], check=True)

@@ -66,6 +66,7 @@ __all__ = [
 ]  # fmt: skip
 
 
+
 @dataclass(frozen=True)
 class RobustnessSpec:
     """What a worker process rebuilds the sweep's cases and controllers from (as :class:`compare.SuiteSpec`)."""

@@ -31,7 +31,7 @@ import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
 from gc_env.protocol import evaluation as ev
-from gc_env.protocol import offsets, suites
+from gc_env.protocol import offsets, stats, suites
 from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams, Randomization
 
@@ -71,7 +71,7 @@ def _rollout(case: suites.Case, make: Callable[[Any], Any]) -> ev.Trajectory:
     return traj
 
 
-def _fmt(s: suites.Stat, scale: float = 1.0, digits: int = 1, unit: str = "") -> str:
+def _fmt(s: stats.Stat, scale: float = 1.0, digits: int = 1, unit: str = "") -> str:
     return s.format(scale, digits, unit)
 
 
@@ -187,7 +187,7 @@ def suite_table(suite: str) -> str:
         r = [x for x in rows if x["controller"] == name]
         step = suites.rig_mean(r, "acc_reduction", lambda x: x["group"] == "step")
         random = [x for x in r if x["group"] == "random"]
-        rand = suites.mean_ci((1.0 - x["acc_reduction"] for x in random), rigs=[x["plant"] for x in random])
+        rand = stats.mean_ci((1.0 - x["acc_reduction"] for x in random), rigs=[x["plant"] for x in random])
         fric = suites.rig_mean(r, "friction_reduction", lambda x: x["group"] == "ramp")
         acc = [x for x in r if x["group"] in suites.ACC_GROUPS]
         pv = suites.rig_mean(acc, "vel_scored")

@@ -246,7 +246,7 @@ def seeds_report(rows: list[dict[str, Any]]) -> str:
     head = (
         f"Written by `python -m experiments.train_bench --recommended-seeds {' '.join(str(r['seed']) for r in rows)}` "
         f"(each seed: `{first}` with its own seed and name, in its own process, then "
-        f'`agents.scoring.score(agent, suite="validation")`; paired against the paper\'s controller case by case)'
+        f"`agents.scoring.score(agent, suite=\"validation\")`; paired against the paper's controller case by case)"
         + (f", at commit {', '.join(c[:7] + ('+dirty' if c.endswith('+dirty') else '') for c in commits)}" if commits else "")
         + (f", finished {times[0]} to {times[-1]}" if times else "")
         + (f", load average {min(loads):.1f} to {max(loads):.1f} on the 2 cores" if loads else "")

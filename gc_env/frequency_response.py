@@ -48,8 +48,8 @@ __all__ = [
 ]
 
 
-# --- the plant ---------------------------------------------------------------------------------------------------
 
+# --- the plant ---------------------------------------------------------------------------------------------------
 
 def identification_plant(p: PlantParams | None = None) -> PlantParams:
     """``p`` with the pulley's static and Coulomb friction set to zero (viscous damping kept): the plant the cable
@@ -370,7 +370,9 @@ def disturbance_env(
     class built from the env (``baselines.PIController``) or None for the passive rig (the holding torque);
     ``true_params`` simulates another plant (e.g. frictionless) under the controller designed for ``p``."""
     steps = round(duration * p.sample_rate)
-    env = gym.make(BASE_ENV_ID, params=p, true_params=true_params, scenario=sc.step(force, start=start), max_episode_steps=steps)
+    env = gym.make(
+        BASE_ENV_ID, params=p, true_params=true_params, scenario=sc.step(force, start=start), max_episode_steps=steps
+    )
     try:
         controller = policy(env) if policy is not None else _Hold(p)
         traj: Trajectory = rollout(env, controller, seed=seed, max_steps=steps)

@@ -232,7 +232,9 @@ def test_fuzzy_matches_scikit_fuzzy() -> None:
     for name, c in zip(("NB", "NS", "ZE", "PS", "PB"), s.output_centres(), strict=True):
         out[name] = skfuzzy.trimf(fz.universe, [c - s.output_width, c, c + s.output_width])
     names_v, names_t = ("negative", "zero", "positive"), ("NB", "NS", "ZE", "PS", "PB")
-    rules = [ctrl.Rule(vel[names_v[i]] & tor[names_t[j]], out[names_t[RULES[i, j]]]) for i in range(3) for j in range(5)]
+    rules = [
+        ctrl.Rule(vel[names_v[i]] & tor[names_t[j]], out[names_t[RULES[i, j]]]) for i in range(3) for j in range(5)
+    ]
     sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
     rng = np.random.default_rng(1)
     for v, t in zip(rng.uniform(-2 * w, 2 * w, 12), rng.uniform(-1.5 * s.torque_big, 1.5 * s.torque_big, 12), strict=True):

@@ -179,11 +179,20 @@ def test_batch_matches_single_envs_and_reset_restarts() -> None:
 
 
 def test_residual_base_is_the_damped_controller() -> None:
-    env = gym.make("gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy_damped")
+    """With a zero residual, ``base="pi_fuzzy_damped"`` drives the rig with the cable damping controller's commands,
+    bit for bit, as that controller alone on the plain env (same rig, motion and seed)."""
+    env = gym.make("gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy_damped", scenario=sc.step(1.03, start=0.1))
+    plain = _env()
+    ctrl = CableDampingController(plain.unwrapped)
     env.reset(seed=0)
-    for _ in range(5):
-        env.step(np.zeros(1, dtype=np.float32))
-    assert isinstance(env.unwrapped.core.controller, CableDampingController)
+    obs, _ = plain.reset(seed=0)
+    ctrl.reset()
+    for _ in range(200):
+        action, _ = ctrl.predict(obs)
+        obs, _, _, _, info = plain.step(action)
+        _, _, _, _, rinfo = env.step(np.zeros(1, dtype=np.float32))
+        assert rinfo["base_torque"] == float(action[0]) * ctrl.max_torque
+        assert rinfo["payload_vel"] == info["payload_vel"] and rinfo["tension"] == info["tension"]  # the same rig state
 
 
 def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.CaptureFixture[str]) -> None:

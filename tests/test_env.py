@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+import baselines  # noqa: F401  (registers the residual env)
 import gc_env
 from gc_env import PlantParams
 from gc_env.sim import scenarios as sc
@@ -95,8 +96,8 @@ def test_out_of_range_actions_are_clipped() -> None:
     a.reset(seed=0)
     b.reset(seed=0)
     for _ in range(3):
-        oa, _ra, *_, ia = a.step(np.array([7.0]))
-        ob, _rb, *_, ib = b.step(np.array([1.0]))
+        oa, _ra, *_ , ia = a.step(np.array([7.0]))
+        ob, _rb, *_ , ib = b.step(np.array([1.0]))
     np.testing.assert_array_equal(oa, ob)
     assert ia["motor_torque"] == ib["motor_torque"] == pytest.approx(a.params.max_torque, rel=1e-3)  # servo lag
 

@@ -314,11 +314,8 @@ def test_paper_controller_under_each_fault_ends_as_documented_and_never_emits_na
 
 def test_vector_env_rigs_see_the_same_faults_as_single_envs() -> None:
     """Rig i of a vector env seeded s reproduces a single env seeded s + i, faults and overload included."""
-    scenario = (
-        sc.rest()
-        + sc.overload(0.2, at=0.3)
-        + sc.sensor_fault("gauge_spikes", 0.2, rate=0.3)
-        + sc.sensor_fault("encoder_missed_counts", 0.2, rate=0.3)
+    scenario = sc.rest() + sc.overload(0.2, at=0.3) + sc.sensor_fault("gauge_spikes", 0.2, rate=0.3) + sc.sensor_fault(
+        "encoder_missed_counts", 0.2, rate=0.3
     )
     commands = moving_commands(300)
     vec = gym.make_vec(ENV_ID, num_envs=3, scenario=scenario)

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import baselines  # noqa: F401  (registers the residual env)
 import gc_env  # noqa: F401  (registers the envs)
 from gc_env import identify as idf
 from gc_env.cli import USAGE_ERROR, run_cli

@@ -22,6 +22,7 @@ from gymnasium.envs.registration import registry
 from hypothesis import HealthCheck, assume, event, given, settings, target
 from hypothesis import strategies as st
 
+import baselines  # noqa: F401  (registers the residual env)
 import gc_env
 from gc_env import PlantParams
 from gc_env._jit import HAVE_NUMBA, njit
@@ -471,23 +472,9 @@ def test_residual_env_same_seed_same_trajectory_and_seeds_differ() -> None:
 
 @njit()
 def _track_block(
-    state: np.ndarray,
-    params: np.ndarray,
-    weights: np.ndarray,
-    force: np.ndarray,
-    support: np.ndarray,
-    gain: np.ndarray,
-    noise: np.ndarray,
-    cursor: np.ndarray,
-    obs: np.ndarray,
-    reward: np.ndarray,
-    code: np.ndarray,
-    hold_command: float,
-    kp: float,
-    kd: float,
-    steps: int,
-    peaks: np.ndarray,
-    worst_code: np.ndarray,
+    state: np.ndarray, params: np.ndarray, weights: np.ndarray, force: np.ndarray, support: np.ndarray,
+    gain: np.ndarray, noise: np.ndarray, cursor: np.ndarray, obs: np.ndarray, reward: np.ndarray, code: np.ndarray,
+    hold_command: float, kp: float, kd: float, steps: int, peaks: np.ndarray, worst_code: np.ndarray,
 ) -> None:
     """``steps`` kernel steps of every plant under a PD command tracking the ideal body on the true state (compiled,
     so a million steps take a second); records peak |z|, peak |z_ideal| and the worst termination code."""

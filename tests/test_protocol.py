@@ -12,7 +12,7 @@ import pytest
 import baselines
 import gc_env  # noqa: F401
 from gc_env.protocol import evaluation as ev
-from gc_env.protocol import suites
+from gc_env.protocol import stats, suites
 
 FS = 230.0
 
@@ -136,18 +136,18 @@ def test_a_terminated_acceleration_case_is_no_better_than_passive() -> None:
 
 
 def test_aggregates_say_how_many_cases_and_refuse_gaps() -> None:
-    st = suites.mean_ci([1.0, 2.0, 3.0])
+    st = stats.mean_ci([1.0, 2.0, 3.0])
     assert (st.mean, st.n, st.has_interval) == (2.0, 3, False)  # below five cases: no interval
     assert st.format() == "2.000 (n=3)"
-    st = suites.mean_ci([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    st = stats.mean_ci([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
     assert st.n == 6 and st.lo < st.mean < st.hi and st.format().endswith("(n=6)")
     with pytest.raises(ValueError, match="NaN"):
-        suites.mean_ci([1.0, math.nan])
-    assert suites.mean_ci([]).format() == "n/a (n=0)"
+        stats.mean_ci([1.0, math.nan])
+    assert stats.mean_ci([]).format() == "n/a (n=0)"
 
 
 def test_iqm_is_the_mean_of_the_middle_half() -> None:
-    assert suites.iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(np.mean([2, 3, 4, 5]))
+    assert stats.iqm([0, 1, 2, 3, 4, 5, 6, 100]) == pytest.approx(np.mean([2, 3, 4, 5]))
 
 
 def test_validation_and_test_suites_are_disjoint_and_reproducible() -> None:

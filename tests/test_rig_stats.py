@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from gc_env.protocol import suites
+from gc_env.protocol import stats, suites
 
 
 def _clustered(rng: np.random.Generator, rigs: int = 40, cases: int = 9) -> tuple[np.ndarray, list[int]]:
@@ -24,8 +24,8 @@ def test_the_rig_bootstrap_covers_at_its_nominal_level_and_the_case_bootstrap_do
     rig_hits = case_hits = 0
     for k in range(reps):
         values, labels = _clustered(rng)
-        by_rig = suites.mean_ci(values, resamples=1000, seed=k, rigs=labels)
-        by_case = suites.mean_ci(values, resamples=1000, seed=k)
+        by_rig = stats.mean_ci(values, resamples=1000, seed=k, rigs=labels)
+        by_case = stats.mean_ci(values, resamples=1000, seed=k)
         rig_hits += by_rig.lo <= 0.0 <= by_rig.hi  # the true mean is 0
         case_hits += by_case.lo <= 0.0 <= by_case.hi
     # nominal 95%: with 300 replications the coverage's standard error is about 1.3 points; a percentile bootstrap over
@@ -35,18 +35,18 @@ def test_the_rig_bootstrap_covers_at_its_nominal_level_and_the_case_bootstrap_do
 
 
 def test_the_rig_interval_says_how_many_cases_and_rigs_and_needs_five_rigs() -> None:
-    st = suites.mean_ci([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], rigs=["a", "a", "b", "b", "c", "c"])
+    st = stats.mean_ci([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], rigs=["a", "a", "b", "b", "c", "c"])
     assert (st.n, st.rigs, st.has_interval) == (6, 3, False)  # six cases, but three rigs: no interval
     assert st.format() == "3.500 (n=6 on 3 rigs)"
-    st = suites.mean_ci(np.arange(10.0), rigs=list("aabbccddee"))
+    st = stats.mean_ci(np.arange(10.0), rigs=list("aabbccddee"))
     assert (st.n, st.rigs) == (10, 5) and st.lo < st.mean < st.hi and st.format().endswith("(n=10 on 5 rigs)")
     with pytest.raises(ValueError, match="one label per value"):
-        suites.mean_ci([1.0, 2.0], rigs=["a"])
+        stats.mean_ci([1.0, 2.0], rigs=["a"])
 
 
 def test_a_rig_weighs_by_its_cases_as_in_the_point_estimate() -> None:
     values, labels = [0.0] * 9 + [1.0], ["a"] * 9 + ["b"]
-    st = suites.mean_ci(values, rigs=labels)
+    st = stats.mean_ci(values, rigs=labels)
     assert st.mean == pytest.approx(0.1)  # the mean over cases, not over rig means
 
 

@@ -1,4 +1,4 @@
-"""agents.stats against rliable's definitions, on small examples computed by hand."""
+"""gc_env.protocol.stats against rliable's definitions, on small examples computed by hand."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from agents.stats import (
+from gc_env.protocol.stats import (
     aggregate_iqm,
     aggregate_mean,
     aggregate_median,

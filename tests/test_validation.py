@@ -27,6 +27,7 @@ import pytest
 from gymnasium.envs.registration import registry
 from gymnasium.error import ResetNeeded
 
+import baselines  # noqa: F401  (registers the residual env)
 import gc_env
 from gc_env import PlantParams, Randomization, RewardWeights
 from gc_env.cli import USAGE_ERROR, existing_file, one_line, run_cli
@@ -244,8 +245,14 @@ def test_bad_scenario_arguments_raise_clear_value_errors(build: Callable[[], obj
 def test_every_named_scenario_builds_and_runs() -> None:
     env = gym.make(ENV_ID)
     for name in sc.SCENARIO_NAMES:
+        own = gym.make(ENV_ID, scenario=name)  # the name as the env's own scenario: the reset option must match it
         env.reset(seed=0, options={"scenario": name})
-        env.step(np.zeros(1, np.float32))
+        own.reset(seed=0)
+        for _ in range(30):
+            a = env.step(np.zeros(1, np.float32))
+            b = own.step(np.zeros(1, np.float32))
+            assert np.isfinite(a[0]).all() and -1.0 <= a[1] <= 0.0 and not a[2], name
+            assert np.array_equal(a[0], b[0]) and a[4] == b[4], name
 
 
 # --- actions ---
@@ -477,6 +484,7 @@ def test_vector_env_accepts_mappings_and_keeps_a_json_spec() -> None:
     assert sc.as_scenario(venv.spec.kwargs["scenario"]) == sc.Step(1.0) + sc.Step(-1.0, start=2.0)
 
 
+
 def test_a_truncated_weights_file_is_named_as_such_and_a_directory_may_be_a_str(tmp_path: Path) -> None:
     pytest.importorskip("torch")
     from agents import PRETRAINED
@@ -564,19 +572,21 @@ def test_a_residual_torque_above_the_motor_limit_is_refused(kwargs: dict, patter
 
 def test_the_residual_torque_may_reach_the_motor_limit() -> None:
     p = PlantParams()
-    env = gym.make(RESIDUAL_ID, residual_torque=p.max_torque)
+    env = gym.make(RESIDUAL_ID, residual_torque=p.max_torque, scenario="rest")
     env.reset(seed=0)
-    env.step(np.ones(1, np.float32))
+    for _ in range(40):  # 8 residual time constants: the low-passed residual reaches its full scale
+        _, _, terminated, _, info = env.step(np.ones(1, np.float32))
+        if terminated:
+            break
+    assert info["residual_torque"] == pytest.approx(p.max_torque, rel=1e-3)
+    # the sum saturates at the motor limit
+    assert env.unwrapped.core.applied_torque[0] <= p.max_torque + 1e-12
 
 
 @pytest.mark.parametrize(
     ("value", "shown"),
     [
-        (1.0, "1.0"),
-        ("ab", "'ab'"),
-        ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"),
-        (("a", "b"), r"\('a', 'b'\)"),
-        (None, "None"),
+        (1.0, "1.0"), ("ab", "'ab'"), ((1.0, 2.0, 3.0), r"\(1.0, 2.0, 3.0\)"), (("a", "b"), r"\('a', 'b'\)"), (None, "None"),
         ((True, 2.0), r"\(True, 2.0\)"),
     ],
 )
@@ -615,7 +625,6 @@ def test_a_scenario_field_of_the_wrong_type_is_named(build: Callable[[], object]
 
 def test_every_scenario_field_annotation_is_checked() -> None:
     """Each field type of every scenario class is one the type check knows (a new one must be added to it)."""
-
     def subclasses(cls: type) -> list[type]:
         return [c for s in cls.__subclasses__() for c in (s, *subclasses(s))]
 

@@ -25,6 +25,7 @@ __all__ = ["OBS_NAMES", "GravityCompensationEnv", "JsonSpec", "check_action", "o
 OBS_NAMES = ("tension", "tension_reference", "encoder_position", "velocity_estimate", "last_command")
 
 
+
 def observation_bounds(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     """Finite float32 bounds of the observation for nominal parameters ``p``."""
     t_lo = (-p.adc_range - p.gauge_offset) / p.gauge_gain

@@ -190,7 +190,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
         return out
 
     def _infos(self, code: np.ndarray | None) -> dict[str, Any]:
-        # one gather into a fresh (key, env) array, then a row per key: = info_row(state)[:, k].copy(), cheaper
+        # one gather into a fresh (key, env) array, then a row per key: cheaper than a copy per key
         values = self._plant.state.T[_INFO_INDEX]
         info: dict[str, Any] = dict(zip(dyn.INFO_KEYS, values, strict=True))
         if code is not None and code.any():

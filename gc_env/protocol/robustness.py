@@ -33,7 +33,7 @@ __all__ = [
 
 #: first seed of the sweep's rigs and episodes: its own range, apart from the suites' (gc_env.protocol.suites.SUITE_SEEDS)
 SEED = 400_000
-#: rigs per point by default (the intervals resample them; at least suites.MIN_INTERVAL_RIGS for an interval)
+#: rigs per point by default (the intervals resample them; at least stats.MIN_INTERVAL_RIGS for an interval)
 RIGS = 6
 QUICK_RIGS = 2
 #: a point keeps this share of the controller's nominal acceleration error reduction to count as robust

@@ -23,15 +23,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from gc_env.protocol import evaluation as ev
-from gc_env.sim import scenarios as sc
 from gc_env.protocol.cases import Case
 from gc_env.protocol.offsets import offset_cases, offset_metrics
+from gc_env.protocol.stats import MIN_INTERVAL_CASES, Stat, iqm, mean_ci
+from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams, Randomization
 
 __all__ = [
@@ -67,8 +68,6 @@ RAMP_STEPS = int(6.5 * 230)  # 6.5 s (1.5 N): the passive payload breaks away ne
 REST_STEPS = 3 * 230
 #: groups whose cases score the acceleration error (ramps score friction, rests stillness)
 ACC_GROUPS = ("step", "random", "lunar", "truss")
-#: an aggregate over fewer cases than this is shown as a mean only, without an interval
-MIN_INTERVAL_CASES = 5
 #: the peak errors a failed case scores where neither it nor the reference measured one: the end stops' span (m),
 #: and the speed a payload reaches falling that far under the push of a large step (m/s)
 WORST_POSITION_ERROR = 2 * PlantParams().half_stroke
@@ -171,11 +170,6 @@ def build_suite(
         shared = [p for _, p in plants[:OFFSET_RIGS]]
         cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
     return cases
-
-
-def rig_of(row_or_case: Any) -> str:
-    """The rig a case (or a result row) belongs to: the unit every interval resamples."""
-    return row_or_case.plant if isinstance(row_or_case, Case) else row_or_case["plant"]
 
 
 def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
@@ -282,89 +276,6 @@ def score_rows(rows: list[dict[str, Any]], reference: str = "passive") -> list[d
     return rows
 
 
-@dataclass(frozen=True)
-class Stat:
-    """An aggregate over ``n`` cases on ``rigs`` rigs: the mean and a 95% bootstrap interval that resamples rigs
-    (NaN below :data:`MIN_INTERVAL_RIGS` rigs: too few for an interval).  ``rigs=0``: an aggregate whose units are
-    the cases themselves (independent runs, not cases of rigs), with no interval below :data:`MIN_INTERVAL_CASES`."""
-
-    mean: float
-    lo: float
-    hi: float
-    n: int
-    rigs: int = 0
-
-    def __iter__(self):  # (mean, lo, hi, n) unpacking
-        return iter((self.mean, self.lo, self.hi, self.n))
-
-    @property
-    def has_interval(self) -> bool:
-        return not math.isnan(self.lo)
-
-    def count(self) -> str:
-        """``n=N`` or ``n=N on R rigs``."""
-        return f"n={self.n}" + (f" on {self.rigs} rigs" if self.rigs else "")
-
-    def format(self, scale: float = 1.0, digits: int = 3, unit: str = "", signed: bool = False) -> str:
-        """``mean [lo, hi] (n=N on R rigs)``, or ``mean (n=...)`` without an interval; ``n/a`` without cases."""
-        if self.n == 0 or math.isnan(self.mean):
-            return "n/a (n=0)"
-        f = f"{{:{'+' if signed else ''}.{digits}f}}"
-        m = f.format(scale * self.mean) + unit
-        if not self.has_interval:
-            return f"{m} ({self.count()})"
-        return f"{m} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}] ({self.count()})"
-
-
-#: an aggregate over fewer rigs than this is shown as a mean only, without an interval
-MIN_INTERVAL_RIGS = 5
-
-
-def mean_ci(values: Iterable[float], resamples: int = 2000, seed: int = 0, rigs: Iterable[Any] | None = None) -> Stat:
-    """Mean and 95% bootstrap percentile interval.  A NaN is refused: scored values never are
-    (:func:`score_rows`), and a silently dropped case is what this protocol exists to prevent.
-
-    ``rigs`` (one label per value): a cluster bootstrap, the rig the unit.  Cases of one rig share its friction,
-    trim and cable, so they are not independent: each resample draws rigs with replacement and takes the mean over
-    all the cases of the rigs drawn (each rig weighted by its number of cases, as the point estimate).  Without
-    ``rigs``, the values are the units (independent runs)."""
-    x = np.asarray(list(values), dtype=float)
-    if np.isnan(x).any():
-        raise ValueError(f"mean_ci got {int(np.isnan(x).sum())} NaN of {x.size} values: score the failures first (score_rows)")
-    labels = None if rigs is None else list(rigs)
-    if labels is not None and len(labels) != x.size:
-        raise ValueError(f"mean_ci got {x.size} values and {len(labels)} rig labels: one label per value")
-    if x.size == 0:
-        return Stat(math.nan, math.nan, math.nan, 0, 0)
-    m = float(x.mean())
-    rng = np.random.default_rng(seed)
-    if labels is None:
-        if x.size < MIN_INTERVAL_CASES:
-            return Stat(m, math.nan, math.nan, int(x.size))
-        means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
-        lo, hi = np.percentile(means, [2.5, 97.5])
-        return Stat(m, float(lo), float(hi), int(x.size))
-    _, index = np.unique(np.asarray(labels, dtype=object).astype(str), return_inverse=True)
-    k = int(index.max()) + 1
-    sums = np.bincount(index, weights=x, minlength=k)
-    counts = np.bincount(index, minlength=k).astype(float)
-    if k < MIN_INTERVAL_RIGS:
-        return Stat(m, math.nan, math.nan, int(x.size), k)
-    draw = rng.integers(0, k, size=(resamples, k))
-    means = sums[draw].sum(axis=1) / counts[draw].sum(axis=1)
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return Stat(m, float(lo), float(hi), int(x.size), k)
-
-
-def iqm(values: Iterable[float]) -> float:
-    """Interquartile mean: the mean of the middle 50% (25% trimmed from each end, as rliable's
-    ``scipy.stats.trim_mean(x, 0.25)``)."""
-    from scipy.stats import trim_mean
-
-    x = np.asarray(list(values), dtype=float)
-    return float(trim_mean(x, 0.25)) if x.size else math.nan
-
-
 def paired_differences(
     rows: list[dict[str, Any]], reference: str, controllers: Iterable[str] | None = None
 ) -> dict[str, dict[str, Stat]]:
@@ -411,7 +322,3 @@ def better_than(paired: dict[str, Stat], jolts: int) -> bool:
         and fric.hi < 0
         and (pos is None or not pos.has_interval or pos.lo <= 0)
     )
-
-
-def select(rows: list[dict[str, Any]], predicate: Callable[[dict[str, Any]], bool]) -> list[dict[str, Any]]:
-    return [r for r in rows if predicate(r)]

@@ -34,7 +34,6 @@ __all__ = [
     "PARAM_SIZE",
     "STATE_SIZE",
     "TERMINATION_REASONS",
-    "info_row",
     "initial_state",
     "pack_params",
     "step_batch",
@@ -68,7 +67,7 @@ OBS_SIZE = 5
 #: the velocity estimate saturates here (m/s), as a decoder's rate register would
 VELOCITY_LIMIT = 20.0
 
-#: info keys filled from the state after every step, in order (see ``info_row``).
+#: info keys filled from the state after every step, in order (their state slots: ``_INFO_SLOTS``).
 INFO_KEYS = (
     "tension",
     "tension_reference",
@@ -165,11 +164,6 @@ def initial_state(p: PlantParams, z0: float, support: float, force: float, comma
     s[S_SUPPORT] = support
     s[S_TREF] = p.payload_mass * g - support
     return s
-
-
-def info_row(state: np.ndarray) -> np.ndarray:
-    """The values of ``INFO_KEYS`` from a state row (or a batch of them)."""
-    return state[..., list(_INFO_SLOTS)]
 
 
 @njit()
@@ -322,6 +316,7 @@ def _step_one(
     if code != 0:  # ending early must never pay: the worst reward (-1) for each step of the episode left
         reward -= max(w[W_TERM] - s[S_TIME], 0.0) * p[P_FS]
     return reward, code
+
 
 
 @njit()

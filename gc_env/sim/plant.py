@@ -404,5 +404,5 @@ class PlantBatch:
 
     def info(self, b: int) -> dict[str, float]:
         """The SI info dict of plant ``b`` (see ``gc_env.sim.dynamics.INFO_KEYS``)."""
-        # = dyn.info_row(self.state[b]).tolist(), without numpy's fancy indexing: built at every step of the env
+        # the state's _INFO_SLOTS, without numpy's fancy indexing: built at every step of the env
         return dict(zip(dyn.INFO_KEYS, _info_values(self.state[b].tolist()), strict=True))

@@ -1,4 +1,9 @@
-"""Aggregate scores over seeds the way "Deep RL at the Edge of the Statistical Precipice" (Agarwal et al., 2021)
+"""The protocol's statistics, in one place: the rig-level aggregate of a suite's cases and the aggregates over seeds.
+
+**Over the cases of a suite** (:class:`Stat`, :func:`mean_ci`): the mean and a 95% cluster-bootstrap interval that
+resamples rigs, the unit of evidence (cases of one rig share its friction, trim and cable).
+
+**Over seeds**: aggregate scores over runs the way "Deep RL at the Edge of the Statistical Precipice" (Agarwal et al., 2021)
 prescribes, with the definitions of its library, rliable, computed here with numpy and scipy (rliable 1.2.0 does not
 import with current ``arch`` and pandas).
 
@@ -20,16 +25,24 @@ over the resamples (rliable's default method).  For P(X > Y), X's runs and Y's r
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats as _stats
 
 __all__ = [
+    "MIN_INTERVAL_CASES",
+    "MIN_INTERVAL_RIGS",
+    "Stat",
     "aggregate_iqm",
     "aggregate_mean",
     "aggregate_median",
     "interval_estimates",
+    "iqm",
+    "mean_ci",
     "performance_profile",
     "probability_of_improvement",
     "probability_of_improvement_ci",
@@ -37,6 +50,90 @@ __all__ = [
 ]
 
 Statistic = Callable[[np.ndarray], np.ndarray]
+
+#: an aggregate over fewer cases than this is shown as a mean only, without an interval
+MIN_INTERVAL_CASES = 5
+
+
+@dataclass(frozen=True)
+class Stat:
+    """An aggregate over ``n`` cases on ``rigs`` rigs: the mean and a 95% bootstrap interval that resamples rigs
+    (NaN below :data:`MIN_INTERVAL_RIGS` rigs: too few for an interval).  ``rigs=0``: an aggregate whose units are
+    the cases themselves (independent runs, not cases of rigs), with no interval below :data:`MIN_INTERVAL_CASES`."""
+
+    mean: float
+    lo: float
+    hi: float
+    n: int
+    rigs: int = 0
+
+    def __iter__(self):  # (mean, lo, hi, n) unpacking
+        return iter((self.mean, self.lo, self.hi, self.n))
+
+    @property
+    def has_interval(self) -> bool:
+        return not math.isnan(self.lo)
+
+    def count(self) -> str:
+        """``n=N`` or ``n=N on R rigs``."""
+        return f"n={self.n}" + (f" on {self.rigs} rigs" if self.rigs else "")
+
+    def format(self, scale: float = 1.0, digits: int = 3, unit: str = "", signed: bool = False) -> str:
+        """``mean [lo, hi] (n=N on R rigs)``, or ``mean (n=...)`` without an interval; ``n/a`` without cases."""
+        if self.n == 0 or math.isnan(self.mean):
+            return "n/a (n=0)"
+        f = f"{{:{'+' if signed else ''}.{digits}f}}"
+        m = f.format(scale * self.mean) + unit
+        if not self.has_interval:
+            return f"{m} ({self.count()})"
+        return f"{m} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}] ({self.count()})"
+
+
+#: an aggregate over fewer rigs than this is shown as a mean only, without an interval
+MIN_INTERVAL_RIGS = 5
+
+
+def mean_ci(values: Iterable[float], resamples: int = 2000, seed: int = 0, rigs: Iterable[Any] | None = None) -> Stat:
+    """Mean and 95% bootstrap percentile interval.  A NaN is refused: scored values never are
+    (:func:`gc_env.protocol.suites.score_rows`), and a silently dropped case is what this protocol exists to prevent.
+
+    ``rigs`` (one label per value): a cluster bootstrap, the rig the unit.  Cases of one rig share its friction,
+    trim and cable, so they are not independent: each resample draws rigs with replacement and takes the mean over
+    all the cases of the rigs drawn (each rig weighted by its number of cases, as the point estimate).  Without
+    ``rigs``, the values are the units (independent runs)."""
+    x = np.asarray(list(values), dtype=float)
+    if np.isnan(x).any():
+        raise ValueError(f"mean_ci got {int(np.isnan(x).sum())} NaN of {x.size} values: score the failures first (score_rows)")
+    labels = None if rigs is None else list(rigs)
+    if labels is not None and len(labels) != x.size:
+        raise ValueError(f"mean_ci got {x.size} values and {len(labels)} rig labels: one label per value")
+    if x.size == 0:
+        return Stat(math.nan, math.nan, math.nan, 0, 0)
+    m = float(x.mean())
+    rng = np.random.default_rng(seed)
+    if labels is None:
+        if x.size < MIN_INTERVAL_CASES:
+            return Stat(m, math.nan, math.nan, int(x.size))
+        means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+        lo, hi = np.percentile(means, [2.5, 97.5])
+        return Stat(m, float(lo), float(hi), int(x.size))
+    _, index = np.unique(np.asarray(labels, dtype=object).astype(str), return_inverse=True)
+    k = int(index.max()) + 1
+    sums = np.bincount(index, weights=x, minlength=k)
+    counts = np.bincount(index, minlength=k).astype(float)
+    if k < MIN_INTERVAL_RIGS:
+        return Stat(m, math.nan, math.nan, int(x.size), k)
+    draw = rng.integers(0, k, size=(resamples, k))
+    means = sums[draw].sum(axis=1) / counts[draw].sum(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return Stat(m, float(lo), float(hi), int(x.size), k)
+
+
+def iqm(values: Iterable[float]) -> float:
+    """Interquartile mean: the mean of the middle 50% (25% trimmed from each end, as rliable's
+    ``scipy.stats.trim_mean(x, 0.25)``)."""
+    x = np.asarray(list(values), dtype=float)
+    return float(aggregate_iqm(x[None, :])) if x.size else math.nan
 
 
 def _as_matrix(scores: Sequence[float] | np.ndarray) -> np.ndarray:
