@@ -34,10 +34,10 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, signal
 
-from . import dynamics as dyn
-from ._jit import njit
-from .cli import existing_file, invocation, run_cli
-from .params import PlantParams
+from gc_env import dynamics as dyn
+from gc_env._jit import njit
+from gc_env.cli import existing_file, invocation, run_cli
+from gc_env.params import PlantParams
 
 __all__ = [
     "FITTED",
@@ -340,7 +340,7 @@ def simulate_log(plan: Plan, params: PlantParams, seed: int = 0, *, centered: bo
     ``centered``: add the :func:`centering` loop to the plan's commands (as the plan's player does)."""
     import gymnasium as gym
 
-    from . import scenarios as sc
+    from gc_env import scenarios as sc
 
     _check_no_sensing_delay(params)
     if abs(plan.sample_rate - params.sample_rate) > 1e-9 * params.sample_rate:
