@@ -34,12 +34,13 @@ import numpy as np
 import gc_env  # noqa: F401  (registers the envs)
 from gc_env import evaluation as ev
 from gc_env import identify as idf
-from gc_env import scenarios as sc
 from gc_env import suites
 from gc_env.cli import invocation, run_cli
 from gc_env.params import PlantParams, Randomization
 
-__all__ = ["TARGETS", "Args", "bench_plants", "controller_rows", "fit_rows", "main", "summary_markdown"]
+__all__ = [
+    "BENCH_CASES", "TARGETS", "Args", "bench_cases", "bench_plants", "controller_rows", "fit_rows", "main", "summary_markdown",
+]  # fmt: skip
 
 ENV_ID = "gc_env/GravityCompensation-v0"
 
@@ -109,20 +110,20 @@ def fit_rows(plants: list[tuple[str, PlantParams]], seed: int) -> tuple[list[dic
     return rows, fitted
 
 
-def _cases(p: PlantParams, seed: int) -> list[suites.Case]:
-    """The suites' design on one plant: steps of both signs, ramps both ways, random motion."""
-    win = (suites.STEP_START, suites.STEP_WINDOW)
-    steps = int(1.2 * 230)
-    out = []
-    for i, (name, group, scenario, kw) in enumerate([
-        ("step +1.03 N", "step", sc.step(1.03, start=suites.STEP_START), {"steps": steps, "window": win}),
-        ("step -0.286 N", "step", sc.step(-0.286, start=suites.STEP_START), {"steps": steps, "window": win}),
-        ("ramp +0.25 N/s", "ramp", sc.ramp(suites.RAMP_RATE, start=suites.RAMP_START), {"steps": suites.RAMP_STEPS}),
-        ("ramp -0.25 N/s", "ramp", sc.ramp(-suites.RAMP_RATE, start=suites.RAMP_START), {"steps": suites.RAMP_STEPS}),
-        ("random motion", "random", sc.RandomMotion(), {}),
-    ]):  # fmt: skip
-        out.append(suites.Case(name, group, "bench", p, scenario, seed + i, **kw))
-    return out
+#: the suites' cases the benchmark runs on each plant (of :func:`gc_env.suites.build_suite`'s design, the nominal
+#: rig's): steps of both signs, ramps both ways, random motion
+BENCH_CASES = ("step +1.03 N", "step -0.286 N", "ramp +0.25 N/s", "ramp -0.25 N/s", "random motion 1")
+
+
+def bench_cases(p: PlantParams, seed: int) -> list[suites.Case]:
+    """:data:`BENCH_CASES` on plant ``p``: the cases a suite built around ``p`` (first seed ``seed``) gives its
+    nominal rig, so their scenarios, lengths and metric windows are the suites' own."""
+    design = suites.build_suite("validation", seed=seed, rigs=1, nominal=p)
+    cases = {c.name: c for c in design if c.plant == "nominal"}
+    missing = [name for name in BENCH_CASES if name not in cases]
+    if missing:
+        raise ValueError(f"the suites' design has no case(s) {missing} on its nominal rig")
+    return [cases[name] for name in BENCH_CASES]
 
 
 def controller_rows(plants: list[tuple[str, PlantParams]], fitted: list[PlantParams], seed: int) -> list[dict[str, Any]]:
@@ -132,7 +133,7 @@ def controller_rows(plants: list[tuple[str, PlantParams]], fitted: list[PlantPar
 
     rows: list[dict[str, Any]] = []
     for k, ((label, p), q) in enumerate(zip(plants, fitted, strict=True)):
-        cases = _cases(p, seed + 100 * k)
+        cases = bench_cases(p, seed + 100 * k)
         plant_rows: list[dict[str, Any]] = []
         for name, design, cls in (("passive", p, baselines.PassiveController), ("paper, true rig", p, baselines.PaperController),
                                   ("paper, fitted rig", q, baselines.PaperController)):  # fmt: skip
@@ -298,6 +299,8 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError("--plants and --beyond must be >= 0 and not both 0")
     if not 0 <= args.controllers <= args.plants + args.beyond:
         raise ValueError(f"--controllers must lie in [0, {args.plants + args.beyond}]")
+    if args.seed < suites.MIN_SUITE_SEED:
+        raise ValueError(f"--seed={args.seed} must be at least {suites.MIN_SUITE_SEED} (the suites' seeds; below: training's)")
     if args.docs is not None and not args.docs.is_file():
         raise ValueError(f"--docs {str(args.docs)!r} is not a file")
     command = invocation("python -m experiments.identify_bench", argv)

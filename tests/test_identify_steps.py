@@ -326,3 +326,22 @@ def test_python_dash_m_runs_the_package(tmp_path: Path) -> None:
                          cwd=tmp_path)  # fmt: skip
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
     assert bad.stderr.startswith("python -m gc_env.identify: error: duration=500.0 s must lie in [30, 120] s")
+
+
+# --- the benchmark -------------------------------------------------------------------------------------------------
+
+
+def test_the_benchmark_scores_controllers_on_the_suites_own_cases() -> None:
+    from experiments import identify_bench as ib
+    from gc_env import suites
+
+    p = Randomization().sample(NOMINAL, np.random.default_rng(0))
+    cases = ib.bench_cases(p, ib.BENCH_SEED)
+    assert [c.name for c in cases] == list(ib.BENCH_CASES)
+    assert [c.group for c in cases] == ["step", "step", "ramp", "ramp", "random"]
+    assert all(c.true_params is p and c.model is p for c in cases)
+    assert [c.steps for c in cases[:4]] == [suites.STEP_STEPS] * 2 + [suites.RAMP_STEPS] * 2
+    assert cases[0].window == (suites.STEP_START, suites.STEP_WINDOW)
+    assert len({c.seed for c in cases}) == len(cases) and min(c.seed for c in cases) > ib.BENCH_SEED
+    with pytest.raises(ValueError, match="--seed=5 must be at least"):
+        ib.main(["--seed", "5", "--plants", "1", "--beyond", "0", "--controllers", "1"])
