@@ -21,7 +21,15 @@ import numpy as np
 
 from agents.config import parse_policy_kwargs
 
-__all__ = ["PRETRAINED_DIR", "PretrainedAgent", "available", "check_agent_name", "load_pretrained", "save_pretrained"]
+__all__ = [
+    "PRETRAINED_DIR",
+    "PretrainedAgent",
+    "available",
+    "check_agent_name",
+    "existing_agents_dir",
+    "load_pretrained",
+    "save_pretrained",
+]
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
@@ -231,3 +239,15 @@ def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DI
     env.close()
     agent.policy = policy
     return agent
+
+
+def existing_agents_dir(path: str) -> Path:
+    """An ``argparse`` type for ``--agents-dir``: a folder holding at least one agent in the shipped format."""
+    import argparse
+
+    p = Path(path)
+    if not p.is_dir():
+        raise argparse.ArgumentTypeError(f"no such folder: {path!r}")
+    if not available(p):
+        raise argparse.ArgumentTypeError(f"{path!r} holds no agent in the shipped format (<name>.json + <name>.pt)")
+    return p

@@ -681,7 +681,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", default=None, help=storage_help)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(
-        "--suite", default=None, help="the spec's suite (default: where choices are made) or its report_suite (e.g. test)"
+        "--suite", default=None, choices=("validation", "test"),
+        help="the spec's suite (default: where choices are made) or its report_suite (e.g. test)",
     )
 
     p = sub.add_parser("ship", help="copy the agent the choosing suite picks for each entry into the shipped format")

@@ -12,12 +12,14 @@ Regenerate (only after an intended change of the controller or the plant, and sa
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
+from gc_env.cli import run_cli
 from gc_env.constants import BASE_ENV_ID
 from gc_env.sim import scenarios as sc
 
@@ -57,8 +59,8 @@ def golden_trajectory(steps: int = GOLDEN_STEPS, seed: int = GOLDEN_SEED) -> dic
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description="Regenerate the PaperController golden trajectory.")
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m baselines.golden", description="Regenerate the PaperController golden trajectory.")
     # relative to the current directory (run from the checkout's root): an installed package never writes into itself
     parser.add_argument("--out", type=Path, default=Path("tests/data/paper_controller_golden.npz"))
     args = parser.parse_args(argv)
@@ -66,7 +68,8 @@ def main(argv: list[str] | None = None) -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(args.out, **data)
     print(f"wrote {args.out}: {len(data['action'])} steps, {int(data['offset_transfers'][0])} offset transfers")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

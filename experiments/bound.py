@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -52,9 +53,11 @@ from scipy.optimize import lsq_linear
 import baselines
 import gc_env  # noqa: F401  (registers the env ids)
 from gc_env import PlantParams, Randomization
+from gc_env.cli import run_cli
 from gc_env.constants import BASE_ENV_ID
 from gc_env.frequency_response import identification_plant
 from gc_env.protocol import evaluation as ev
+from gc_env.protocol.cases import base_env
 
 from . import compare as cmp
 
@@ -128,7 +131,7 @@ def step_bound(
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise ValueError(f"iterations={iterations!r} must be a positive integer")
     rig = case if friction else dataclasses.replace(case, true_params=identification_plant(case.true_params))
-    env = cmp._base_env(rig)
+    env = base_env(rig)
     # the search starts from the first of these that keeps the episode going: where the oracles' near-weightless
     # motion runs into an end stop within the test, the paper's controller may not
     starts = [initial] if initial is not None else [
@@ -201,7 +204,7 @@ class _Rig:
 
 def _rig(case: cmp.Case, params: PlantParams) -> _Rig:
     rig = dataclasses.replace(case, true_params=identification_plant(params))
-    env = cmp._base_env(rig)
+    env = base_env(rig)
     traj = ev.rollout(env, baselines.OracleController(env), seed=rig.seed, max_steps=rig.steps)
     env.close()
     time_ = (np.arange(rig.steps) + 1) / rig.true_params.sample_rate
@@ -249,7 +252,7 @@ def robust_step_bound(
     hi = np.min([1.0 - r.hold[r.free] for r in rigs], axis=0)
     # the start: the damped oracle's answer on the case's own rig, as a change from its holding command
     own = _rig(case, case.true_params)
-    env = cmp._base_env(own.case)
+    env = base_env(own.case)
     start = ev.rollout(env, baselines.OracleController(env, cable_damping=cmp.ORACLE_CABLE_DAMPING), seed=own.case.seed)
     env.close()
     change = np.zeros(nfree)
@@ -336,10 +339,10 @@ def evaluate(quick: bool = False, progress: bool = True) -> tuple[list[dict[str,
     for case in tqdm(cases, desc="step bounds", disable=not progress):
         row: dict[str, Any] = {"case": case.name, "plant": case.plant}
         for name, make in _controllers().items():
-            env = cmp._base_env(case)
+            env = base_env(case)
             row[name] = ev.rms_acceleration_error(ev.rollout(env, make(env), seed=case.seed), *case.window)
         frictionless = dataclasses.replace(case, true_params=identification_plant(case.true_params))
-        env = cmp._base_env(frictionless)
+        env = base_env(frictionless)
         row["passive, no friction"] = ev.rms_acceleration_error(
             ev.rollout(env, baselines.PassiveController(env), seed=case.seed), *case.window
         )
@@ -387,7 +390,7 @@ def plot_case(case: cmp.Case, bound: StepBound, out: Path) -> Path:
     for name, make in _controllers().items():
         if name == "passive":
             continue
-        env = cmp._base_env(case)
+        env = base_env(case)
         traj = ev.rollout(env, make(env), seed=case.seed)
         ax_e.plot(traj.time, traj.acc_error, lw=1, label=name)
         ax_u.plot(traj.time, traj.action[:, 0], lw=1, label=name)
@@ -438,4 +441,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(run_cli(main))

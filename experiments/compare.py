@@ -39,10 +39,12 @@ import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
+from agents.pretrained import existing_agents_dir
 from gc_env import PlantParams
 from gc_env.cli import existing_file, usable_cores
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import stats, suites
+from gc_env.protocol.cases import base_env
 from gc_env.protocol.stats import Stat
 from gc_env.protocol.suites import (
     ACC_GROUPS,
@@ -94,11 +96,6 @@ class Entry:
     make_batch: Callable[[list[Case]], tuple[Any, Any]] | None = None
 
 
-def _base_env(case: Case) -> gym.Env:
-    """The plain env of a case (``agents.scoring.case_env``: its true plant, scenario, gravity and length)."""
-    return scoring.case_env(scoring.base_make_env, case)
-
-
 def controllers(
     include_agents: bool = True,
     names: list[str] | None = None,
@@ -142,7 +139,7 @@ def controllers(
 
     def oracle(**kw: Any) -> Callable[[Case], tuple[gym.Env, Any]]:
         def make(case: Case) -> tuple[gym.Env, Any]:
-            env = _base_env(case)
+            env = base_env(case)
             return env, baselines.OracleController(env, **kw)
 
         return make
@@ -554,17 +551,6 @@ def plot_bars(summary: dict[str, dict[str, Any]], out: Path) -> Path:
     return path
 
 
-def _existing_agents_dir(path: str) -> Path:
-    from agents.pretrained import available
-
-    p = Path(path)
-    if not p.is_dir():
-        raise argparse.ArgumentTypeError(f"no such folder: {path!r}")
-    if not available(p):
-        raise argparse.ArgumentTypeError(f"{path!r} holds no agent in the shipped format (<name>.json + <name>.pt)")
-    return p
-
-
 SUITE_NOTE = {
     "test": "the **test** suite: report on it; nothing is chosen on it",
     "validation": "the **validation** suite: every choice (configurations, seeds, checkpoints, thresholds) is made on it",
@@ -607,7 +593,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents (default: all of them)")
     parser.add_argument(
         "--agents-dir",
-        type=_existing_agents_dir,
+        type=existing_agents_dir,
         default=None,
         help="a folder of agents in the shipped format, compared IN ADDITION to the shipped ones (see --no-shipped)",
     )

@@ -45,14 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--rigs", type=int, nargs="+", default=[10, 40, 160], help="held-out rigs per suite (default %(default)s)"
     )
-    parser.add_argument("--repeat", type=int, default=1, help="runs of each command (median quoted; default %(default)s)")
+    parser.add_argument("--repeats", type=int, default=1, help="runs of each command (median quoted; default %(default)s)")
     parser.add_argument("--no-sweep", action="store_true", help="leave out the robustness sweeps")
     parser.add_argument("--full-sweep", action="store_true", help="also the full sweep (else --quick only; the full "
                         "sweep writes its own time into its run.csv)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("results/compare_bench"))
     args = parser.parse_args(argv)
-    if args.repeat < 1 or any(r < 1 for r in args.rigs):
-        parser.error("--repeat and --rigs must be positive")
+    if args.repeats < 1 or any(r < 1 for r in args.rigs):
+        parser.error("--repeats and --rigs must be positive")
     py = sys.executable
     commands: list[tuple[str, list[str]]] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
                                  [py, "-m", "experiments.robustness", "--no-progress", "--out", f"{tmp}/rf"]))  # fmt: skip
         rows = []
         for shown, cmd in commands:
-            runs = [time_command(cmd) for _ in range(args.repeat)]
+            runs = [time_command(cmd) for _ in range(args.repeats)]
             wall = statistics.median(r[0] for r in runs)
             cpu = statistics.median(r[1] for r in runs)
             load = max(r[2] for r in runs)
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         writer.writerows(rows)
     lines = [
         f"Measured by `python -m experiments.compare_bench` on {usable_cores()} cores (each command as a whole process, "
-        f"imports and writing included; median of {args.repeat} run(s); CPU: the process and its workers, user + "
+        f"imports and writing included; median of {args.repeats} run(s); CPU: the process and its workers, user + "
         "system; the load average before a run says whether the machine was shared):",
         "",
         "| command | wall time (s) | CPU time (s) | load before |",

@@ -3,7 +3,7 @@
     python -m experiments.damping --suite validation     # choose on validation
     python -m experiments.damping --suite test           # report on test
     python -m experiments.damping --suite validation --kd 6e-5 1.2e-4   # extra rows: other damping gains
-    python -m experiments.damping --suite test --agents sac_recommended  # and shipped agents
+    python -m experiments.damping --suite test --agents sac_recommended  # only this shipped agent (default: all; --no-agents)
 
 Prints a markdown table (one row per controller: the step tests' RMS acceleration error reduction against passive,
 the random-motion error relative to passive, the lunar and truss cases, the apparent static friction's reduction,
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from agents import scoring
 from baselines.damping_design import default_design
 from experiments import compare
 from experiments.compare import DAMPED
+from gc_env.cli import run_cli
 from gc_env.protocol import suites
 from gc_env.protocol.suites import Stat, mean_ci
 from gc_env.sim import dynamics as dyn
@@ -178,14 +180,19 @@ def estimator_table(suite: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.damping", description=__doc__.split("\n")[0])
-    parser.add_argument("--suite", default=Args.suite, choices=suites.SUITES)
+    parser.add_argument("--suite", default=Args.suite, choices=("validation", "test"), help="the suite (default %(default)s)")
+    parser.add_argument("--quick", action="store_true", help="the quick suite instead (a smoke run; never for choosing)")
     parser.add_argument("--kd", type=float, nargs="*", default=[], help="extra rows with these damping gains")
-    parser.add_argument("--agents", nargs="*", default=[], help="extra rows: these shipped agents (default: none)")
+    parser.add_argument("--agents", nargs="+", metavar="NAME", default=None, help="only these shipped agents (default: all)")
+    parser.add_argument("--no-agents", action="store_true", help="no agents: the classical controllers only")
     parser.add_argument("--estimator", action="store_true", help="also measure the estimates against the true state")
     parser.add_argument("--out", type=Path, default=Args.out)
     ns = parser.parse_args(argv)
     import agents
 
+    chosen = " --no-agents" if ns.no_agents else (" --agents " + " ".join(ns.agents) if ns.agents else "")
+    ns.agents = [] if ns.no_agents else list(agents.PRETRAINED if ns.agents is None else ns.agents)
+    ns.suite = "quick" if ns.quick else ns.suite
     unknown = sorted(set(ns.agents) - set(agents.PRETRAINED))
     if unknown:
         parser.error(f"--agents: no shipped agent {unknown}; shipped: {list(agents.PRETRAINED)}")
@@ -196,8 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     d = design.gains
     text = (
         f"# Cable damping on the {args.suite} suite\n\n"
-        f"`python -m experiments.damping --suite {args.suite}"
-        f"{' --agents ' + ' '.join(args.agents) if args.agents else ''}{' --estimator' if args.estimator else ''}` "
+        f"`python -m experiments.damping {'--quick' if ns.quick else '--suite ' + args.suite}"
+        f"{chosen}{' --estimator' if args.estimator else ''}` "
         f"({time.perf_counter() - t0:.0f} s of rollouts). "
         f"{DAMPED}: `baselines.CableDampingController` with the design's damping (kd = {d.kd:.3g} N m per N/s, lead zero "
         f"{d.lead_zero:.2f}, pole {d.lead_pole:.2f}; critical kd {design.critical_gain:.3g}, gain margin "
@@ -218,4 +225,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(run_cli(main))

@@ -185,7 +185,7 @@ def replace_block(text: str, name: str, body: str) -> str:
 #: the pages' blocks a command's output file fills: flag -> (page, file in the flag's DIR, the table rows only?, the
 #: command that writes the file)
 PAGE_BLOCKS = {
-    "faults": ("safety.md", "summary.md", True, "python -m experiments.faults --seeds 10"),
+    "faults": ("safety.md", "summary.md", True, "python -m experiments.faults --episodes 10"),
     "damping": ("controllers.md", "table.md", False, "python -m experiments.damping --suite test --estimator"),
     "saturation": ("controllers.md", "table.md", False, "python -m experiments.saturation"),
 }
@@ -209,13 +209,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.docs", description=__doc__.split("\n")[0])
     parser.add_argument("--results", type=Path, default=Path("results/compare"), help="where compare wrote (default %(default)s)")
     parser.add_argument("--readme", type=Path, default=Path("README.md"), help="the README to update (default %(default)s)")
-    parser.add_argument("--docs", type=Path, default=Path("docs"), help="the docs folder (default %(default)s)")
+    parser.add_argument("--docs-dir", dest="docs", type=Path, default=Path("docs"), help="the docs folder (default %(default)s)")
     parser.add_argument(
         "--study", nargs="+", default=[], metavar="NAME",
         help="also these studies: each one's report on its report suite into docs/studies/NAME/, and the blocks "
         "study-NAME and study-time-NAME of the README and docs pages (default: none)",
     )  # fmt: skip
-    parser.add_argument("--study-storage", default=None, help="the study's storage URL (default sqlite:///runs/studies.db)")
+    parser.add_argument("--storage", dest="study_storage", default=None, help="the study's storage URL (default sqlite:///runs/studies.db)")
     parser.add_argument(
         "--training", nargs="+", default=[], metavar="[BLOCK=]DIR",
         help="also seeds tables of experiments.train_bench --recommended-seeds ... --out DIR: DIR/seeds.md into "

@@ -173,7 +173,7 @@ def run(args: Args) -> list[dict[str, Any]]:
         [
             "# Fault behaviour",
             "",
-            f"`python -m experiments.faults{' --quick' if args.quick else f' --seeds {args.seeds}'}"
+            f"`python -m experiments.faults{' --quick' if args.quick else f' --episodes {args.seeds}'}"
             f"{f' --at {args.at:g}' if args.at != Args.at else ''}`: 5 s episodes, fault from {args.at:g} s; "
             "'running' = truncated at 5 s.",
             "",
@@ -188,16 +188,18 @@ def run(args: Args) -> list[dict[str, Any]]:
 def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(prog="python -m experiments.faults", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Args.out, help="output folder (default %(default)s)")
-    parser.add_argument("--seeds", type=int, default=Args.seeds, help="episodes per case (default %(default)s)")
+    parser.add_argument(
+        "--episodes", type=int, default=Args.seeds, help="episodes per case and controller (seeds 0 .. N-1; default %(default)s)"
+    )
     parser.add_argument("--at", type=float, default=Args.at, help="fault time, s (default %(default)s)")
     parser.add_argument("--quick", action="store_true", help="2 episodes per case (smoke run)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     ns = parser.parse_args(argv)
-    if ns.seeds < 1:
-        raise ValueError(f"--seeds {ns.seeds} must be at least 1")
+    if ns.episodes < 1:
+        raise ValueError(f"--episodes {ns.episodes} must be at least 1")
     if not 0.0 <= ns.at < 5.0:
         raise ValueError(f"--at {ns.at} s must lie in [0, 5) (episodes last 5 s)")
-    return Args(out=ns.out, seeds=ns.seeds, at=ns.at, quick=ns.quick, progress=not ns.no_progress)
+    return Args(out=ns.out, seeds=ns.episodes, at=ns.at, quick=ns.quick, progress=not ns.no_progress)
 
 
 def main(argv: list[str] | None = None) -> int:

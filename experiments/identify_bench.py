@@ -1,14 +1,14 @@
 """The identification benchmark: how well ``python -m gc_env.identify fit`` recovers plants it has not seen.
 
     python -m experiments.identify_bench                        # 24 + 8 plants, the controllers on 8 of them
-    python -m experiments.identify_bench --plants 4 --beyond 2 --controllers 2 --out results/identify_bench/quick
-    python -m experiments.identify_bench --docs docs/identification.md   # also rewrite the doc's generated sections
+    python -m experiments.identify_bench --plants 4 --beyond 2 --designs 2 --out results/identify_bench/quick
+    python -m experiments.identify_bench --docs                          # also rewrite docs/identification.md's sections
 
 For each plant (``--plants`` drawn from :class:`gc_env.Randomization` around Table 2, ``--beyond`` more with the
 friction scaled 1.6x-2x, the rest of the draw as usual), the default plan's log is simulated with noise
 (:func:`gc_env.identify.simulate_log`, seeded per plant) and fitted (:func:`gc_env.identify.fit_log`).  Per field:
 the relative error against the issue's target, and whether the reported 95% interval holds the truth.  On the
-first ``--controllers`` plants, the paper's controller built from the fitted rig and one built from the true rig
+first ``--designs`` plants, the paper's controller built from the fitted rig and one built from the true rig
 run the same held-out cases on the true rig (steps, ramps, random motion: :mod:`gc_env.protocol.suites`' design), scored as
 the suites score (acceleration error reduction against the passive system, friction reduction, in points).
 
@@ -63,6 +63,10 @@ POINTS_TARGET = 2.0
 BENCH_SEED = 900_000
 
 
+#: the page the benchmark's sections are written into (``--docs``)
+DOCS = Path("docs/identification.md")
+
+
 @dataclass
 class Args:
     plants: int = 24
@@ -73,7 +77,8 @@ class Args:
     """plants (the first ones) on which the paper's controller built on the fit is scored against one built on truth"""
     seed: int = BENCH_SEED
     out: Path = Path("results/identify_bench")
-    docs: Path | None = None
+    docs: bool = False
+    """also write the sections of docs/identification.md"""
     """rewrite this page's generated sections"""
     example: bool = False
     """also run the worked example (the command-line pipeline on one drawn plant) into the docs' images"""
@@ -289,20 +294,22 @@ def main(argv: list[str] | None = None) -> int:
     defaults = Args()
     parser.add_argument("--plants", type=int, default=defaults.plants)
     parser.add_argument("--beyond", type=int, default=defaults.beyond)
-    parser.add_argument("--controllers", type=int, default=defaults.controllers)
+    parser.add_argument("--designs", dest="controllers", type=int, default=defaults.controllers,
+                        help="plants on which the paper's controller is designed from the fit and from the truth "
+                             "(default %(default)s)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.add_argument("--out", type=Path, default=defaults.out)
-    parser.add_argument("--docs", type=Path, default=None)
+    parser.add_argument("--docs", action="store_true", help=f"also write the sections of {DOCS}")
     parser.add_argument("--example", action="store_true")
     args = Args(**vars(parser.parse_args(argv)))
     if args.plants < 0 or args.beyond < 0 or args.plants + args.beyond == 0:
         raise ValueError("--plants and --beyond must be >= 0 and not both 0")
     if not 0 <= args.controllers <= args.plants + args.beyond:
-        raise ValueError(f"--controllers must lie in [0, {args.plants + args.beyond}]")
+        raise ValueError(f"--designs must lie in [0, {args.plants + args.beyond}]")
     if args.seed < suites.MIN_SUITE_SEED:
         raise ValueError(f"--seed={args.seed} must be at least {suites.MIN_SUITE_SEED} (the suites' seeds; below: training's)")
-    if args.docs is not None and not args.docs.is_file():
-        raise ValueError(f"--docs {str(args.docs)!r} is not a file")
+    if args.docs and not DOCS.is_file():
+        raise ValueError(f"--docs: {str(DOCS)!r} is not a file (run from the checkout's top folder)")
     command = invocation("python -m experiments.identify_bench", argv)
     plants = bench_plants(args.plants, args.beyond, args.seed)
     rows, fitted = fit_rows(plants, args.seed)
@@ -314,12 +321,12 @@ def main(argv: list[str] | None = None) -> int:
     text = summary_markdown(rows, ctrl, idf.make_plan(PlantParams()).duration, command)
     (args.out / "summary.md").write_text(text)
     print(text)
-    if args.docs is not None:
-        page = replace_section(args.docs.read_text(), "summary", text)
+    if args.docs:
+        page = replace_section(DOCS.read_text(), "summary", text)
         if args.example:
-            page = replace_section(page, "example", worked_example(args.docs.parent / "images", args.seed))
-        args.docs.write_text(page)
-        print(f"wrote {args.docs}")
+            page = replace_section(page, "example", worked_example(DOCS.parent / "images", args.seed))
+        DOCS.write_text(page)
+        print(f"wrote {DOCS}")
     return 0
 
 

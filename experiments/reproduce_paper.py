@@ -39,6 +39,7 @@ from baselines import (
 )
 from baselines import design as dsg
 from gc_env import PlantParams
+from gc_env.cli import run_cli
 from gc_env.constants import BASE_ENV_ID
 from gc_env.protocol import evaluation as ev
 from gc_env.sim import scenarios as sc
@@ -536,4 +537,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cli(main))

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.pretrained import existing_agents_dir
 from experiments import compare
 from gc_env.cli import usable_cores
 from gc_env.protocol import suites
@@ -195,9 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--controllers", nargs="+", metavar="NAME",
                         help=f"classical controllers and oracles ({', '.join(CLASSICAL_ALIASES)}; default all; "
                              "passive is always run: the reductions are against it)")  # fmt: skip
-    parser.add_argument("--agents", nargs="*", metavar="NAME", default=None,
-                        help="shipped agents (default: every one; give none, --agents with no name, for none)")  # fmt: skip
-    parser.add_argument("--agents-dir", type=compare._existing_agents_dir, default=None,
+    parser.add_argument("--agents", nargs="+", metavar="NAME", default=None, help="only these shipped agents (default: all)")
+    parser.add_argument("--no-agents", action="store_true", help="no shipped agents (the classical controllers only)")
+    parser.add_argument("--agents-dir", type=existing_agents_dir, default=None,
                         help="a folder of agents in the shipped format, swept in addition to the shipped ones")  # fmt: skip
     parser.add_argument(
         "--axes", nargs="+", metavar="AXIS[=V1,V2,...]", help=f"axes to sweep (default all: {', '.join(AXIS_NAMES)})"
@@ -223,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             parser.error(f"unknown controller(s) {unknown}; known: {', '.join(CLASSICAL_ALIASES)}")
         controllers = tuple(CLASSICAL_ALIASES.get(c, c) for c in args.controllers)
-    include_agents = args.agents is None or bool(args.agents) or args.agents_dir is not None
+    include_agents = not args.no_agents or args.agents_dir is not None
     names = tuple(args.agents) if args.agents else None
     spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers)
     build_cases(axes, rigs)  # an invalid value fails here, before anything runs or is written

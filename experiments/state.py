@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ import numpy as np
 import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
+from gc_env.cli import run_cli
 from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import offsets, stats, suites
@@ -400,10 +402,12 @@ def write(part: str, suite: str, text: str, out: Path, docs: bool) -> Path:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("part", choices=("estimator", "suite", "offsets", "gate"))
-    parser.add_argument("--suite", default=Args.suite, choices=suites.SUITES)
+    parser.add_argument("--suite", default=Args.suite, choices=("validation", "test"), help="the suite (default %(default)s)")
+    parser.add_argument("--quick", action="store_true", help="the quick suite instead (a smoke run; never for choosing)")
     parser.add_argument("--docs", action="store_true", help="also write the table into docs/controllers.md")
     parser.add_argument("--out", type=Path, default=Args.out)
     ns = parser.parse_args(argv)
+    ns.suite = "quick" if ns.quick else ns.suite
     if ns.part == "estimator":
         text = estimator_table(ns.suite, FIGURE if ns.docs else ns.out / "estimator" / "estimator.png")
     elif ns.part == "suite":
@@ -419,4 +423,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(run_cli(main))

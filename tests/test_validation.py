@@ -417,11 +417,11 @@ def test_project_clis_reject_unknown_options_in_one_line(module: str) -> None:
 def test_a_script_run_from_the_shell_prints_one_line_and_exits_2() -> None:
     """The real thing: ``python -m experiments.faults`` with a bad argument, no traceback."""
     proc = subprocess.run(
-        [sys.executable, "-m", "experiments.faults", "--seeds", "zero"], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "experiments.faults", "--episodes", "zero"], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == USAGE_ERROR
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("python -m experiments.faults: error: argument --seeds"), proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("python -m experiments.faults: error: argument --episodes"), proc.stderr
     assert "Traceback" not in proc.stderr
 
 

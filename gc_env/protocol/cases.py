@@ -8,11 +8,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gc_env.constants import EPISODE_STEPS
+import gymnasium as gym
+
+from gc_env.constants import BASE_ENV_ID, EPISODE_STEPS
 from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams
 
-__all__ = ["Case"]
+__all__ = ["Case", "base_env"]
 
 
 @dataclass(frozen=True)
@@ -36,3 +38,14 @@ class Case:
         """The rig's static friction as a force at the payload, N (breakaway torque / pulley radius): what a slow
         push must overcome with no compensation and an exactly trimmed counterweight (0.70 N nominal)."""
         return self.true_params.static_friction / self.true_params.pulley_radius
+
+
+def base_env(case: Case, **overrides: object) -> gym.Env:
+    """The plain env (``gc_env/GravityCompensation-v0``) of ``case``: its true plant, scenario, gravity and length,
+    the controllers' model the case's ``model`` (the paper's rig when None)."""
+    import gc_env  # noqa: F401  (registers the env)
+
+    model = {} if case.model is None else {"params": case.model}
+    kwargs = dict(randomize=False, true_params=case.true_params, scenario=case.scenario,
+                  target_gravity=case.target_gravity, max_episode_steps=case.steps, **model)  # fmt: skip
+    return gym.make(BASE_ENV_ID, **{**kwargs, **overrides})
