@@ -1,4 +1,4 @@
-"""Speed of the simulation against Gymnasium's own envs, measured side by side in one run (issue 4).
+"""Speed of the simulation against Gymnasium's own envs, measured side by side in one run.
 
     python -m experiments.bench            # results/bench/bench.md (minutes: the median of repeated runs)
     python -m experiments.bench --quick    # smoke run, about a minute

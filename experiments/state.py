@@ -1,4 +1,4 @@
-"""The state deviation (issue 27): the estimator against the true state, the state-feedback controller on a suite,
+"""The state deviation: the estimator against the true state, the state-feedback controller on a suite,
 the offset case group, and the residual envs' rest gate.
 
     python -m experiments.state estimator --suite test        # estimate vs truth, and the figure

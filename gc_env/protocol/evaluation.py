@@ -1,7 +1,7 @@
 """Rollouts return data; metrics are pure functions of it; plots read it (and live elsewhere, in ``experiments``).
 
 traj = rollout(env, controller, seed=0)
-rms_acceleration_error(traj, start=0.1, window=1.0)
+rms_acceleration_error(traj, start=0.1, duration=1.0)
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ Two kinds of offset, each on every plant given:
 Every case is scored from the end of its event (``Case.window[0]``: 0 for the trims at rest, whose offset acts from
 the start) to the end of the episode: :func:`settle_time`, the time until the payload is at rest again (slower than
 :data:`gc_env.protocol.evaluation.MOVE_THRESHOLD` from then to the end), then :func:`rest_drift`, how far it moves after.
-The target (issue 27): at rest again within :data:`SETTLE_TARGET` s, then a drift below :data:`DRIFT_TARGET`.
+The target: at rest again within :data:`SETTLE_TARGET` s, then a drift below :data:`DRIFT_TARGET`.
 
 No force of a case acts in its first :data:`EVENT_TIME` s but the trim at rest's, which acts from the start: a
 start-up tare (``baselines.StateDeviationEstimator(tare_time=...)``) shorter than that sees the rig at rest.
