@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import gc_env
-from baselines import BreakawayKickController, PaperController, PIController
+from baselines import BreakawayKickController, PaperController, PIController, residual_env
 from gc_env import PlantParams
 from gc_env.sim import scenarios as sc
 
@@ -26,7 +25,7 @@ def test_check_env_passes_without_warnings() -> None:
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sb3_checker.check_env(gc_env.ResidualGravityCompensationEnv(), warn=True)
+        sb3_checker.check_env(residual_env.ResidualGravityCompensationEnv(), warn=True)
 
 
 @pytest.mark.parametrize(
@@ -68,7 +67,7 @@ def test_residual_torque_is_scaled_added_and_saturated() -> None:
 
 def test_observation_is_normalised_and_documented() -> None:
     env = gym.make(RESIDUAL_ID, randomize=True)
-    assert env.observation_space.shape == (len(gc_env.RESIDUAL_OBS_NAMES),)
+    assert env.observation_space.shape == (len(residual_env.RESIDUAL_OBS_NAMES),)
     obs, _ = env.reset(seed=1)
     seen = [obs]
     for _ in range(1150):
@@ -138,7 +137,7 @@ def test_vector_residual_env_rig_i_is_the_single_env_seeded_s_plus_i(base: str) 
     n, seed, horizon = 3, 21, 37
     kwargs = dict(base=base, randomize=True, max_episode_steps=horizon)
     venv = gym.make_vec(RESIDUAL_ID, num_envs=n, **kwargs)
-    assert isinstance(venv, gc_env.ResidualGravityCompensationVectorEnv)
+    assert isinstance(venv, residual_env.ResidualGravityCompensationVectorEnv)
     singles = _single_residual_envs(n, seed, **kwargs)
     vobs, _ = venv.reset(seed=seed)
     rng = np.random.default_rng(0)
@@ -169,7 +168,7 @@ def test_vector_residual_partial_reset_leaves_the_other_rigs_alone() -> None:
     controller of every other rig keeps its state (filter, integral, offset buffer)."""
     n, seed = 3, 5
     kwargs = dict(base="pi_fuzzy", randomize=True)
-    venv = gc_env.ResidualGravityCompensationVectorEnv(n, **kwargs)
+    venv = residual_env.ResidualGravityCompensationVectorEnv(n, **kwargs)
     singles = _single_residual_envs(n, seed, **kwargs)
     venv.reset(seed=seed)
     rng = np.random.default_rng(1)
@@ -187,20 +186,23 @@ def test_vector_residual_partial_reset_leaves_the_other_rigs_alone() -> None:
             assert vr[i] == r
 
 
-def test_the_residual_env_gets_its_base_controller_from_baselines() -> None:
-    """gc_env imports nothing above it: the base controllers are registered by baselines, which the env ids'
-    entry points import; a direct construction before that says what to do."""
+def test_the_residual_env_is_registered_by_baselines_beside_its_base_controllers() -> None:
+    """gc_env imports nothing above it: ``import gc_env`` registers the plain env only; ``import baselines``
+    (where the residual env lives, beside the controllers it is built on) registers the residual env, and
+    ``gym.make("baselines:...")`` imports it on the way."""
     import subprocess
     import sys
 
     code = (
         "import sys, gymnasium as gym, gc_env\n"
         "assert 'baselines' not in sys.modules\n"
-        "try:\n    gc_env.ResidualGravityCompensationEnv(base='pi')\n"
-        "except ValueError as e:\n    assert 'import baselines' in str(e), e\nelse:\n    raise SystemExit('no error')\n"
-        "env = gym.make('gc_env/ResidualGravityCompensation-v0', base='pi_fuzzy')\n"
+        "assert 'gc_env/GravityCompensation-v0' in gym.registry\n"
+        "assert 'gc_env/ResidualGravityCompensation-v0' not in gym.registry\n"
+        "env = gym.make('baselines:gc_env/ResidualGravityCompensation-v0', base='pi_fuzzy')\n"
         "assert 'baselines' in sys.modules and type(env.unwrapped.core.controller).__name__ == 'PaperController'\n"
-        "gc_env.ResidualGravityCompensationEnv(base='pi_fuzzy_kick')\n"
+        "import baselines\n"
+        "env = baselines.residual_env.ResidualGravityCompensationEnv(base='pi_fuzzy_kick')\n"
+        "assert type(env.core.controller).__name__ == 'BreakawayKickController'\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
@@ -215,7 +217,7 @@ def test_history_holds_the_past_readings_and_the_rest_is_the_default_observation
     short = gym.make(RESIDUAL_ID, base="pi_fuzzy", randomize=True)
     long = gym.make(RESIDUAL_ID, base="pi_fuzzy", randomize=True, history=h)
     assert long.observation_space.shape == (len(residual_obs_names(h)),) == (11 + 2 * h,)
-    assert residual_obs_names(h)[6 + h] == f"tension_error_lag{h}" and residual_obs_names() == gc_env.RESIDUAL_OBS_NAMES
+    assert residual_obs_names(h)[6 + h] == f"tension_error_lag{h}" and residual_obs_names() == residual_env.RESIDUAL_OBS_NAMES
     o_short, _ = short.reset(seed=5)
     o_long, _ = long.reset(seed=5)
     past = [o_long]

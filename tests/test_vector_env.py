@@ -179,7 +179,8 @@ import json, sys
 import gymnasium as gym
 import numpy as np
 import gc_env
-from gc_env import _jit, dynamics as dyn
+from gc_env import _jit
+from gc_env.sim import dynamics as dyn
 
 pure = sys.argv[2] == "pure"
 assert _jit.HAVE_NUMBA != pure and hasattr(dyn.step_batch, "py_func") != pure, "JIT state"
