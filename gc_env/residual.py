@@ -16,6 +16,7 @@ from .env import GravityCompensationEnv, JsonSpec, check_action
 from .params import PlantParams, Randomization
 from .plant import PlantBatch
 from .reward import RewardWeights
+from .safety import GATE_REFERENCES, SHIELD_FLOOR, Departures, rest_gate_change_step, shield_model, shield_step
 from .scenarios import Scenario
 from .vector_env import GravityCompensationVectorEnv
 
@@ -86,10 +87,12 @@ GATE_PERSIST = 2
 MAX_HISTORY = 32
 
 
-def residual_obs_names(history: int = HISTORY) -> tuple[str, ...]:
+def residual_obs_names(history: int = HISTORY, action_history: bool = False) -> tuple[str, ...]:
     """The residual envs' observation, entry by entry, with ``history`` past samples of the tension error and of
-    the velocity estimate (the cable modes' periods, 18-28 Hz, are 8-13 samples at 230 Hz)."""
+    the velocity estimate (the cable modes' periods, 18-28 Hz, are 8-13 samples at 230 Hz); with ``action_history``
+    also the ``history`` past residual actions and base commands, at the end (:data:`ACTION_HISTORY_NAMES`)."""
     check_history(history)
+    extra = action_history_names(history) if action_history else ()
     return (
         "tension_error",  # (reference - measured) / 0.2 N
         "reference_offset",  # (reference - m1_nominal g) / 1 N
@@ -104,7 +107,14 @@ def residual_obs_names(history: int = HISTORY) -> tuple[str, ...]:
         "pi_torque",  # / residual_torque
         "offset_drift",  # (offset buffer - nominal imbalance torque) / residual_torque
         "fuzzy_torque",  # / residual_torque
-    )
+    ) + extra
+
+
+def action_history_names(history: int) -> tuple[str, ...]:
+    """The entries ``action_history=True`` appends: the agent's residual actions 1..history steps ago (in [-1, 1])
+    and the base controller's commands of those steps (in [-1, 1] of max_torque): what a feed-forward policy needs
+    to see its own actions' delayed effect."""
+    return (*(f"residual_lag{k}" for k in range(1, history + 1)), *(f"base_command_lag{k}" for k in range(1, history + 1)))
 
 
 def check_history(history: int) -> None:
@@ -123,6 +133,10 @@ def check_residual_args(
     history: int = HISTORY,
     rest_gate: bool = False,
     estimator_obs: bool = False,
+    gate_reference: str = "zero",
+    shield: bool = False,
+    departures: bool = False,
+    action_history: bool = False,
 ) -> None:
     """The residual envs' own arguments, with errors that name the argument, its value and the allowed range."""
     if base not in BASE_CONTROLLERS:
@@ -137,14 +151,30 @@ def check_residual_args(
     if not (isinstance(residual_time_constant, (int, float)) and 0 <= residual_time_constant <= 1.0):
         raise ValueError(f"residual_time_constant={residual_time_constant!r} must be a number in [0, 1] s")
     check_history(history)
-    for name, value in (("rest_gate", rest_gate), ("estimator_obs", estimator_obs)):
+    for name, value in (("rest_gate", rest_gate), ("estimator_obs", estimator_obs), ("shield", shield),
+                        ("departures", departures), ("action_history", action_history)):  # fmt: skip
         if not isinstance(value, bool):
             raise ValueError(f"{name}={value!r} must be True or False")
+    if gate_reference not in GATE_REFERENCES:
+        raise ValueError(f"gate_reference={gate_reference!r} must be one of {', '.join(map(repr, GATE_REFERENCES))}")
     if estimator_obs and not ESTIMATOR:
         raise ValueError("estimator_obs=True needs the estimator baselines registers: import baselines first (gym.make does)")
 
 
 _ONE = np.ones(1, dtype=bool)
+
+
+def departures_of(
+    randomize: bool, randomization: Randomization | Mapping[str, Any] | None, departures: bool
+) -> Randomization | Mapping[str, Any] | None:
+    """The inner env's randomisation: with ``departures``, the given one (or the default) widened by
+    :class:`gc_env.safety.Departures`; without, ``randomization`` as given."""
+    if not departures:
+        return randomization
+    if not randomize:
+        raise ValueError("departures=True draws per episode: it needs randomize=True")
+    r = Randomization.coerce(randomization) or Randomization()
+    return Departures(**{f: getattr(r, f) for f in r.__dataclass_fields__})
 
 
 class ResidualCore:
@@ -166,8 +196,12 @@ class ResidualCore:
         history: int = HISTORY,
         rest_gate: bool = False,
         estimator_obs: bool = False,
+        gate_reference: str = "zero",
+        shield: bool = False,
+        action_history: bool = False,
     ) -> None:
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs,
+                            gate_reference, shield, False, action_history)  # fmt: skip
         self.params = p = env.params
         if residual_torque > p.max_torque:
             raise ValueError(
@@ -183,8 +217,31 @@ class ResidualCore:
         self.blend = 1.0 - float(np.exp(-dt / residual_time_constant)) if residual_time_constant > 0 else 1.0
         self._weight = p.payload_mass * p.gravity
         self.history = int(history)
-        self.obs_names = residual_obs_names(self.history) + (ESTIMATOR_NAMES if estimator_obs else ())
+        self.action_history = bool(action_history)
+        self.obs_names = residual_obs_names(self.history, self.action_history) + (ESTIMATOR_NAMES if estimator_obs else ())
         self.rest_gate = bool(rest_gate)
+        self.gate_reference = gate_reference
+        self.shield = bool(shield)
+        #: the change-of-error gate (gc_env.safety) runs for gate_reference="rest" and for the shield
+        self._change_gate = self.shield or (self.rest_gate and gate_reference == "rest")
+        self._rest_error = np.zeros(num)
+        self._rest_count = np.zeros(num, dtype=np.int64)
+        self._change_forced = np.zeros(num, dtype=np.int64)
+        self._change_open = np.ones(num, dtype=bool)
+        self._change_encoder = np.zeros((num, GATE_WINDOW))
+        self._change_slot = np.zeros(num, dtype=np.int64)
+        self.stuck = np.zeros(num, dtype=bool)
+        self.force_sign = np.zeros(num)
+        self._tension = np.zeros(num)
+        if self.shield:
+            self._shield_gain, horizon = shield_model(p)
+            self._shield_floor = SHIELD_FLOOR * p.payload_mass * p.gravity
+        else:
+            self._shield_gain, horizon = 1.0, 1
+        self._recent = np.zeros((num, horizon))
+        self._recent_slot = np.zeros(num, dtype=np.int64)
+        self._past_residuals = np.zeros((num, self.history))
+        self._past_base = np.zeros((num, self.history))
         #: per rig: the residual may act (always, without the gate)
         self.gate_open = np.ones(num, dtype=bool)
         self._encoder = np.zeros((num, GATE_WINDOW))  # ring buffer of the encoder readings, the gate's window
@@ -225,13 +282,33 @@ class ResidualCore:
             self._encoder[mask] = obs[mask, 2][:, None]
             self._forced_run[mask] = 0
             self.gate_open[mask] = False
+        if self._change_gate:  # at rest: the first reading is the offset the rig holds
+            self._change_encoder[mask] = obs[mask, 2][:, None]
+            self._rest_error[mask] = obs[mask, 1] - obs[mask, 0]
+            self._rest_count[mask] = 1
+            self._change_forced[mask] = 0
+            self._change_open[mask] = False
+            self.stuck[mask] = True
+            self.force_sign[mask] = 0.0
+        self._tension[mask] = obs[mask, 0]
+        self._recent[mask] = 0.0
+        self._past_residuals[mask] = 0.0
+        self._past_base[mask] = 0.0
         if self.estimator is not None:
             self.estimator.start(obs, mask if self.estimator.num == self.num else None)
 
     def _gate(self, obs: np.ndarray) -> None:
         """The rest gate after a new reading: open where the payload moves or a force acts (see GATE_WINDOW)."""
-        rest_gate_step(obs, self._encoder, self._slot, self._forced_run, self._gate_travel, GATE_TENSION, GATE_PERSIST,
-                       self.gate_open)  # fmt: skip
+        if self.rest_gate and self.gate_reference == "zero":
+            rest_gate_step(obs, self._encoder, self._slot, self._forced_run, self._gate_travel, GATE_TENSION,
+                           GATE_PERSIST, self.gate_open)  # fmt: skip
+        if self._change_gate:
+            rest_gate_change_step(
+                obs, self._change_encoder, self._change_slot, self._change_forced, self._rest_error, self._rest_count,
+                self._gate_travel, GATE_TENSION, GATE_PERSIST, self._change_open, self.stuck, self.force_sign,
+            )  # fmt: skip
+            if self.rest_gate and self.gate_reference == "rest":
+                self.gate_open[:] = self._change_open
 
     def start(self, obs: np.ndarray, mask: np.ndarray) -> None:
         """Begin the episodes of the rigs in ``mask`` from their first observations ``obs`` (num, 5), between
@@ -255,6 +332,11 @@ class ResidualCore:
             self.applied[closed] = 0.0
         total = np.empty(self.num)
         _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
+        if self.shield:  # the applied residual projected (gc_env.safety.shield_step), the sum made again
+            shield_step(self.applied, self._recent, self._recent_slot, self._tension, self._shield_floor,
+                        self._shield_gain, self.residual_torque, self.stuck, self.force_sign)  # fmt: skip
+            _command(self.applied, self.applied, 1.0, self.residual_torque, self.base_command, self.params.max_torque,
+                     total)  # fmt: skip
         self.last_total = total
         return total
 
@@ -264,8 +346,14 @@ class ResidualCore:
         observation (a vector env's autoreset), which get no penalty."""
         # chattering residuals ring the lightly damped cable modes: penalise the action's rate of change
         penalty = np.empty(self.num)
+        if self.action_history:  # the action and the base command of the step just taken, before they move on
+            self._past_residuals[:, 1:] = self._past_residuals[:, :-1]
+            self._past_residuals[:, 0] = residual
+            self._past_base[:, 1:] = self._past_base[:, :-1]
+            self._past_base[:, 0] = self.base_command
         _record(obs, residual, self.last_residual, self.smoothness, self._errors, self._velocities, penalty)
-        if self.rest_gate:
+        self._tension[:] = obs[:, 0]
+        if self.rest_gate or self._change_gate:
             self._gate(obs)
         if self.estimator is not None:
             self.estimator.update(obs, episode_start=starts)
@@ -280,11 +368,15 @@ class ResidualCore:
         """The agent's observations (num, len(obs_names)), float32 (see :func:`residual_obs_names`)."""
         p = self.params
         extra = len(ESTIMATOR_NAMES) if self.estimator is not None else 0
-        out = np.empty((self.num, len(self.obs_names) - extra), dtype=np.float32)
+        own = 2 * self.history if self.action_history else 0
+        out = np.empty((self.num, len(self.obs_names) - extra - own), dtype=np.float32)
         _features(
             self._errors, self._velocities, obs, self.last_total, self.last_residual, self.applied,
             self.controller.internal_state(), self._weight, p.half_stroke, p.imbalance_torque, self.residual_torque, out,
         )  # fmt: skip
+        if self.action_history:
+            past = np.hstack([self._past_residuals, self._past_base]).astype(np.float32)
+            out = np.hstack([out, past])
         if self.estimator is None:
             return out
         est = np.column_stack([self.estimator.deviation, self.estimator.external_force]) / ESTIMATOR_SCALES
@@ -461,6 +553,19 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
       on a rest with no force the command is the base controller's at every step as long as the sensors stay
       quiet: a payload the base holds still (slower than ``gc_env.evaluation.MOVE_THRESHOLD``) stays still, whatever
       the agent does.  ``info["rest_gate_open"]`` says whether the residual acted.
+    * ``gate_reference`` (with ``rest_gate``): ``"zero"`` (the shipped gate, above) or ``"rest"``: "forced" when the
+      tension error has *changed* by more than 12.5 mN since the payload came to rest (from the mean error of its
+      first 0.2 s at rest), so an offset the resting rig holds (A/D level, calibration, an unknown trim) cannot open
+      the gate; a real force changes the error (:func:`gc_env.safety.rest_gate_change_step`).
+    * ``shield``: the applied residual is projected so that the payload tension predicted from the linear model stays
+      above a quarter of the nominal weight (cable taut), and cut to zero while the payload is stuck if it would
+      push against the force that acts (:func:`gc_env.safety.shield_step`); with a zero residual the motor gets the
+      base command bit for bit.
+    * ``departures`` (with ``randomize``): each episode also draws the extra sensing delay, cable stiffness, pulley
+      inertia, motor time constant, gauge gain, offset and noise, A/D bits and encoder counts
+      (:data:`gc_env.safety.DEPARTURE_RANGES`).
+    * ``action_history``: the ``history`` past residual actions and base commands appended to the observation
+      (before the estimator's entries; :func:`action_history_names`).
     * ``estimator_obs``: four entries appended to the observation (``ESTIMATOR_NAMES``): the estimated
       acceleration, velocity and position deviation from the ideal body and the external force
       (:class:`baselines.StateDeviationEstimator`), over 1 m/s^2, 0.1 m/s, 0.05 m and 1 N.
@@ -490,9 +595,15 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         rest_gate: bool = False,
         estimator_obs: bool = False,
+        gate_reference: str = "zero",
+        shield: bool = False,
+        departures: bool = False,
+        action_history: bool = False,
     ) -> None:
         super().__init__()
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs,
+                            gate_reference, shield, departures, action_history)  # fmt: skip
+        randomization = departures_of(randomize, randomization, departures)
         self.inner = GravityCompensationEnv(
             params=params,
             scenario=scenario,
@@ -507,8 +618,9 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
         self.params = self.inner.params
         self.metadata = self.inner.metadata  # render_fps: the control rate, as the inner env it renders
         self.core = ResidualCore(
-            1, self.inner, base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs
-        )
+            1, self.inner, base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs,
+            gate_reference, shield, action_history,
+        )  # fmt: skip
         self.base = base
         self.controller = self.core.controller
         self.residual_torque = self.core.residual_torque
@@ -584,8 +696,14 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         render_mode: str | None = None,
         rest_gate: bool = False,
         estimator_obs: bool = False,
+        gate_reference: str = "zero",
+        shield: bool = False,
+        departures: bool = False,
+        action_history: bool = False,
     ) -> None:
-        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs)
+        check_residual_args(base, residual_torque, residual_time_constant, smoothness, history, rest_gate, estimator_obs,
+                            gate_reference, shield, departures, action_history)  # fmt: skip
+        randomization = departures_of(randomize, randomization, departures)
         self.inner = GravityCompensationVectorEnv(
             num_envs,
             params=params,
@@ -603,7 +721,7 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         self.num_envs = num_envs
         self.core = ResidualCore(
             num_envs, self.inner, base, residual_torque, residual_time_constant, smoothness, history, rest_gate,
-            estimator_obs,
+            estimator_obs, gate_reference, shield, action_history,
         )  # fmt: skip
         self.base = base
         self.controller = self.core.controller
