@@ -145,3 +145,39 @@ def offset_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
     met = not reason and t_rest <= SETTLE_TARGET and drift < DRIFT_TARGET
     note = f"terminated: {reason}" if reason else ("never at rest again" if not math.isfinite(t_rest) else "")
     return {"settle_time": t_rest, "rest_drift": drift, "met": int(met), "terminated": int(bool(reason)), "note": note}
+
+
+#: the low-friction rest group (issue 32): rigs of the training randomisation with their static friction at
+#: LOW_FRICTION x nominal, and the offset the controller does not know (counterweight trim plus torque-servo offset)
+#: at LOW_FRICTION_TRIMS x their breakaway torque, inside the static friction: a resting payload stays put
+#: unless a controller moves it.  Scored as rests: a jolt is a payload faster than MOVE_THRESHOLD.
+LOW_FRICTION = (0.3, 0.7)
+LOW_FRICTION_TRIMS = (-0.6, -0.3, 0.3, 0.6)
+#: rigs of the group per suite
+LOW_FRICTION_RIGS = 8
+
+
+def low_friction_rigs(n: int, seed: int, nominal: PlantParams | None = None) -> list[PlantParams]:
+    """``n`` low-friction rigs (:data:`LOW_FRICTION`) drawn with ``seed``, their unknown offset cycling through
+    :data:`LOW_FRICTION_TRIMS` breakaway torques (:func:`trimmed`)."""
+    from .params import Randomization
+
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n={n!r} must be a positive integer")
+    nominal = PlantParams() if nominal is None else nominal
+    rng = np.random.default_rng(seed)
+    draw = Randomization(friction=LOW_FRICTION)
+    return [trimmed(draw.sample(nominal, rng), LOW_FRICTION_TRIMS[k % len(LOW_FRICTION_TRIMS)], nominal) for k in range(n)]
+
+
+def low_friction_cases(first_seed: int, rigs: int = LOW_FRICTION_RIGS, nominal: PlantParams | None = None) -> list[Case]:
+    """The low-friction rest group: one rest (3 s, group ``"low_friction"``, rigs ``"low-friction #k"``) on each of
+    :func:`low_friction_rigs` (drawn with ``first_seed``), episode seeds from ``first_seed + 1``."""
+    from .suites import REST_STEPS
+
+    plants = low_friction_rigs(rigs, first_seed, nominal)
+    return [
+        Case("rest, offset inside friction", "low_friction", f"low-friction #{k + 1}", p, sc.rest(0.0),
+             first_seed + 1 + k, steps=REST_STEPS)  # fmt: skip
+        for k, p in enumerate(plants)
+    ]

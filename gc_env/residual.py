@@ -233,13 +233,8 @@ class ResidualCore:
         self.stuck = np.zeros(num, dtype=bool)
         self.force_sign = np.zeros(num)
         self._tension = np.zeros(num)
-        if self.shield:
-            self._shield_gain, horizon = shield_model(p)
-            self._shield_floor = SHIELD_FLOOR * p.payload_mass * p.gravity
-        else:
-            self._shield_gain, horizon = 1.0, 1
-        self._recent = np.zeros((num, horizon))
-        self._recent_slot = np.zeros(num, dtype=np.int64)
+        self._shield_gain = shield_model(p) if self.shield else 1.0
+        self._shield_floor = SHIELD_FLOOR * p.payload_mass * p.gravity
         self._past_residuals = np.zeros((num, self.history))
         self._past_base = np.zeros((num, self.history))
         #: per rig: the residual may act (always, without the gate)
@@ -291,7 +286,6 @@ class ResidualCore:
             self.stuck[mask] = True
             self.force_sign[mask] = 0.0
         self._tension[mask] = obs[mask, 0]
-        self._recent[mask] = 0.0
         self._past_residuals[mask] = 0.0
         self._past_base[mask] = 0.0
         if self.estimator is not None:
@@ -333,8 +327,8 @@ class ResidualCore:
         total = np.empty(self.num)
         _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
         if self.shield:  # the applied residual projected (gc_env.safety.shield_step), the sum made again
-            shield_step(self.applied, self._recent, self._recent_slot, self._tension, self._shield_floor,
-                        self._shield_gain, self.residual_torque, self.stuck, self.force_sign)  # fmt: skip
+            shield_step(self.applied, self._tension, self._shield_floor, self._shield_gain, self.residual_torque,
+                        self.stuck, self.force_sign)  # fmt: skip
             _command(self.applied, self.applied, 1.0, self.residual_torque, self.base_command, self.params.max_torque,
                      total)  # fmt: skip
         self.last_total = total

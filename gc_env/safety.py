@@ -9,16 +9,14 @@ trained on.  Each is an option of :class:`gc_env.residual.ResidualGravityCompens
 * ``shield=True``: two projections of the applied residual, after its low-pass (:func:`shield_step`):
 
   - **taut cable**: the payload tension, predicted from the linear model, stays above :data:`SHIELD_FLOOR` of the
-    nominal weight: the residual may lower its torque below its own highest value of the last ``horizon`` samples
-    only by ``(T - floor) / gain``, ``T`` the measured tension and ``gain`` the peak of the elastic model's
-    torque-to-tension step response over the horizon (:func:`shield_model`), so that every lowering the sensors
-    have not seen yet is counted at its peak effect;
+    nominal weight: the residual's magnitude is held within ``(T - floor) / gain``, ``T`` the measured tension and
+    ``gain`` the l1 norm of the elastic model's torque-to-tension impulse response (:func:`shield_model`), the most
+    any residual so bounded can move the tension, resonating with the cable modes or not;
   - **no push against a force before breakaway**: while the encoder says the payload is stuck (the gate's window)
     and the tension error has changed since it stuck (a force acts), the residual is cut to zero if its sign
     would lower the tension the force already lowers (or raise the one it raises).
 
-  Neither projection ever adds torque beyond the residual's own recent value or zero: with a zero residual the
-  motor gets the base command bit for bit.
+  Both only shrink the residual towards zero: with a zero residual the motor gets the base command bit for bit.
 * :class:`Departures`: the training randomisation widened by the departures the robustness sweep measures
   (``departures=True``): the extra sensing delay, the cable stiffness, the pulley inertia, the motor time
   constant, the strain gauge's gain, offset and noise, the A/D bits and the encoder counts, drawn per episode from
@@ -50,7 +48,7 @@ __all__ = [
 #: ``"rest"``, its change since the payload came to rest above the threshold
 GATE_REFERENCES = ("zero", "rest")
 #: the shield's floor on the payload tension, a share of the nominal payload weight (2.4 N: 0.6 N)
-SHIELD_FLOOR = 0.25
+SHIELD_FLOOR = 0.6
 
 
 @njit()
@@ -110,34 +108,29 @@ def rest_gate_change_step(
         gate_open[i] = forced[i] >= persist
 
 
-def shield_model(p: PlantParams) -> tuple[float, int]:
-    """``(gain, horizon)`` of the taut-cable shield on the nominal rig ``p``: the peak (N per N m) of the elastic
-    model's payload tension after a unit torque step (zero-order hold, the motor's lag included) within
-    ``horizon`` samples, the time to that peak plus the loop's sample and the sensing delay, so that a lowering of
-    the residual is counted at its full effect until the sensors show it."""
+def shield_model(p: PlantParams, horizon: float = 2.0) -> float:
+    """The taut-cable shield's gain on the nominal rig ``p`` (N of payload tension per N m of residual torque): the
+    l1 norm of the elastic model's torque-to-tension impulse response (zero-order hold, the motor's lag included)
+    over ``horizon`` s (0.12 s: two periods of the rig's lowest cable mode, 18 Hz, and the rigid rise).  It bounds
+    how far any residual sequence of at most 1 N m can move the tension over that time, however it resonates with
+    the cable modes, so a residual within ``(T - floor) / gain`` cannot take the tension below ``floor``."""
     from .linear import elastic_state_space, zoh_state_space
 
     a, b, c, d = elastic_state_space(p, 0.0, motor_lag=True)
     ad, bd, cd, _ = zoh_state_space(a, b[:, :1], c, d[:, :1], p.sample_period)
-    # one cable mode period or two at the lowest mode: 0.12 s covers the rig's 18-28 Hz modes and the rigid rise
-    n = int(math.ceil(0.12 / p.sample_period))
-    x = np.zeros(ad.shape[0])
-    response = np.empty(n)
-    for k in range(n):
-        x = ad @ x + bd[:, 0]
-        response[k] = float((cd @ x)[0])
-    peak = int(np.argmax(response))
-    gain = float(response[peak])
-    if not gain > 0:
-        raise ValueError(f"the elastic model's torque-to-tension step response has no positive peak ({gain!r})")
-    return gain, peak + 2 + int(p.sensing_delay)
+    x = bd[:, 0].copy()
+    total = 0.0
+    for _ in range(int(math.ceil(horizon / p.sample_period))):
+        total += abs(float((cd @ x)[0]))
+        x = ad @ x
+    if not (math.isfinite(total) and total > 0):
+        raise ValueError(f"the elastic model's torque-to-tension impulse response has no finite positive norm ({total!r})")
+    return total
 
 
 @njit()
 def shield_step(
     applied: np.ndarray,
-    recent: np.ndarray,
-    slot: np.ndarray,
     tension: np.ndarray,
     floor: float,
     gain: float,
@@ -146,22 +139,16 @@ def shield_step(
     force_sign: np.ndarray,
 ) -> None:
     """The shield's projection of the low-passed residual ``applied`` (n,), in [-1, 1] of ``residual_torque``, in
-    place (module docstring).  ``recent`` (n, horizon): the applied residuals of the last samples (a ring at
-    ``slot``), ``tension`` the measured payload tension (N), ``stuck`` / ``force_sign`` the rest gate's."""
+    place (module docstring): into ``[-b, b]``, ``b = (T - floor) / (gain residual_torque)`` (0 below the floor),
+    ``T`` the measured tension (N); then to zero if the payload is ``stuck`` and the residual's sign is against the
+    force the gate sees (``force_sign``, +1: a force lowers the tension).  Zero stays zero."""
     for i in range(applied.shape[0]):
         a = applied[i]
+        b = max((tension[i] - floor) / (gain * residual_torque), 0.0)
+        a = min(max(a, -b), b)
         if stuck[i] and force_sign[i] != 0.0 and a * force_sign[i] < 0.0:
             a = 0.0  # pushing against the force before breakaway
-        highest = recent[i, 0]
-        for k in range(1, recent.shape[1]):
-            highest = max(highest, recent[i, k])
-        bound = highest - (tension[i] - floor) / (gain * residual_torque)
-        bound = min(bound, max(highest, 0.0))  # never more than the residual's own recent value, or zero
-        if a < bound:
-            a = bound
         applied[i] = a
-        recent[i, slot[i]] = a
-        slot[i] = (slot[i] + 1) % recent.shape[1]
 
 
 #: the departures ``departures=True`` draws per episode, on top of the training randomisation: field -> (lo, hi)
