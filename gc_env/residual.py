@@ -233,6 +233,7 @@ class ResidualCore:
         self.stuck = np.zeros(num, dtype=bool)
         self.force_sign = np.zeros(num)
         self._tension = np.zeros(num)
+        self._tension_prev = np.zeros(num)
         self._shield_gain = shield_model(p) if self.shield else 1.0
         self._shield_floor = SHIELD_FLOOR * p.payload_mass * p.gravity
         self._past_residuals = np.zeros((num, self.history))
@@ -286,6 +287,7 @@ class ResidualCore:
             self.stuck[mask] = True
             self.force_sign[mask] = 0.0
         self._tension[mask] = obs[mask, 0]
+        self._tension_prev[mask] = obs[mask, 0]
         self._past_residuals[mask] = 0.0
         self._past_base[mask] = 0.0
         if self.estimator is not None:
@@ -327,7 +329,7 @@ class ResidualCore:
         total = np.empty(self.num)
         _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
         if self.shield:  # the applied residual projected (gc_env.safety.shield_step), the sum made again
-            shield_step(self.applied, self._tension, self._shield_floor, self._shield_gain, self.residual_torque,
+            shield_step(self.applied, self._tension, self._tension_prev, self._shield_floor, self._shield_gain, self.residual_torque,
                         self.stuck, self.force_sign)  # fmt: skip
             _command(self.applied, self.applied, 1.0, self.residual_torque, self.base_command, self.params.max_torque,
                      total)  # fmt: skip
@@ -346,6 +348,7 @@ class ResidualCore:
             self._past_base[:, 1:] = self._past_base[:, :-1]
             self._past_base[:, 0] = self.base_command
         _record(obs, residual, self.last_residual, self.smoothness, self._errors, self._velocities, penalty)
+        self._tension_prev[:] = self._tension
         self._tension[:] = obs[:, 0]
         if self.rest_gate or self._change_gate:
             self._gate(obs)

@@ -47,8 +47,11 @@ __all__ = [
 #: how the rest gate decides "forced": ``"zero"``, the tension error above the threshold (the shipped gate);
 #: ``"rest"``, its change since the payload came to rest above the threshold
 GATE_REFERENCES = ("zero", "rest")
-#: the shield's floor on the payload tension, a share of the nominal payload weight (2.4 N: 0.6 N)
+#: the shield's floor on the payload tension, a share of the nominal payload weight (2.4 N: 1.44 N); chosen on the
+#: sweep rigs' +1.03 N step (python -m experiments.safety shield) among 0.25, 0.4 and 0.6
 SHIELD_FLOOR = 0.6
+#: samples the shield carries a falling tension ahead
+SHIELD_LOOKAHEAD = 4
 
 
 @njit()
@@ -132,6 +135,7 @@ def shield_model(p: PlantParams, horizon: float = 2.0) -> float:
 def shield_step(
     applied: np.ndarray,
     tension: np.ndarray,
+    previous: np.ndarray,
     floor: float,
     gain: float,
     residual_torque: float,
@@ -140,11 +144,13 @@ def shield_step(
 ) -> None:
     """The shield's projection of the low-passed residual ``applied`` (n,), in [-1, 1] of ``residual_torque``, in
     place (module docstring): into ``[-b, b]``, ``b = (T - floor) / (gain residual_torque)`` (0 below the floor),
-    ``T`` the measured tension (N); then to zero if the payload is ``stuck`` and the residual's sign is against the
+    ``T`` the measured tension (N) carried :data:`SHIELD_LOOKAHEAD` samples ahead along its fall since the
+    ``previous`` reading (a falling tension is seen late: the loop's sample and the sensing delay); then to zero if the payload is ``stuck`` and the residual's sign is against the
     force the gate sees (``force_sign``, +1: a force lowers the tension).  Zero stays zero."""
     for i in range(applied.shape[0]):
         a = applied[i]
-        b = max((tension[i] - floor) / (gain * residual_torque), 0.0)
+        predicted = tension[i] + SHIELD_LOOKAHEAD * min(tension[i] - previous[i], 0.0)
+        b = max((predicted - floor) / (gain * residual_torque), 0.0)
         a = min(max(a, -b), b)
         if stuck[i] and force_sign[i] != 0.0 and a * force_sign[i] < 0.0:
             a = 0.0  # pushing against the force before breakaway
