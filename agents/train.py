@@ -161,10 +161,14 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
     from stable_baselines3.common.noise import NormalActionNoise
 
     from .libs import SBX_UNSUPPORTED, model_class
+    from .techniques import apply_techniques, pop_techniques
 
     hp = dict(hyper)
     for key in RUN_KEYS:
         hp.pop(key, None)
+    techniques = pop_techniques(hp, algo)
+    if lib == "sbx" and any(techniques[k] for k in ("zero_start", "caps_temporal", "caps_spatial")):
+        raise ValueError("zero_start and the CAPS terms (agents.techniques) need --lib sb3")
     if lib == "sbx":
         for key in SBX_UNSUPPORTED:
             hp.pop(key, None)
@@ -184,9 +188,10 @@ def build_model(algo: str, env: Any, hyper: dict[str, Any], seed: int, tensorboa
         raise ValueError(f"noise_type={noise_type!r} is not supported (only 'normal')")
     cls = model_class(lib, algo)
     try:
-        return cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
+        model = cls(policy, env, seed=seed, verbose=0, tensorboard_log=tensorboard_log, **hp)
     except TypeError as err:  # an unknown hyperparameter
         raise ValueError(f"hyperparameters of {algo}: {err}") from None
+    return apply_techniques(model, techniques)
 
 
 def new_run_dir(root: Path, name: str) -> Path:
@@ -257,6 +262,9 @@ def check_args(args: Args) -> dict[str, Any]:
     if unknown:
         raise ValueError(f"--hyperparams: unknown key(s) {unknown} for {args.algo}")
     hyper.update(args.hyperparams)
+    from .techniques import pop_techniques
+
+    pop_techniques(dict(hyper), args.algo)  # the training options' values (agents.techniques), before any run
     check_env_kwargs(args.env, env_kwargs_of(args))
     return hyper
 
@@ -292,7 +300,9 @@ def _hyperparam_keys(lib: str, algo: str) -> set[str]:
 
     cls = model_class(lib, algo)
     own = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "seed", "verbose", "tensorboard_log"}
-    return own | set(RUN_KEYS) | {"policy", "noise_type", "noise_std"}
+    from .techniques import TECHNIQUE_KEYS
+
+    return own | set(RUN_KEYS) | set(TECHNIQUE_KEYS) | {"policy", "noise_type", "noise_std"}
 
 
 @contextmanager
