@@ -198,8 +198,10 @@ class Score:
     better, failures scored as the worst outcome); ``jolts``: ramps and rests on which it moved the payload by
     itself (a rest on which it moved the payload is one); ``position_vs_paper``: relative change of the peak position
     error; ``beats_paper``: :func:`gc_env.suites.better_than` (the rig-level intervals of the acceleration error and
-    the static friction below zero, the position error's not above it, and no jolt or rest motion on any rig).  Every
-    interval resamples rigs."""
+    the static friction below zero, the position error's not above it, no jolt or rest motion on any rig where the
+    paper's controller holds the payload still, and on every other rig no more jolt cases than the paper's:
+    ``added_jolts``, :func:`gc_env.suites.added_jolts`; ``jolts`` stays the absolute count).  Every interval
+    resamples rigs."""
 
     name: str
     suite: str
@@ -214,9 +216,15 @@ class Score:
     rows: list[dict[str, Any]]
 
     @property
+    def added_jolts(self) -> int:
+        """The jolts the corrected rule counts (:func:`gc_env.suites.added_jolts` against the paper's controller)."""
+        return suites.added_jolts(self.rows, self.name, PAPER)
+
+    @property
     def beats_paper(self) -> bool:
         return suites.better_than(
-            {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper}, self.jolts
+            {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper},
+            self.added_jolts,
         )
 
     @property
@@ -237,6 +245,7 @@ class Score:
         out.update(peak_errors(self.rows, self.name))
         out["rest_max_speed"] = float(np.nanmax([r["max_speed"] for r in own if r["group"] == "rest"] or [math.nan]))
         out["jolts"], out["failures"], out["beats_paper"] = float(self.jolts), float(self.failures), float(self.beats_paper)
+        out["added_jolts"] = float(self.added_jolts)
         return out
 
 

@@ -395,7 +395,8 @@ def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFER
 
 def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> str:
     """Markdown: each controller against ``reference``, case by case, with rig-level intervals; "better than the
-    paper" by :func:`gc_env.suites.better_than`."""
+    paper" by :func:`gc_env.suites.better_than`, counting the jolts the paper's controller does not make on the same
+    rig (:func:`gc_env.suites.added_jolts`); the table keeps the absolute counts."""
     paired = paired_differences(rows, reference)
     summary = summarise(rows)
     lines = [
@@ -406,7 +407,7 @@ def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) 
     for name, d in paired.items():
         acc, fric, pos = d["acc"], d["friction"], d["position"]
         j, n = summary[name]["jolts"]
-        better = suites.better_than(d, j)
+        better = suites.better_than(d, suites.added_jolts(rows, name, reference))
         lines.append(f"| {name} | {acc.format(100, 1, '%', True)} | {fric.format(1, 4, '', True)} | "
                      f"{pos.format(100, 1, '%', True)} | {j} of {n} ({len(summary[name]['jolt_rigs'])}) | "
                      f"{'yes' if better else 'no'} |")  # fmt: skip
@@ -730,7 +731,8 @@ def suite_report(
         "Mean [95% cluster-bootstrap interval over rigs] of each controller's change against the paper's controller on "
         "the same case (RMS acceleration error and peak position error relative, static friction in N; negative is "
         "better). **Better than the paper**: the acceleration and friction intervals below zero, the position "
-        "interval not above zero, and no jolt or rest motion on any rig.",
+        "interval not above zero, no jolt or rest motion on any rig where the paper's controller holds the payload "
+        "still, and on every other rig no more jolt cases than the paper's (the jolt column keeps the absolute counts).",
         "",
         paired_table(rows),
         "",
@@ -795,8 +797,9 @@ def takeaway(
         rel = f"  vs paper {vs['acc'].format(100, 1, '%', True).split(' (')[0]}" if vs else ""
         lines.append(f"  {name:<{width}}  acc. error -{cols['acc_reduction'].format(100, 1, '%').split(' (')[0]} of passive"
                      f"{rel}  jolts {j}/{n}")  # fmt: skip
-    better = [n for n, d in paired.items() if suites.better_than(d, overall[n]["jolts"][0])]
-    lines.append("  better than the paper (acc. and friction intervals below zero, no worse on position, no jolt): "
+    better = [n for n, d in paired.items() if suites.better_than(d, suites.added_jolts(rows, n, PAIRED_REFERENCE))]
+    lines.append("  better than the paper (acc. and friction intervals below zero, no worse on position, no jolt the paper "
+                 "does not make on the same rig): "
                  + (", ".join(better) or "none"))  # fmt: skip
     lines.append(f"  tables and figures: {out}/summary.md, every case: {out}/results.csv")
     return "\n".join(lines)

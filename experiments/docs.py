@@ -64,7 +64,7 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
             pa, pf, pp = d["acc"].format(100, 1, "%", True), d["friction"].format(1, 4, "", True), d["position"].format(
                 100, 1, "%", True
             )
-            b = "yes" if suites.better_than(d, j) else "no"
+            b = "yes" if suites.better_than(d, suites.added_jolts(rows, name, compare.PAIRED_REFERENCE)) else "no"
         else:
             pa = pf = pp = "(reference)"
             b = ""
@@ -84,7 +84,9 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     def verdict(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[str, Any]], int, int]:
         summary = compare.summarise(rows)
         paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
-        better = [n for n, d in paired.items() if suites.better_than(d, summary[n]["jolts"][0])]
+        better = [
+            n for n, d in paired.items() if suites.better_than(d, suites.added_jolts(rows, n, compare.PAIRED_REFERENCE))
+        ]
         cases = len({(r["case"], r["plant"]) for r in rows})
         return better, summary, cases, len({r["plant"] for r in rows})
 
@@ -100,8 +102,9 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
         "[docs/results.md](docs/results.md).",
         "",
         "**Better than the paper** (the rig-level intervals of the paired change of the RMS acceleration error and of "
-        "the static friction below zero, the peak position error's not above zero, and no jolt or motion at rest on "
-        "any rig), on the test suite: " + (", ".join(better) if better else "no controller") + ".",
+        "the static friction below zero, the peak position error's not above zero, no jolt or motion at rest on any "
+        "rig where the paper's controller holds the payload still, and on every other rig no more jolt cases than the "
+        "paper's), on the test suite: " + (", ".join(better) if better else "no controller") + ".",
     ]
     if val_rows is not None:
         val_better = verdict(val_rows)[0]

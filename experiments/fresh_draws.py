@@ -6,7 +6,8 @@ Each agent is scored (``agents.scoring.score``) on the test suite's design drawn
 (other rigs, motions and seeds: ``gc_env.suites.build_suite(seed=...)``), against the paper's controller on the same
 cases.  "Beats the paper" is :func:`gc_env.suites.better_than` (the rig-level intervals of the paired RMS
 acceleration error and static friction changes below zero, the peak position error's not above zero, no jolt and
-no motion at rest on any rig).  Writes ``fresh_draws.md`` and ``fresh_draws.csv`` to ``--out``.
+no motion at rest on any rig where the paper's controller holds the payload still, and on every other rig no more
+jolt cases than the paper's).  Writes ``fresh_draws.md`` and ``fresh_draws.csv`` to ``--out``.
 """
 
 from __future__ import annotations

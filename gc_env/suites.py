@@ -39,6 +39,8 @@ __all__ = [
     "SUITE_SEEDS",
     "Case",
     "Stat",
+    "added_jolts",
+    "better_than",
     "build_suite",
     "case_metrics",
     "held_out_plants",
@@ -423,10 +425,28 @@ def rig_mean(rows: list[dict[str, Any]], key: str, where: Callable[[dict[str, An
     return mean_ci((r[key] for r in chosen), rigs=[r["plant"] for r in chosen])
 
 
+def added_jolts(rows: list[dict[str, Any]], controller: str, reference: str) -> int:
+    """The jolt cases (ramps and rests on which it moved the payload itself, rest motion included) of ``controller``
+    that the corrected "better than the paper" rule counts against it: every one on a rig where ``reference`` (the
+    paper's controller) holds the payload still in every case, and on each other rig those beyond the reference's
+    own count there.  A rig whose trim is off by more than its static friction, where the paper's controller moves
+    the payload itself, then counts only what a controller adds."""
+    own: dict[str, int] = {}
+    ref: dict[str, int] = {}
+    for r in rows:
+        if r["controller"] == controller and r["jolt"]:
+            own[r["plant"]] = own.get(r["plant"], 0) + 1
+        elif r["controller"] == reference and r["jolt"]:
+            ref[r["plant"]] = ref.get(r["plant"], 0) + 1
+    return sum(n if rig not in ref else max(0, n - ref[rig]) for rig, n in own.items())
+
+
 def better_than(paired: dict[str, Stat], jolts: int) -> bool:
     """ "Better than the paper": the rig-level intervals of the paired change of the RMS acceleration error and of the
     apparent static friction both below zero, the peak position error's not above zero (no worse on position), and
-    no jolt and no motion at rest on any rig (``jolts``)."""
+    no jolt the paper's controller does not make (``jolts``: :func:`added_jolts`, no jolt and no motion at rest on
+    any rig where the paper's controller holds the payload still, and on every other rig no more jolt cases than
+    the paper's)."""
     acc, fric, pos = paired["acc"], paired["friction"], paired.get("position")
     return (
         jolts == 0

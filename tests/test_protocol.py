@@ -216,3 +216,30 @@ def test_compare_runs_on_a_rig_of_ones_own(tmp_path: Path, capsys: pytest.Captur
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--params" in err, err
     assert not (tmp_path / "o2").exists()
+
+
+def _jolt_rows(spec: dict[str, dict[str, int]]) -> list[dict]:
+    """Rows of ramps/rests: controller -> rig -> jolt cases (of 3 per rig)."""
+    rows = []
+    for controller, rigs in spec.items():
+        for rig, n in rigs.items():
+            for k in range(3):
+                rows.append({"controller": controller, "plant": rig, "case": f"rest {k}", "group": "rest", "jolt": int(k < n)})
+    return rows
+
+
+def test_the_corrected_rule_counts_only_the_jolts_the_paper_does_not_make() -> None:
+    from gc_env.suites import Stat, added_jolts, better_than
+
+    rows = _jolt_rows({"paper": {"a": 0, "b": 2, "c": 0}, "x": {"a": 0, "b": 2, "c": 0}, "y": {"a": 0, "b": 3, "c": 0},
+                       "z": {"a": 1, "b": 0, "c": 0}, "w": {"a": 0, "b": 1, "c": 0}})  # fmt: skip
+    assert added_jolts(rows, "x", "paper") == 0  # the paper's own jolts on rig b, matched
+    assert added_jolts(rows, "w", "paper") == 0  # fewer than the paper's on b
+    assert added_jolts(rows, "y", "paper") == 1  # one more than the paper's on b
+    assert added_jolts(rows, "z", "paper") == 1  # a jolt on a rig the paper holds still
+    win = Stat(-0.1, -0.2, -0.05, 30, 10)
+    paired = {"acc": win, "friction": win, "position": win}
+    assert better_than(paired, added_jolts(rows, "x", "paper"))
+    assert not better_than(paired, added_jolts(rows, "z", "paper"))
+    assert not better_than(paired, added_jolts(rows, "y", "paper"))
+    assert sum(r["jolt"] for r in rows if r["controller"] == "x") == 2  # the absolute count is unchanged
