@@ -276,7 +276,7 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
         acc_reduction=suites.rig_mean(mine, "acc_reduction", lambda r: r["group"] in suites.ACC_GROUPS),
         friction_reduction=suites.rig_mean(mine, "friction_reduction", lambda r: r["group"] == "ramp"),
         jolts=sum(int(r["jolt"]) for r in mine),
-        jolt_cases=sum(1 for r in mine if r["group"] in ("ramp", "rest")),
+        jolt_cases=sum(1 for r in mine if r["group"] in suites.JOLT_GROUPS),
         failures=sum(1 for r in mine if r["note"]),
         rows=rows,
     )

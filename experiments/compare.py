@@ -290,7 +290,7 @@ def summarise(rows: list[dict[str, Any]], subset: Callable[[dict], bool] = lambd
         cols: dict[str, Any] = {}
         for key, _, which, *_ in COLUMNS:
             cols[key] = suites.rig_mean(mine, key, _ROWS[which])
-        tests = [r for r in mine if r["group"] in ("ramp", "rest")]
+        tests = [r for r in mine if r["group"] in suites.JOLT_GROUPS]
         cols["jolts"] = (sum(int(r["jolt"]) for r in tests), len(tests))
         cols["jolt_rigs"] = sorted({r["plant"] for r in tests if r["jolt"]})
         cols["rigs"] = len({r["plant"] for r in mine})

@@ -34,6 +34,7 @@ from .params import PlantParams, Randomization
 
 __all__ = [
     "ACC_GROUPS",
+    "JOLT_GROUPS",
     "MIN_INTERVAL_CASES",
     "SUITES",
     "SUITE_SEEDS",
@@ -67,6 +68,8 @@ RAMP_STEPS = int(6.5 * 230)  # 6.5 s (1.5 N): the passive payload breaks away ne
 REST_STEPS = 3 * 230
 #: groups whose cases score the acceleration error (ramps score friction, rests stillness)
 ACC_GROUPS = ("step", "random", "lunar", "truss")
+#: groups whose cases count jolts: the ramps, the rests and the low-friction rests (gc_env.offsets.low_friction_cases)
+JOLT_GROUPS = ("ramp", "rest", "low_friction")
 #: an aggregate over fewer cases than this is shown as a mean only, without an interval
 MIN_INTERVAL_CASES = 5
 #: the peak errors a failed case scores where neither it nor the reference measured one: the end stops' span (m),
@@ -119,6 +122,9 @@ def suite_seed(name: str) -> int:
 OFFSET_RIGS = 5
 #: the offset group's case seeds start here past the suite's first seed (beyond the other cases' at MAX_RIGS rigs)
 OFFSET_SEED = 5000
+#: the low-friction rest group's rig draw and case seeds start here past the suite's first seed (after the offset
+#: group's)
+LOW_FRICTION_SEED = 6000
 #: held-out rigs per suite (``build_suite(rigs=...)``, ``compare --rigs``): enough that no single rig decides a result
 RIGS = 40
 QUICK_RIGS = 2
@@ -127,7 +133,11 @@ GRAVITY_RIGS = 2
 
 
 def build_suite(
-    name: str = "validation", seed: int | None = None, rigs: int | None = None, nominal: PlantParams | None = None
+    name: str = "validation",
+    seed: int | None = None,
+    rigs: int | None = None,
+    nominal: PlantParams | None = None,
+    low_friction: bool = True,
 ) -> list[Case]:
     """The cases of suite ``name`` (``"validation"``, ``"test"`` or ``"quick"``).  ``seed`` overrides the suite's
     first seed (at least 100000): a fresh suite of the same design, e.g. to check a result chosen on validation.
@@ -142,7 +152,9 @@ def build_suite(
     first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share, and the first
     :data:`OFFSET_RIGS` rigs the offset group (``gc_env.offsets``: the counterweight's trim off by up to 1.5x the rig's
     static friction either way, a sudden weight change of 1 N at rest; scored by the time until the payload is at
-    rest again and its drift after)."""
+    rest again and its drift after).  Last, unless ``low_friction=False``, the low-friction rest group
+    (``gc_env.offsets.low_friction_cases``: 8 rigs at 0.3-0.7x static friction whose trim and servo offsets are
+    inside it, resting, unforced; scored for rest motion as the rests are), on rigs of its own."""
     quick = name == "quick"
     seed = suite_seed(name) if seed is None else seed
     if not isinstance(seed, (int, np.integer)) or seed < MIN_SUITE_SEED:
@@ -195,6 +207,11 @@ def build_suite(
 
         shared = [p for _, p in plants[:OFFSET_RIGS]]
         cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
+        if low_friction:  # last, so that every other case keeps its seed and its row
+            from .offsets import low_friction_cases
+
+            lf = low_friction_cases(int(seed) + LOW_FRICTION_SEED, nominal=nominal)
+            cases += [replace(c, model=model) for c in lf]
     return cases
 
 
@@ -239,7 +256,7 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
         out.update(offset_metrics(case, traj))
         out["jolt"] = 0  # the offset moves the payload, not the controller: scored by settling and drift instead
         return out
-    if case.group == "rest":
+    if case.group in ("rest", "low_friction"):
         speed = ev.max_speed(traj)
         moved = speed > ev.MOVE_THRESHOLD
         out.update(max_speed=speed, drift=ev.drift(traj), jolt=int(moved), jolt_speed=speed if moved else 0.0)

@@ -1,0 +1,154 @@
+"""The residual envs' safety options measured (issue 32): the rest gate on the low-friction rest group, and the
+shield on the +1.03 N step of the robustness sweep's rigs.
+
+    python -m experiments.safety gate --suite validation     # resting payloads moved, per gate and residual
+    python -m experiments.safety shield --seed 450000        # slack cables on the sweep axes' rigs, shield off/on
+
+``gate``: the low-friction rest group of a suite (``gc_env.offsets.low_friction_cases``: 0.3-0.7x static friction,
+trim and servo offsets inside it, 3 s at rest); on the rigs the base (``pi_fuzzy_damped``, the recommended base, with
+a zero residual) holds still, how many a bang-bang residual (+-1 at 4 Hz) moves with the gate off, the shipped gate
+(``gate_reference="zero"``), the change gate (``"rest"``) and the change gate with the shield; and how many the
+shipped ``sac_recommended`` moves.  ``shield``: every axis value of the sweep but the target gravity, on rigs drawn
+with ``--seed`` (default: a draw of its own, not the sweep's test rigs), the +1.03 N step with a random, a bang-bang
+(5-sample half period, near the cable modes), a constant -1 and a constant +1 residual, shield off and on: the cable
+slack cases on the rigs where the base alone keeps the cable taut.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+PROG = "python -m experiments.safety"
+KW = dict(base="pi_fuzzy_damped", residual_torque=0.03, residual_time_constant=0.005)
+#: the residual sequences: name -> action (n,) at step k
+ACTIONS = {
+    "random": lambda k, n, rng: rng.uniform(-1.0, 1.0, n),
+    "bang-bang": lambda k, n, rng: np.full(n, 1.0 if (k // 5) % 2 == 0 else -1.0),
+    "constant -1": lambda k, n, rng: -np.ones(n),
+    "constant +1": lambda k, n, rng: np.ones(n),
+}
+
+
+def _rest_speeds(plants: list, act, steps: int, seed: int, agent=None, **kw: object) -> np.ndarray:
+    """The largest payload speed of each rig's rest under the residual ``act`` (or ``agent``), side by side."""
+    import baselines  # noqa: F401
+    from gc_env import scenarios as sc
+    from gc_env.residual import ResidualGravityCompensationVectorEnv
+
+    env = ResidualGravityCompensationVectorEnv(len(plants), true_params=plants, scenario=sc.rest(0.0),
+                                               max_episode_steps=steps, **kw)  # fmt: skip
+    obs, _ = env.reset(seed=seed)
+    speed = np.zeros(len(plants))
+    for k in range(steps):
+        if agent is not None:
+            a = np.asarray(agent.predict(obs, deterministic=True)[0], dtype=np.float32).reshape(len(plants), 1)
+        else:
+            a = act(k, len(plants)).astype(np.float32)[:, None]
+        obs, _, term, trunc, info = env.step(a)
+        speed = np.maximum(speed, np.abs(info["payload_vel"]))
+        if (term | trunc).all():
+            break
+    return speed
+
+
+def gate_table(suite: str) -> str:
+    from agents.pretrained import load_pretrained
+    from gc_env import evaluation as ev
+    from gc_env import suites
+
+    start = time.perf_counter()
+    cases = [c for c in suites.build_suite(suite) if c.group == "low_friction"]
+    plants = [c.true_params for c in cases]
+    steps = cases[0].steps
+    seed = cases[0].seed
+    bang = ACTIONS["bang-bang"]
+    still = _rest_speeds(plants, lambda k, n: np.zeros(n), steps, seed, **KW) <= ev.MOVE_THRESHOLD
+    held = [p for p, s in zip(plants, still, strict=True) if s]
+    rows = []
+    settings = (("no gate", {}), ("shipped gate (gate_reference='zero')", {"rest_gate": True}),
+                ("change gate (gate_reference='rest')", {"rest_gate": True, "gate_reference": "rest"}),
+                ("change gate and shield", {"rest_gate": True, "gate_reference": "rest", "shield": True}))  # fmt: skip
+    for label, kw in settings:
+        speed = _rest_speeds(held, lambda k, n: bang(k, n, None), steps, seed, **KW, **kw)
+        rows.append((f"bang-bang residual, {label}", int((speed > ev.MOVE_THRESHOLD).sum()), float(speed.max())))
+    agent = load_pretrained("sac_recommended")
+    kw = {k: v for k, v in agent.meta["env_kwargs"].items() if k not in ("randomize", "scenario")}
+    for label, extra in (("as shipped", {}), ("with the change gate", {"gate_reference": "rest"})):
+        speed = _rest_speeds(held, None, steps, seed, agent=agent, **dict(kw, **extra))
+        rows.append((f"sac_recommended, {label}", int((speed > ev.MOVE_THRESHOLD).sum()), float(speed.max())))
+    lines = [
+        f"Written by `{PROG} gate --suite {suite}` ({time.perf_counter() - start:.0f} s): the {suite} suite's "
+        f"low-friction rest group ({len(plants)} rigs at 0.3-0.7x static friction, trim and servo offsets inside it); "
+        f"the base (pi_fuzzy_damped, zero residual) holds {len(held)} of them still.",
+        "",
+        "| residual | payloads moved (of those the base holds) | largest speed (mm/s) |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {name} | {n} of {len(held)} | {1e3 * v:.2f} |" for name, n, v in rows]
+    return "\n".join(lines)
+
+
+def shield_table(seed: int, rigs: int = 6) -> str:
+    import baselines  # noqa: F401
+    from agents.robustness import AXES
+    from gc_env import scenarios as sc
+    from gc_env import suites
+    from gc_env.residual import ResidualGravityCompensationVectorEnv
+    from gc_env.safety import SHIELD_FLOOR, SHIELD_LOOKAHEAD
+
+    start = time.perf_counter()
+    drawn = suites.held_out_plants(rigs, seed)
+    plants = [a.apply(r, v) for a in AXES if a.name != "target_gravity" for v in a.values for r in drawn]
+
+    def slack(act, shield: bool) -> np.ndarray:
+        env = ResidualGravityCompensationVectorEnv(
+            len(plants), true_params=plants, scenario=sc.step(1.03, start=suites.STEP_START),
+            max_episode_steps=suites.STEP_STEPS, shield=shield, rest_gate=True, gate_reference="rest", **KW,
+        )  # fmt: skip
+        env.reset(seed=1)
+        rng = np.random.default_rng(0)
+        done = np.zeros(len(plants), dtype=bool)
+        out = np.zeros(len(plants), dtype=bool)
+        for k in range(suites.STEP_STEPS):
+            _, _, term, trunc, info = env.step(act(k, len(plants), rng).astype(np.float32)[:, None])
+            out |= (np.asarray(info["termination_reason"]) == "cable_slack") & ~done
+            done |= term | trunc
+            if done.all():
+                break
+        return out
+
+    base = slack(lambda k, n, rng: np.zeros(n), False)
+    lines = [
+        f"Written by `{PROG} shield --seed {seed}` ({time.perf_counter() - start:.0f} s): {len(plants)} rigs ({rigs} drawn "
+        f"with seed {seed}, at every value of every sweep axis but the target gravity), the +1.03 N step; the base "
+        f"(pi_fuzzy_damped, zero residual) slackens the cable on {int(base.sum())}. Cable slack on the other "
+        f"{int((~base).sum())}, shield floor {SHIELD_FLOOR:g} of the weight, lookahead {SHIELD_LOOKAHEAD} samples:",
+        "",
+        "| residual | shield off | shield on |",
+        "|---|---|---|",
+    ]
+    for name, act in ACTIONS.items():
+        off, on = (int((slack(act, s) & ~base).sum()) for s in (False, True))
+        lines.append(f"| {name} | {off} | {on} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
+    parser.add_argument("part", choices=("gate", "shield"))
+    parser.add_argument("--suite", default="validation", choices=("validation", "test"), help="gate: the suite")
+    parser.add_argument("--seed", type=int, default=450_000, help="shield: the rigs' draw (default: %(default)s)")
+    ns = parser.parse_args(argv)
+    print(gate_table(ns.suite) if ns.part == "gate" else shield_table(ns.seed))
+    return 0
+
+
+if __name__ == "__main__":
+    from gc_env.cli import run_cli
+
+    sys.exit(run_cli(main))
