@@ -93,13 +93,17 @@ def gate_table(suite: str) -> str:
     return "\n".join(lines)
 
 
-def shield_table(seed: int, rigs: int = 6) -> str:
+def shield_table(seed: int, rigs: int = 6, floor: float | None = None) -> str:
     import baselines  # noqa: F401
+    import gc_env.residual
     from agents.robustness import AXES
     from gc_env import scenarios as sc
     from gc_env import suites
     from gc_env.residual import ResidualGravityCompensationVectorEnv
     from gc_env.safety import SHIELD_FLOOR, SHIELD_LOOKAHEAD
+
+    if floor is not None:  # a what-if: the floor the residual envs read when they are made
+        gc_env.residual.SHIELD_FLOOR = SHIELD_FLOOR = floor
 
     start = time.perf_counter()
     drawn = suites.held_out_plants(rigs, seed)
@@ -116,7 +120,9 @@ def shield_table(seed: int, rigs: int = 6) -> str:
         out = np.zeros(len(plants), dtype=bool)
         for k in range(suites.STEP_STEPS):
             _, _, term, trunc, info = env.step(act(k, len(plants), rng).astype(np.float32)[:, None])
-            out |= (np.asarray(info["termination_reason"]) == "cable_slack") & ~done
+            reason = info.get("termination_reason")  # present once a rig has ended
+            if reason is not None:
+                out |= (np.asarray(reason) == "cable_slack") & ~done
             done |= term | trunc
             if done.all():
                 break
@@ -124,7 +130,7 @@ def shield_table(seed: int, rigs: int = 6) -> str:
 
     base = slack(lambda k, n, rng: np.zeros(n), False)
     lines = [
-        f"Written by `{PROG} shield --seed {seed}` ({time.perf_counter() - start:.0f} s): {len(plants)} rigs ({rigs} drawn "
+        f"Written by `{PROG} shield --seed {seed}{'' if floor is None else f' --floor {floor:g}'}` ({time.perf_counter() - start:.0f} s): {len(plants)} rigs ({rigs} drawn "
         f"with seed {seed}, at every value of every sweep axis but the target gravity), the +1.03 N step; the base "
         f"(pi_fuzzy_damped, zero residual) slackens the cable on {int(base.sum())}. Cable slack on the other "
         f"{int((~base).sum())}, shield floor {SHIELD_FLOOR:g} of the weight, lookahead {SHIELD_LOOKAHEAD} samples:",
@@ -143,8 +149,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("part", choices=("gate", "shield"))
     parser.add_argument("--suite", default="validation", choices=("validation", "test"), help="gate: the suite")
     parser.add_argument("--seed", type=int, default=450_000, help="shield: the rigs' draw (default: %(default)s)")
+    parser.add_argument("--floor", type=float, default=None,
+                        help="shield: a what-if floor, a share of the weight (default: gc_env.safety.SHIELD_FLOOR)")
     ns = parser.parse_args(argv)
-    print(gate_table(ns.suite) if ns.part == "gate" else shield_table(ns.seed))
+    print(gate_table(ns.suite) if ns.part == "gate" else shield_table(ns.seed, floor=ns.floor))
     return 0
 
 

@@ -167,12 +167,12 @@ _ONE = np.ones(1, dtype=bool)
 def departures_of(
     randomize: bool, randomization: Randomization | Mapping[str, Any] | None, departures: bool
 ) -> Randomization | Mapping[str, Any] | None:
-    """The inner env's randomisation: with ``departures``, the given one (or the default) widened by
-    :class:`gc_env.safety.Departures`; without, ``randomization`` as given."""
-    if not departures:
+    """The inner env's randomisation: with ``departures`` (and ``randomize``), the given one (or the default) widened
+    by :class:`gc_env.safety.Departures`; else ``randomization`` as given.  Like the randomisation, the departures
+    are drawn only with ``randomize``: an agent's env on given rigs (the suites, the sweep) is the same with or
+    without them."""
+    if not (departures and randomize):
         return randomization
-    if not randomize:
-        raise ValueError("departures=True draws per episode: it needs randomize=True")
     r = Randomization.coerce(randomization) or Randomization()
     return Departures(**{f: getattr(r, f) for f in r.__dataclass_fields__})
 
@@ -558,7 +558,7 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
       above a quarter of the nominal weight (cable taut), and cut to zero while the payload is stuck if it would
       push against the force that acts (:func:`gc_env.safety.shield_step`); with a zero residual the motor gets the
       base command bit for bit.
-    * ``departures`` (with ``randomize``): each episode also draws the extra sensing delay, cable stiffness, pulley
+    * ``departures`` (with ``randomize``; without it, no effect, as the randomisation): each episode also draws the extra sensing delay, cable stiffness, pulley
       inertia, motor time constant, gauge gain, offset and noise, A/D bits and encoder counts
       (:data:`gc_env.safety.DEPARTURE_RANGES`).
     * ``action_history``: the ``history`` past residual actions and base commands appended to the observation

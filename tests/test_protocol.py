@@ -154,9 +154,11 @@ def test_validation_and_test_suites_are_disjoint_and_reproducible() -> None:
     val, test = suites.build_suite("validation"), suites.build_suite("test")
     assert [(c.name, c.group, c.plant) for c in val] == [(c.name, c.group, c.plant) for c in test]  # one design
     assert {c.seed for c in val}.isdisjoint(c.seed for c in test)
-    held = lambda cases: {c.true_params for c in cases if c.plant != "nominal" and c.group != "offset"}  # noqa: E731
+    held = lambda cases: {c.true_params for c in cases if c.plant != "nominal" and c.group not in ("offset", "low_friction")}  # noqa: E731
     assert held(val).isdisjoint(held(test)) and len(held(val)) == suites.RIGS
-    assert len({c.plant for c in val}) == suites.RIGS + 1
+    low = lambda cases: {c.true_params for c in cases if c.group == "low_friction"}  # noqa: E731
+    assert low(val).isdisjoint(low(test)) and len(low(val)) == 8
+    assert len({c.plant for c in val}) == suites.RIGS + 1 + 8
     assert suites.build_suite("validation") == val and suites.build_suite("test") == test
     assert {c.group for c in val} >= {"step", "ramp", "rest", "random", "lunar", "truss"}
     with pytest.raises(ValueError, match="suite"):
@@ -243,3 +245,22 @@ def test_the_corrected_rule_counts_only_the_jolts_the_paper_does_not_make() -> N
     assert not better_than(paired, added_jolts(rows, "z", "paper"))
     assert not better_than(paired, added_jolts(rows, "y", "paper"))
     assert sum(r["jolt"] for r in rows if r["controller"] == "x") == 2  # the absolute count is unchanged
+
+
+def test_the_low_friction_group_comes_last_and_leaves_every_other_case_as_it_was() -> None:
+    from gc_env.offsets import LOW_FRICTION, low_friction_cases
+
+    full, without = suites.build_suite("validation"), suites.build_suite("validation", low_friction=False)
+    assert full[: len(without)] == without
+    extra = full[len(without) :]
+    assert [c.group for c in extra] == ["low_friction"] * 8
+    for c in extra:  # 0.3-0.7x the friction, the unknown offset inside it
+        nominal = suites.PlantParams()
+        assert LOW_FRICTION[0] * nominal.static_friction <= c.true_params.static_friction <= LOW_FRICTION[1] * nominal.static_friction
+        offset = c.true_params.pulley_radius * c.true_params.gravity * (
+            (c.true_params.counterweight_mass - c.true_params.payload_mass)
+            - (nominal.counterweight_mass - nominal.payload_mass)
+        ) + c.true_params.servo_offset
+        assert abs(offset) < c.true_params.static_friction
+    assert extra == low_friction_cases(suites.SUITE_SEEDS["validation"] + suites.LOW_FRICTION_SEED)
+    assert {c.seed for c in extra}.isdisjoint(c.seed for c in without)

@@ -134,8 +134,8 @@ def test_the_departures_draw_inside_their_ranges() -> None:
     env = gym.make(ENV, randomize=True, departures=True, **KW)
     env.reset(seed=0)
     assert isinstance(env.unwrapped.inner.plant.randomization, Departures)
-    with pytest.raises(ValueError, match="randomize"):
-        gym.make(ENV, departures=True)
+    plain = gym.make(ENV, departures=True, **KW)  # no randomisation: no departures either (the suites' rigs as given)
+    assert plain.unwrapped.inner.plant.randomization is None
 
 
 def test_the_action_history_holds_the_past_actions_and_base_commands() -> None:
@@ -153,3 +153,31 @@ def test_the_action_history_holds_the_past_actions_and_base_commands() -> None:
     np.testing.assert_allclose(obs[i : i + 3], np.float32(actions[::-1][:3]))
     j = names.index("base_command_lag1")
     np.testing.assert_allclose(obs[j : j + 3], np.float32(bases[::-1][:3]))
+
+
+def test_docs_state_the_departure_ranges() -> None:
+    """docs/training.md's table of the departures names every field of DEPARTURE_RANGES with its range's ends."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "training.md").read_text()
+    rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ") and "|" in line[2:]}
+    for name, (lo, hi, how) in DEPARTURE_RANGES.items():
+        assert name in rows, name
+        scale = 1e3 if name == "motor_time_constant" else 1.0
+        for end in (lo, hi):
+            assert f"{scale * end:g}".lstrip("-") in rows[name], (name, end)
+
+
+def test_the_shield_cuts_a_push_against_the_force_before_breakaway() -> None:
+    from gc_env.safety import shield_step
+
+    applied = np.array([-0.5, 0.5, -0.5, -0.5])
+    tension = np.full(4, 2.4)
+    stuck = np.array([True, True, False, True])
+    sign = np.array([1.0, 1.0, 1.0, 0.0])  # +1: a force lowers the tension (the error grew)
+    shield_step(applied, tension, tension.copy(), 0.6, 1.0, 0.03, stuck, sign)
+    # stuck and against the force: cut; along it, moving, or no force: kept (within the taut-cable bound)
+    np.testing.assert_array_equal(applied, [0.0, 0.5, -0.5, -0.5])
+    falling = np.array([0.5])
+    shield_step(falling, np.array([0.62]), np.array([0.7]), 0.6, 1.0, 0.03, np.zeros(1, bool), np.zeros(1))
+    assert falling[0] == 0.0  # a falling tension carried ahead below the floor: no residual
