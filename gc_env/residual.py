@@ -234,6 +234,7 @@ class ResidualCore:
         self.force_sign = np.zeros(num)
         self._tension = np.zeros(num)
         self._tension_prev = np.zeros(num)
+        self._shield_bound = np.ones(num)
         self._shield_gain = shield_model(p) if self.shield else 1.0
         self._shield_floor = SHIELD_FLOOR * p.payload_mass * p.gravity
         self._past_residuals = np.zeros((num, self.history))
@@ -288,6 +289,7 @@ class ResidualCore:
             self.force_sign[mask] = 0.0
         self._tension[mask] = obs[mask, 0]
         self._tension_prev[mask] = obs[mask, 0]
+        self._shield_bound[mask] = 1.0
         self._past_residuals[mask] = 0.0
         self._past_base[mask] = 0.0
         if self.estimator is not None:
@@ -329,7 +331,7 @@ class ResidualCore:
         total = np.empty(self.num)
         _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
         if self.shield:  # the applied residual projected (gc_env.safety.shield_step), the sum made again
-            shield_step(self.applied, self._tension, self._tension_prev, self._shield_floor, self._shield_gain, self.residual_torque,
+            shield_step(self.applied, self._tension, self._tension_prev, self._shield_bound, self._shield_floor, self._shield_gain, self.residual_torque,
                         self.stuck, self.force_sign)  # fmt: skip
             _command(self.applied, self.applied, 1.0, self.residual_torque, self.base_command, self.params.max_torque,
                      total)  # fmt: skip

@@ -48,10 +48,14 @@ __all__ = [
 #: ``"rest"``, its change since the payload came to rest above the threshold
 GATE_REFERENCES = ("zero", "rest")
 #: the shield's floor on the payload tension, a share of the nominal payload weight (2.4 N: 1.44 N); chosen on the
-#: sweep rigs' +1.03 N step (python -m experiments.safety shield) among 0.25, 0.4 and 0.6
+#: +1.03 N step of rigs drawn apart from the sweep's (python -m experiments.safety shield --floor F, seed 450000)
+#: among 0.25, 0.4 and 0.6
 SHIELD_FLOOR = 0.6
 #: samples the shield carries a falling tension ahead
 SHIELD_LOOKAHEAD = 4
+#: how fast the shield's bound may grow again, a share of the residual range per sample (0.1 in 50 samples, 0.22 s;
+#: chosen with the floor on the validation draw of python -m experiments.safety shield, among 0.005 and 0.002)
+SHIELD_RELEASE = 0.002
 
 
 @njit()
@@ -136,6 +140,7 @@ def shield_step(
     applied: np.ndarray,
     tension: np.ndarray,
     previous: np.ndarray,
+    bound: np.ndarray,
     floor: float,
     gain: float,
     residual_torque: float,
@@ -145,12 +150,16 @@ def shield_step(
     """The shield's projection of the low-passed residual ``applied`` (n,), in [-1, 1] of ``residual_torque``, in
     place (module docstring): into ``[-b, b]``, ``b = (T - floor) / (gain residual_torque)`` (0 below the floor),
     ``T`` the measured tension (N) carried :data:`SHIELD_LOOKAHEAD` samples ahead along its fall since the
-    ``previous`` reading (a falling tension is seen late: the loop's sample and the sensing delay); then to zero if the payload is ``stuck`` and the residual's sign is against the
+    ``previous`` reading (a falling tension is seen late: the loop's sample and the sensing delay), ``b`` recovering
+    by at most :data:`SHIELD_RELEASE` a sample (``bound``, in place, the last ``b``); then to zero if the payload is ``stuck`` and the residual's sign is against the
     force the gate sees (``force_sign``, +1: a force lowers the tension).  Zero stays zero."""
     for i in range(applied.shape[0]):
         a = applied[i]
         predicted = tension[i] + SHIELD_LOOKAHEAD * min(tension[i] - previous[i], 0.0)
-        b = max((predicted - floor) / (gain * residual_torque), 0.0)
+        # the bound falls at once and recovers at SHIELD_RELEASE a sample: a bound that followed the tension both
+        # ways would make a loop of its own with the tension it moves
+        b = min(max((predicted - floor) / (gain * residual_torque), 0.0), bound[i] + SHIELD_RELEASE)
+        bound[i] = b
         a = min(max(a, -b), b)
         if stuck[i] and force_sign[i] != 0.0 and a * force_sign[i] < 0.0:
             a = 0.0  # pushing against the force before breakaway

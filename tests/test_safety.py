@@ -175,9 +175,15 @@ def test_the_shield_cuts_a_push_against_the_force_before_breakaway() -> None:
     tension = np.full(4, 2.4)
     stuck = np.array([True, True, False, True])
     sign = np.array([1.0, 1.0, 1.0, 0.0])  # +1: a force lowers the tension (the error grew)
-    shield_step(applied, tension, tension.copy(), 0.6, 1.0, 0.03, stuck, sign)
+    shield_step(applied, tension, tension.copy(), np.ones(4), 0.6, 1.0, 0.03, stuck, sign)
     # stuck and against the force: cut; along it, moving, or no force: kept (within the taut-cable bound)
     np.testing.assert_array_equal(applied, [0.0, 0.5, -0.5, -0.5])
     falling = np.array([0.5])
-    shield_step(falling, np.array([0.62]), np.array([0.7]), 0.6, 1.0, 0.03, np.zeros(1, bool), np.zeros(1))
-    assert falling[0] == 0.0  # a falling tension carried ahead below the floor: no residual
+    bound = np.ones(1)
+    shield_step(falling, np.array([0.62]), np.array([0.7]), bound, 0.6, 1.0, 0.03, np.zeros(1, bool), np.zeros(1))
+    assert falling[0] == 0.0 and bound[0] == 0.0  # a falling tension carried ahead below the floor: no residual
+    again = np.array([0.5])  # the tension back up: the bound recovers at SHIELD_RELEASE a sample
+    shield_step(again, np.array([2.4]), np.array([2.4]), bound, 0.6, 1.0, 0.03, np.zeros(1, bool), np.zeros(1))
+    from gc_env.safety import SHIELD_RELEASE
+
+    assert again[0] == bound[0] == SHIELD_RELEASE
