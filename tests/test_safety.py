@@ -187,3 +187,19 @@ def test_the_shield_cuts_a_push_against_the_force_before_breakaway() -> None:
     from gc_env.safety import SHIELD_RELEASE
 
     assert again[0] == bound[0] == SHIELD_RELEASE
+
+
+def test_the_vector_env_with_every_option_reproduces_the_single_envs() -> None:
+    """Rig i of the vector env seeded s is the single env seeded s + i, step for step, with every option on."""
+    kw = dict(KW, randomize=True, departures=True, shield=True, rest_gate=True, gate_reference="rest",
+              action_history=True, history=6, scenario=sc.step(1.03, start=0.1), max_episode_steps=120)  # fmt: skip
+    vec = R.ResidualGravityCompensationVectorEnv(2, **kw)
+    singles = [gym.make(ENV, **kw) for _ in range(2)]
+    obs_v, _ = vec.reset(seed=7)
+    obs_s = [env.reset(seed=7 + i)[0] for i, env in enumerate(singles)]
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        np.testing.assert_array_equal(obs_v, np.stack(obs_s))
+        a = rng.uniform(-1, 1, (2, 1)).astype(np.float32)
+        obs_v, *_ = vec.step(a)
+        obs_s = [env.step(a[i])[0] for i, env in enumerate(singles)]

@@ -852,3 +852,23 @@ def test_a_trials_agent_is_swept_by_the_workers_function() -> None:
     agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
     scores = robustness.agent_scores(agent, axes=robustness.parse_axes(["sensing_delay=0,3"]), rigs=1)
     assert [s["axis"] for s in scores] == ["sensing_delay"] and 0.0 <= scores[0]["score"] <= 1.0
+
+
+def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
+    from agents.config import DEFAULT_ENV_KWARGS
+
+    spec = load_spec(ROOT / "agents" / "studies" / "robust.yml")
+    assert [e.name for e in spec.entries] == ["recommended", "shield", "zero_start", "departures", "memory", "smooth"]
+    assert spec.robustness and len(spec.seeds) == 5 and spec.suite == "validation" and spec.timesteps == 28000
+    assert spec.entries[0].env_kwargs == DEFAULT_ENV_KWARGS and not spec.entries[0].hyperparams
+    added = []
+    for before, after in zip(spec.entries, spec.entries[1:]):
+        assert after.algo == before.algo == "sac"
+        env = {k: v for k, v in after.env_kwargs.items() if before.env_kwargs.get(k) != v}
+        hyper = {k: v for k, v in (after.hyperparams or {}).items() if (before.hyperparams or {}).get(k) != v}
+        assert set(before.env_kwargs) <= set(after.env_kwargs)
+        assert set(before.hyperparams or {}) <= set(after.hyperparams or {})
+        added.append(sorted(env) + sorted(hyper))
+    assert added == [["gate_reference", "shield"], ["zero_start"], ["departures"], ["action_history", "history"],
+                     ["caps_sigma", "caps_spatial", "caps_temporal"]]  # fmt: skip
+    assert parse_spec(spec.to_dict()) == spec
