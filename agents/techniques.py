@@ -80,9 +80,7 @@ def _zero_warmup(model: Any) -> None:
 
     model._sample_action = sample_action
     # the closures are the model's own attributes now: not saved (a loaded model samples as its class does)
-    model._excluded_save_params = lambda: [
-        *type(model)._excluded_save_params(model), "_sample_action", "_excluded_save_params"
-    ]
+    model._excluded_save_params = lambda: [*type(model)._excluded_save_params(model), "_sample_action", "_excluded_save_params"]
 
 
 def _deterministic(actor: Any, obs: Any) -> Any:

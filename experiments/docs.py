@@ -84,9 +84,7 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     def verdict(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[str, Any]], int, int]:
         summary = compare.summarise(rows)
         paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
-        better = [
-            n for n, d in paired.items() if suites.better_than(d, suites.added_jolts(rows, n, compare.PAIRED_REFERENCE))
-        ]
+        better = [n for n, d in paired.items() if suites.better_than(d, suites.added_jolts(rows, n, compare.PAIRED_REFERENCE))]
         cases = len({(r["case"], r["plant"]) for r in rows})
         return better, summary, cases, len({r["plant"] for r in rows})
 

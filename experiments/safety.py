@@ -3,6 +3,8 @@ shield on the +1.03 N step of the robustness sweep's rigs.
 
     python -m experiments.safety gate --suite validation     # resting payloads moved, per gate and residual
     python -m experiments.safety shield --seed 450000        # slack cables on the sweep axes' rigs, shield off/on
+    python -m experiments.safety gate --suite test --docs    # ... into docs/safety.md (so the shield, --seed 400000)
+    python -m experiments.safety ranges --docs               # the departures' ranges into docs/training.md
 
 ``gate``: the low-friction rest group of a suite (``gc_env.offsets.low_friction_cases``: 0.3-0.7x static friction,
 trim and servo offsets inside it, 3 s at rest); on the rigs the base (``pi_fuzzy_damped``, the recommended base, with
@@ -130,7 +132,8 @@ def shield_table(seed: int, rigs: int = 6, floor: float | None = None) -> str:
 
     base = slack(lambda k, n, rng: np.zeros(n), False)
     lines = [
-        f"Written by `{PROG} shield --seed {seed}{'' if floor is None else f' --floor {floor:g}'}` ({time.perf_counter() - start:.0f} s): {len(plants)} rigs ({rigs} drawn "
+        f"Written by `{PROG} shield --seed {seed}{'' if floor is None else f' --floor {floor:g}'}` "
+        f"({time.perf_counter() - start:.0f} s): {len(plants)} rigs ({rigs} drawn "
         f"with seed {seed}, at every value of every sweep axis but the target gravity), the +1.03 N step; the base "
         f"(pi_fuzzy_damped, zero residual) slackens the cable on {int(base.sum())}. Cable slack on the other "
         f"{int((~base).sum())}, shield floor {SHIELD_FLOOR:g} of the weight, lookahead {SHIELD_LOOKAHEAD} samples:",
@@ -144,15 +147,67 @@ def shield_table(seed: int, rigs: int = 6, floor: float | None = None) -> str:
     return "\n".join(lines)
 
 
+#: the sweep axis of each departure (agents.robustness.AXES) and how to print a field's values
+_AXIS_OF = {"sensing_delay": "sensing_delay", "cable_axial_stiffness": "cable_stiffness", "pulley_inertia": "pulley_inertia",
+            "motor_time_constant": "motor_time_constant", "gauge_gain": "gauge_gain_error",
+            "gauge_offset": "gauge_offset_error", "gauge_noise": "gauge_noise", "adc_bits": "adc_bits",
+            "encoder_counts": "encoder_counts"}  # fmt: skip
+_UNIT = {"sensing_delay": (1.0, " samples"), "motor_time_constant": (1e3, " ms"), "gauge_offset": (1.0, " V")}
+_HOW = {"int": "uniform integer", "logint": "log-uniform integer", "set": "log-uniform", "scale": "log-uniform",
+        "offset": "uniform"}  # fmt: skip
+
+
+def ranges_table() -> str:
+    """The departures' ranges (gc_env.safety.DEPARTURE_RANGES) beside the sweep's values of the same field."""
+    from agents.robustness import AXES
+    from gc_env.safety import DEPARTURE_RANGES
+
+    axes = {a.name: a for a in AXES}
+    lines = [
+        f"Written by `{PROG} ranges --docs` from `gc_env.safety.DEPARTURE_RANGES` and `agents.robustness.AXES`.",
+        "",
+        "| field | range | drawn | the sweep's values |",
+        "|---|---|---|---|",
+    ]
+    for name, (lo, hi, how) in DEPARTURE_RANGES.items():
+        scale, unit = _UNIT.get(name, (1.0, ""))
+        axis = axes[_AXIS_OF[name]]
+        v = [scale * x for x in axis.values]
+        if how == "scale":
+            rng, sweep = f"{lo:g} to {hi:g} x nominal", f"{min(v):g} to {max(v):g} x"
+        elif how == "offset":
+            rng, sweep = f"nominal {lo:+g} to {hi:+g}{unit}", f"{min(v):+g} to {max(v):+g}{unit}"
+        else:
+            rng, sweep = f"{scale * lo:g} to {scale * hi:g}{unit}", f"{min(v):g} to {max(v):g}{unit}"
+        lines.append(f"| {name} | {rng} | {_HOW[how]} | {sweep} |")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
-    parser.add_argument("part", choices=("gate", "shield"))
+    parser.add_argument("part", choices=("gate", "shield", "ranges"))
     parser.add_argument("--suite", default="validation", choices=("validation", "test"), help="gate: the suite")
     parser.add_argument("--seed", type=int, default=450_000, help="shield: the rigs' draw (default: %(default)s)")
-    parser.add_argument("--floor", type=float, default=None,
-                        help="shield: a what-if floor, a share of the weight (default: gc_env.safety.SHIELD_FLOOR)")
+    parser.add_argument(
+        "--floor",
+        type=float,
+        default=None,
+        help="shield: a what-if floor, a share of the weight (default: gc_env.safety.SHIELD_FLOOR)",
+    )
+    parser.add_argument("--docs", action="store_true", help="also write the table into docs/safety.md")
     ns = parser.parse_args(argv)
-    print(gate_table(ns.suite) if ns.part == "gate" else shield_table(ns.seed, floor=ns.floor))
+    if ns.part == "ranges":
+        text = ranges_table()
+    else:
+        text = gate_table(ns.suite) if ns.part == "gate" else shield_table(ns.seed, floor=ns.floor)
+    print(text)
+    if ns.docs:
+        from pathlib import Path
+
+        from experiments.docs import replace_block
+
+        page = Path(__file__).resolve().parent.parent / "docs" / ("training.md" if ns.part == "ranges" else "safety.md")
+        page.write_text(replace_block(page.read_text(), f"safety-{ns.part}", text))
     return 0
 
 

@@ -176,8 +176,8 @@ def low_friction_cases(first_seed: int, rigs: int = LOW_FRICTION_RIGS, nominal: 
     from .suites import REST_STEPS
 
     plants = low_friction_rigs(rigs, first_seed, nominal)
+    name = "rest, offset inside friction"
     return [
-        Case("rest, offset inside friction", "low_friction", f"low-friction #{k + 1}", p, sc.rest(0.0),
-             first_seed + 1 + k, steps=REST_STEPS)  # fmt: skip
+        Case(name, "low_friction", f"low-friction #{k + 1}", p, sc.rest(0.0), first_seed + 1 + k, steps=REST_STEPS)
         for k, p in enumerate(plants)
     ]

@@ -331,8 +331,8 @@ class ResidualCore:
         total = np.empty(self.num)
         _command(residual, self.applied, self.blend, self.residual_torque, self.base_command, self.params.max_torque, total)
         if self.shield:  # the applied residual projected (gc_env.safety.shield_step), the sum made again
-            shield_step(self.applied, self._tension, self._tension_prev, self._shield_bound, self._shield_floor, self._shield_gain, self.residual_torque,
-                        self.stuck, self.force_sign)  # fmt: skip
+            shield_step(self.applied, self._tension, self._tension_prev, self._shield_bound, self._shield_floor,
+                        self._shield_gain, self.residual_torque, self.stuck, self.force_sign)  # fmt: skip
             _command(self.applied, self.applied, 1.0, self.residual_torque, self.base_command, self.params.max_torque,
                      total)  # fmt: skip
         self.last_total = total
@@ -560,7 +560,8 @@ class ResidualGravityCompensationEnv(JsonSpec, gym.Env[np.ndarray, np.ndarray]):
       above a quarter of the nominal weight (cable taut), and cut to zero while the payload is stuck if it would
       push against the force that acts (:func:`gc_env.safety.shield_step`); with a zero residual the motor gets the
       base command bit for bit.
-    * ``departures`` (with ``randomize``; without it, no effect, as the randomisation): each episode also draws the extra sensing delay, cable stiffness, pulley
+    * ``departures`` (with ``randomize``; without it, no effect, as the randomisation): each episode also draws the
+      extra sensing delay, cable stiffness, pulley
       inertia, motor time constant, gauge gain, offset and noise, A/D bits and encoder counts
       (:data:`gc_env.safety.DEPARTURE_RANGES`).
     * ``action_history``: the ``history`` past residual actions and base commands appended to the observation

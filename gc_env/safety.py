@@ -127,7 +127,7 @@ def shield_model(p: PlantParams, horizon: float = 2.0) -> float:
     ad, bd, cd, _ = zoh_state_space(a, b[:, :1], c, d[:, :1], p.sample_period)
     x = bd[:, 0].copy()
     total = 0.0
-    for _ in range(int(math.ceil(horizon / p.sample_period))):
+    for _ in range(math.ceil(horizon / p.sample_period)):
         total += abs(float((cd @ x)[0]))
         x = ad @ x
     if not (math.isfinite(total) and total > 0):
@@ -151,8 +151,9 @@ def shield_step(
     place (module docstring): into ``[-b, b]``, ``b = (T - floor) / (gain residual_torque)`` (0 below the floor),
     ``T`` the measured tension (N) carried :data:`SHIELD_LOOKAHEAD` samples ahead along its fall since the
     ``previous`` reading (a falling tension is seen late: the loop's sample and the sensing delay), ``b`` recovering
-    by at most :data:`SHIELD_RELEASE` a sample (``bound``, in place, the last ``b``); then to zero if the payload is ``stuck`` and the residual's sign is against the
-    force the gate sees (``force_sign``, +1: a force lowers the tension).  Zero stays zero."""
+    by at most :data:`SHIELD_RELEASE` a sample (``bound``, in place, the last ``b``); then to zero if the payload is
+    ``stuck`` and the residual's sign is against the force the gate sees (``force_sign``, +1: a force lowers the
+    tension).  Zero stays zero."""
     for i in range(applied.shape[0]):
         a = applied[i]
         predicted = tension[i] + SHIELD_LOOKAHEAD * min(tension[i] - previous[i], 0.0)
@@ -196,7 +197,7 @@ class Departures(Randomization):
             if how == "int":
                 changes[name] = int(lo + math.floor(u * (hi - lo + 1)))
             elif how == "logint":
-                changes[name] = int(round(lo * (hi / lo) ** u))
+                changes[name] = round(lo * (hi / lo) ** u)
             elif how == "set":
                 changes[name] = lo * (hi / lo) ** u
             elif how == "scale":

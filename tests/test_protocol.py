@@ -256,11 +256,17 @@ def test_the_low_friction_group_comes_last_and_leaves_every_other_case_as_it_was
     assert [c.group for c in extra] == ["low_friction"] * 8
     for c in extra:  # 0.3-0.7x the friction, the unknown offset inside it
         nominal = suites.PlantParams()
-        assert LOW_FRICTION[0] * nominal.static_friction <= c.true_params.static_friction <= LOW_FRICTION[1] * nominal.static_friction
-        offset = c.true_params.pulley_radius * c.true_params.gravity * (
-            (c.true_params.counterweight_mass - c.true_params.payload_mass)
-            - (nominal.counterweight_mass - nominal.payload_mass)
-        ) + c.true_params.servo_offset
+        friction = c.true_params.static_friction
+        assert LOW_FRICTION[0] * nominal.static_friction <= friction <= LOW_FRICTION[1] * nominal.static_friction
+        offset = (
+            c.true_params.pulley_radius
+            * c.true_params.gravity
+            * (
+                (c.true_params.counterweight_mass - c.true_params.payload_mass)
+                - (nominal.counterweight_mass - nominal.payload_mass)
+            )
+            + c.true_params.servo_offset
+        )
         assert abs(offset) < c.true_params.static_friction
     assert extra == low_friction_cases(suites.SUITE_SEEDS["validation"] + suites.LOW_FRICTION_SEED)
     assert {c.seed for c in extra}.isdisjoint(c.seed for c in without)

@@ -161,7 +161,7 @@ def test_docs_state_the_departure_ranges() -> None:
 
     text = (Path(__file__).resolve().parent.parent / "docs" / "training.md").read_text()
     rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ") and "|" in line[2:]}
-    for name, (lo, hi, how) in DEPARTURE_RANGES.items():
+    for name, (lo, hi, _how) in DEPARTURE_RANGES.items():
         assert name in rows, name
         scale = 1e3 if name == "motor_time_constant" else 1.0
         for end in (lo, hi):
@@ -203,3 +203,22 @@ def test_the_vector_env_with_every_option_reproduces_the_single_envs() -> None:
         a = rng.uniform(-1, 1, (2, 1)).astype(np.float32)
         obs_v, *_ = vec.step(a)
         obs_s = [env.step(a[i])[0] for i, env in enumerate(singles)]
+
+
+def test_each_departure_range_lies_strictly_inside_its_sweep_axis() -> None:
+    """The sweep's extreme values stay outside the training departures: the sweep measures extrapolation there."""
+    from agents.robustness import AXES
+    from experiments.safety import _AXIS_OF
+
+    axes = {a.name: a for a in AXES}
+    nominal = PlantParams()
+    for name, (lo, hi, how) in DEPARTURE_RANGES.items():
+        axis = axes[_AXIS_OF[name]]
+        v = np.asarray(axis.values, dtype=float)
+        if how == "offset":  # the axis adds to the rig's own value, as the departure does
+            assert v.min() < lo and hi < v.max(), name
+        elif how == "scale" and axis.kind == "scale":
+            assert v.min() < lo and hi < v.max(), name
+        else:  # both the value itself; the delay's lower end is the nominal rig's, 0, which training must see
+            assert v.min() < lo or (name == "sensing_delay" and lo == v.min() == nominal.sensing_delay), name
+            assert hi < v.max(), name

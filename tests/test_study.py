@@ -862,7 +862,7 @@ def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
     assert spec.robustness and len(spec.seeds) == 5 and spec.suite == "validation" and spec.timesteps == 28000
     assert spec.entries[0].env_kwargs == DEFAULT_ENV_KWARGS and not spec.entries[0].hyperparams
     added = []
-    for before, after in zip(spec.entries, spec.entries[1:]):
+    for before, after in zip(spec.entries, spec.entries[1:], strict=False):
         assert after.algo == before.algo == "sac"
         env = {k: v for k, v in after.env_kwargs.items() if before.env_kwargs.get(k) != v}
         hyper = {k: v for k, v in (after.hyperparams or {}).items() if (before.hyperparams or {}).get(k) != v}

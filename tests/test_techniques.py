@@ -9,7 +9,7 @@ import pytest
 import torch
 
 import baselines  # noqa: F401
-from agents.config import load_hyperparams, RESIDUAL_ENV_ID
+from agents.config import RESIDUAL_ENV_ID, load_hyperparams
 from agents.techniques import caps_loss, pop_techniques
 from agents.train import build_model
 from gc_env import evaluation as ev
@@ -77,7 +77,7 @@ def test_caps_trains_and_its_options_are_checked() -> None:
     model = _model("sac", caps_temporal=1.0, caps_spatial=0.5, learning_starts=64, batch_size=32)
     before = [p.detach().clone() for p in model.actor.parameters()]
     model.learn(total_timesteps=80)
-    assert any(not torch.equal(a, b) for a, b in zip(before, model.actor.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.actor.parameters(), strict=True))
     with pytest.raises(ValueError, match="caps_temporal"):
         pop_techniques({"caps_temporal": -1.0}, "sac")
     with pytest.raises(ValueError, match="not td3"):
