@@ -82,3 +82,20 @@ def test_caps_trains_and_its_options_are_checked() -> None:
         pop_techniques({"caps_temporal": -1.0}, "sac")
     with pytest.raises(ValueError, match="not td3"):
         pop_techniques({"caps_spatial": 0.5}, "td3")
+
+
+@pytest.mark.slow
+def test_an_untrained_zero_start_agent_scores_exactly_as_its_base_on_the_quick_suite() -> None:
+    """Every metric of every case of the quick suite, the untrained zero-start agent's against its base controller's
+    (the cable damping on the paper's controller, run as a classical controller on the plain env)."""
+    from agents.scoring import LiveAgent, agent_batch_maker, batched_rows, classical_batch_maker
+    from baselines import CableDampingController
+    from gc_env import suites
+
+    model = _model("sac", zero_start=True)
+    agent = LiveAgent(model, RESIDUAL_ENV_ID, dict(KW))
+    cases = suites.build_suite("quick")
+    mine, _ = batched_rows(cases, "agent", "agent", agent_batch_maker(agent))
+    base, _ = batched_rows(cases, "base", "classical", classical_batch_maker(CableDampingController))
+    strip = lambda r: {k: v for k, v in r.items() if k not in ("controller", "kind")}  # noqa: E731
+    assert len(mine) == len(cases) and [strip(r) for r in mine] == [strip(r) for r in base]
