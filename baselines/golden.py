@@ -60,7 +60,9 @@ def golden_trajectory(steps: int = GOLDEN_STEPS, seed: int = GOLDEN_SEED) -> dic
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.golden", description="Regenerate the PaperController golden trajectory.")
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.golden", description="Regenerate the PaperController golden trajectory."
+    )
     # relative to the current directory (run from the checkout's root): an installed package never writes into itself
     parser.add_argument("--out", type=Path, default=Path("tests/data/paper_controller_golden.npz"))
     args = parser.parse_args(argv)

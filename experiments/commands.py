@@ -37,6 +37,7 @@ COMMANDS = (
     "experiments.analysis",
     "experiments.faults",
     "experiments.saturation",
+    "experiments.safety",
     "experiments.bound",
     "agents.train",
     "agents.ship",

@@ -37,11 +37,14 @@ from gc_env.sim.params import PlantParams, Randomization
 
 __all__ = [
     "ACC_GROUPS",
+    "JOLT_GROUPS",
     "MIN_INTERVAL_CASES",
     "SUITES",
     "SUITE_SEEDS",
     "Case",
     "Stat",
+    "added_jolts",
+    "better_than",
     "build_suite",
     "case_metrics",
     "held_out_plants",
@@ -68,6 +71,8 @@ RAMP_STEPS = int(6.5 * 230)  # 6.5 s (1.5 N): the passive payload breaks away ne
 REST_STEPS = 3 * 230
 #: groups whose cases score the acceleration error (ramps score friction, rests stillness)
 ACC_GROUPS = ("step", "random", "lunar", "truss")
+#: groups whose cases count jolts: the ramps, the rests and the low-friction rests (gc_env.protocol.offsets.low_friction_cases)
+JOLT_GROUPS = ("ramp", "rest", "low_friction")
 #: the peak errors a failed case scores where neither it nor the reference measured one: the end stops' span (m),
 #: and the speed a payload reaches falling that far under the push of a large step (m/s)
 WORST_POSITION_ERROR = 2 * PlantParams().half_stroke
@@ -95,6 +100,9 @@ def suite_seed(name: str) -> int:
 OFFSET_RIGS = 5
 #: the offset group's case seeds start here past the suite's first seed (beyond the other cases' at MAX_RIGS rigs)
 OFFSET_SEED = 5000
+#: the low-friction rest group's rig draw and case seeds start here past the suite's first seed (after the offset
+#: group's)
+LOW_FRICTION_SEED = 6000
 #: held-out rigs per suite (``build_suite(rigs=...)``, ``compare --rigs``): enough that no single rig decides a result
 RIGS = 40
 QUICK_RIGS = 2
@@ -103,7 +111,11 @@ GRAVITY_RIGS = 2
 
 
 def build_suite(
-    name: str = "validation", seed: int | None = None, rigs: int | None = None, nominal: PlantParams | None = None
+    name: str = "validation",
+    seed: int | None = None,
+    rigs: int | None = None,
+    nominal: PlantParams | None = None,
+    low_friction: bool = True,
 ) -> list[Case]:
     """The cases of suite ``name`` (``"validation"``, ``"test"`` or ``"quick"``).  ``seed`` overrides the suite's
     first seed (at least 100000): a fresh suite of the same design, e.g. to check a result chosen on validation.
@@ -118,7 +130,9 @@ def build_suite(
     first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share, and the first
     :data:`OFFSET_RIGS` rigs the offset group (``gc_env.protocol.offsets``: the counterweight's trim off by up to 1.5x the rig's
     static friction either way, a sudden weight change of 1 N at rest; scored by the time until the payload is at
-    rest again and its drift after)."""
+    rest again and its drift after).  Last, unless ``low_friction=False``, the low-friction rest group
+    (``gc_env.protocol.offsets.low_friction_cases``: 8 rigs at 0.3-0.7x static friction whose trim and servo offsets are
+    inside it, resting, unforced; scored for rest motion as the rests are), on rigs of its own."""
     quick = name == "quick"
     seed = suite_seed(name) if seed is None else seed
     if not isinstance(seed, (int, np.integer)) or seed < MIN_SUITE_SEED:
@@ -169,6 +183,11 @@ def build_suite(
     if not quick:
         shared = [p for _, p in plants[:OFFSET_RIGS]]
         cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
+        if low_friction:  # last, so that every other case keeps its seed and its row
+            from .offsets import low_friction_cases
+
+            lf = low_friction_cases(int(seed) + LOW_FRICTION_SEED, nominal=nominal)
+            cases += [replace(c, model=model) for c in lf]
     return cases
 
 
@@ -206,7 +225,7 @@ def case_metrics(case: Case, traj: ev.Trajectory) -> dict[str, Any]:
         out.update(offset_metrics(case, traj))
         out["jolt"] = 0  # the offset moves the payload, not the controller: scored by settling and drift instead
         return out
-    if case.group == "rest":
+    if case.group in ("rest", "low_friction"):
         speed = ev.max_speed(traj)
         moved = speed > ev.MOVE_THRESHOLD
         out.update(max_speed=speed, drift=ev.drift(traj), jolt=int(moved), jolt_speed=speed if moved else 0.0)
@@ -309,10 +328,28 @@ def rig_mean(rows: list[dict[str, Any]], key: str, where: Callable[[dict[str, An
     return mean_ci((r[key] for r in chosen), rigs=[r["plant"] for r in chosen])
 
 
+def added_jolts(rows: list[dict[str, Any]], controller: str, reference: str) -> int:
+    """The jolt cases (ramps and rests on which it moved the payload itself, rest motion included) of ``controller``
+    that the corrected "better than the paper" rule counts against it: every one on a rig where ``reference`` (the
+    paper's controller) holds the payload still in every case, and on each other rig those beyond the reference's
+    own count there.  A rig whose trim is off by more than its static friction, where the paper's controller moves
+    the payload itself, then counts only what a controller adds."""
+    own: dict[str, int] = {}
+    ref: dict[str, int] = {}
+    for r in rows:
+        if r["controller"] == controller and r["jolt"]:
+            own[r["plant"]] = own.get(r["plant"], 0) + 1
+        elif r["controller"] == reference and r["jolt"]:
+            ref[r["plant"]] = ref.get(r["plant"], 0) + 1
+    return sum(n if rig not in ref else max(0, n - ref[rig]) for rig, n in own.items())
+
+
 def better_than(paired: dict[str, Stat], jolts: int) -> bool:
     """ "Better than the paper": the rig-level intervals of the paired change of the RMS acceleration error and of the
     apparent static friction both below zero, the peak position error's not above zero (no worse on position), and
-    no jolt and no motion at rest on any rig (``jolts``)."""
+    no jolt the paper's controller does not make (``jolts``: :func:`added_jolts`, no jolt and no motion at rest on
+    any rig where the paper's controller holds the payload still, and on every other rig no more jolt cases than
+    the paper's)."""
     acc, fric, pos = paired["acc"], paired["friction"], paired.get("position")
     return (
         jolts == 0
