@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -26,12 +26,37 @@ from gc_env import scenarios as sc
 from gc_env.params import GRAVITY_PRESETS
 
 __all__ = [
-    "AXES", "AXIS_NAMES", "CASES", "KEEP_SHARE", "SEED", "Axis", "agent_scores", "build_cases", "case_metrics",
-    "diverged", "is_failure", "oscillation", "parse_axes", "point_table", "quick_axes", "score_axis",
+    "AXES",
+    "AXIS_NAMES",
+    "CASES",
+    "JOINT_RANGES",
+    "JOINT_SEEDS",
+    "KEEP_SHARE",
+    "SEED",
+    "SWEEP_SEEDS",
+    "Axis",
+    "agent_scores",
+    "build_cases",
+    "build_joint_cases",
+    "case_metrics",
+    "diverged",
+    "is_failure",
+    "joint_draw",
+    "joint_table",
+    "oscillation",
+    "parse_axes",
+    "point_table",
+    "quick_axes",
+    "score_axis",
+    "sweep_seed",
 ]  # fmt: skip
 
 #: first seed of the sweep's rigs and episodes: its own range, apart from the suites' (gc_env.suites.SUITE_SEEDS)
 SEED = 400_000
+#: the sweep's validation and test draws (disjoint rigs: choose on validation, report on test; test is the default)
+SWEEP_SEEDS: dict[str, int] = {"validation": 300_000, "test": SEED}
+#: the joint-departure draws' first seeds (``build_joint_cases``): rigs and departures of their own
+JOINT_SEEDS: dict[str, int] = {"validation": 350_000, "test": 450_000}
 #: rigs per point by default (the intervals resample them; at least suites.MIN_INTERVAL_RIGS for an interval)
 RIGS = 6
 QUICK_RIGS = 2
@@ -51,6 +76,10 @@ class Axis:
     values: tuple[float, ...]
     nominal: float
     integer: bool = False
+    #: the joint draw's default range (the values where the paper's controller passes the one-axis sweep, on the
+    #: validation draw) and its wide range (the axis's whole sweep), in the axis's own values
+    joint: tuple[float, float] | None = None
+    wide: tuple[float, float] | None = None
 
     def apply(self, p: PlantParams, value: float) -> PlantParams:
         """The rig ``p`` with this axis at ``value`` (the rig itself at the nominal value)."""
@@ -79,7 +108,27 @@ class Axis:
         return value if self.name == "target_gravity" else None
 
     def with_values(self, values: tuple[float, ...]) -> Axis:
-        return Axis(self.name, self.group, self.label, self.kind, self.field, tuple(values), self.nominal, self.integer)
+        return Axis(self.name, self.group, self.label, self.kind, self.field, tuple(values), self.nominal, self.integer,
+                    self.joint, self.wide)  # fmt: skip
+
+    def joint_range(self, wide: bool = False) -> tuple[float, float]:
+        """The range the joint draw takes this axis's value from (``wide``: the whole sweep's)."""
+        rng = self.wide if wide else self.joint
+        if rng is None:
+            return (min(self.values), max(self.values)) if wide else (self.nominal, self.nominal)
+        return rng
+
+    def draw(self, rng: np.random.Generator, wide: bool = False) -> float:
+        """One value from :meth:`joint_range`: log-uniform for a positive ``scale`` axis and the encoder counts
+        (rounded), whole numbers equally likely for the other integer axes, uniform otherwise."""
+        lo, hi = self.joint_range(wide)
+        if self.name == "encoder_counts":
+            return round(float(np.exp(rng.uniform(np.log(lo), np.log(hi)))))
+        if self.integer:
+            return int(rng.integers(int(lo), int(hi) + 1))
+        if self.kind == "scale" and lo > 0:
+            return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+        return float(rng.uniform(lo, hi))
 
 
 def _geo(lo: float, hi: float) -> tuple[float, ...]:
@@ -130,6 +179,19 @@ AXES: tuple[Axis, ...] = (
     Axis("target_gravity", "delay and gravity", "target gravity, m/s^2 (0, lunar, Mars)", "set", "target_gravity",
          (0.0, GRAVITY_PRESETS["lunar"], GRAVITY_PRESETS["mars"]), 0.0),
 )  # fmt: skip
+#: each axis's joint range (``Axis.joint``): the values at which the paper's controller passes the one-axis sweep,
+#: from its lowest to its highest passing value (``python -m experiments.robustness --controllers paper`` writes
+#: scores.csv; ``--check-joint-ranges`` compares this table with it).  The linear loop's share of it is
+#: ``baselines.margins.DEFAULT_DEPARTURES`` (held equal by tests/test_margins.py).
+JOINT_RANGES: dict[str, tuple[float, float]] = {
+    "static_friction": (0.8, 2.5), "coulomb_ratio": (0.2, 2.0), "stribeck_velocity": (0.1, 10.0),
+    "payload_mass": (0.8, 1.4), "trim_error": (-0.21, 0.0), "servo_offset": (-0.001995, 0.0),
+    "pulley_damping": (0.1, 10.0), "pulley_inertia": (0.25, 4.0), "cable_stiffness": (0.618, 2.0),
+    "cable_loss_time": (0.1, 4.0), "motor_time_constant": (0.0, 0.03), "gauge_gain_error": (0.8, 1.2),
+    "gauge_offset_error": (-0.2, 0.2), "gauge_noise": (0.5, 1.0), "adc_bits": (12, 20), "encoder_counts": (500, 64000),
+    "sensing_delay": (0, 3), "target_gravity": (0.0, 0.0),
+}  # fmt: skip
+AXES = tuple(replace(a, joint=JOINT_RANGES[a.name], wide=(min(a.values), max(a.values))) for a in AXES)
 AXIS_NAMES = tuple(a.name for a in AXES)
 GROUPS = tuple(dict.fromkeys(a.group for a in AXES))
 
@@ -326,3 +388,74 @@ def label_rows(rows: list[dict[str, Any]], axes: tuple[Axis, ...]) -> None:
         point, rig = r["plant"].rsplit(" rig #", 1)
         r["axis"], r["value"] = by_label[point]
         r["rig"] = int(rig)
+
+
+def sweep_seed(suite: str, joint: bool = False) -> int:
+    """The first seed of the sweep's (or, ``joint``, the joint draw's) ``suite`` draw: ``"validation"`` or
+    ``"test"``."""
+    seeds = JOINT_SEEDS if joint else SWEEP_SEEDS
+    if suite not in seeds:
+        raise ValueError(f"suite {suite!r} must be 'validation' or 'test'")
+    return seeds[suite]
+
+
+JOINT_PLANT = "joint rig #"
+
+
+def joint_draw(
+    n: int, seed: int, wide: bool = False, axes: tuple[Axis, ...] | None = None
+) -> list[tuple[PlantParams, dict[str, float]]]:
+    """``n`` rigs of the training randomisation (seeds from ``seed``), each departed on every axis at once: a value
+    per axis drawn from its joint range (``wide``: the whole sweep's, :meth:`Axis.draw`), applied in the table's
+    order.  Returns each rig with its values (``target_gravity`` among them: the rig's cases run at it)."""
+    axes = AXES if axes is None else axes
+    if not 1 <= n <= 500:
+        raise ValueError(f"joint rigs {n} must be in [1, 500]")
+    out = []
+    for k, rig in enumerate(suites.held_out_plants(n, seed)):
+        rng = np.random.default_rng([seed, k, 1])  # the departures' own stream, apart from the rig's
+        values = {a.name: a.draw(rng, wide) for a in axes}
+        p = rig
+        for a in axes:
+            try:
+                p = a.apply(p, values[a.name])
+            except ValueError as err:
+                raise ValueError(f"joint rig #{k + 1}: axis {a.name} at {values[a.name]:g} gives an invalid rig: {err}") from None
+        out.append((p, values))
+    return out
+
+
+def build_joint_cases(n: int, suite: str = "test", wide: bool = False) -> list[suites.Case]:
+    """The joint draw's cases: each rig of :func:`joint_draw` with :data:`CASES` (plant ``"joint rig #k"``)."""
+    seed = sweep_seed(suite, joint=True)
+    cases = []
+    for k, (p, values) in enumerate(joint_draw(n, seed, wide)):
+        for j, t in enumerate(CASES):
+            cases.append(suites.Case(t.name, t.group, f"{JOINT_PLANT}{k + 1}", p, t.scenario(k), seed + 1 + k * len(CASES) + j,
+                                     steps=t.steps, window=t.window, target_gravity=float(values["target_gravity"])))  # fmt: skip
+    return cases
+
+
+def joint_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per controller over the joint draw's cases, scored as a sweep point (:func:`point_table`'s columns,
+    rig-level intervals) plus the step tests' reduction alone."""
+    out = []
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == name]
+        acc = suites.rig_mean(mine, "acc_reduction", lambda r: r["group"] in suites.ACC_GROUPS)
+        step = suites.rig_mean(mine, "acc_reduction", lambda r: r["group"] == "step")
+        fric = suites.rig_mean(mine, "friction_reduction", lambda r: r["group"] == "ramp")
+        pos = suites.rig_mean(mine, "pos_scored", lambda r: r["group"] in suites.ACC_GROUPS)
+        rests = [r for r in mine if r["group"] == "rest"]
+        out.append({
+            "controller": name, "kind": mine[0]["kind"],
+            "failures": sum(1 for r in mine if is_failure(r)),
+            "jolts": sum(int(r["jolt"]) for r in mine if r["group"] == "ramp"),
+            "rest_motion": sum(int(r["jolt"]) for r in rests),
+            "acc_reduction": acc.mean, "acc_lo": acc.lo, "acc_hi": acc.hi,
+            "step_reduction": step.mean, "step_lo": step.lo, "step_hi": step.hi,
+            "friction_reduction": fric.mean, "friction_lo": fric.lo, "friction_hi": fric.hi,
+            "peak_pos_error": pos.mean, "pos_lo": pos.lo, "pos_hi": pos.hi,
+            "rigs": acc.rigs, "cases": len(mine),
+        })  # fmt: skip
+    return out

@@ -21,6 +21,8 @@ on one observation (5,) or a batch (n, 5).
 
 from __future__ import annotations
 
+from functools import partial
+
 from gc_env.residual import (
     ResidualGravityCompensationEnv,
     ResidualGravityCompensationVectorEnv,
@@ -54,9 +56,13 @@ from .state_feedback import (
 register_base("pi", PIController)
 register_base("pi_fuzzy", PaperController)
 register_base("pi_fuzzy_kick", BreakawayKickController)
-register_base("pi_fuzzy_damped", CableDampingController)
-register_base("pi_fuzzy_damped_kick", CableDampingKickController)
-register_base("pi_fuzzy_state", StateFeedbackController)
+# the shipped agents were trained on the nominal-model designs of the cable damping and the state feedback: their
+# bases keep them (the robust designs, the controllers' default, are bases of their own)
+register_base("pi_fuzzy_damped", partial(CableDampingController, design="nominal"))
+register_base("pi_fuzzy_damped_kick", partial(CableDampingKickController, design="nominal"))
+register_base("pi_fuzzy_state", partial(StateFeedbackController, design="nominal"))
+register_base("pi_fuzzy_damped_robust", CableDampingController)
+register_base("pi_fuzzy_state_robust", StateFeedbackController)
 register_estimator(StateDeviationEstimator)
 
 __all__ = [

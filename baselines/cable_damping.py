@@ -26,11 +26,14 @@ import numpy as np
 from gc_env._jit import njit
 from gc_env.residual import GATE_PERSIST, GATE_SPEED, GATE_TENSION, GATE_WINDOW, rest_gate_step
 
-from .damping_design import DampingGains, default_damping
+from .damping_design import DampingGains, default_damping, robust_default_damping
 from .design import PIGains
 from .paper import PaperController
 
-__all__ = ["CableDampingController"]
+__all__ = ["DESIGNS", "CableDampingController"]
+
+#: the designs of the damping term a controller can be built with (``design=``)
+DESIGNS = ("robust", "nominal")
 
 
 class CableDampingController(PaperController):
@@ -38,8 +41,11 @@ class CableDampingController(PaperController):
 
     Args:
         env: the env (its nominal ``params`` are read).
-        damping: the damping term (:class:`baselines.DampingGains`); default
-            :func:`baselines.damping_design.default_damping`, the root-locus design for the nominal plant.
+        damping: the damping term (:class:`baselines.DampingGains`); default the ``design``'s.
+        design: ``"robust"`` (default): :func:`baselines.damping_design.robust_default_damping`, the lead and gain
+            chosen to keep the loop stable, with 6 dB on ``kd`` and 2 samples of extra delay, on the rigs of the
+            departure set where the paper's loop is (``baselines.margins.DEFAULT_DEPARTURES``); ``"nominal"``:
+            :func:`baselines.damping_design.default_damping`, the root-locus design on the nominal model alone.
         gains: the PI gains; default the paper design's (:func:`baselines.design.default_gains`).
         **kwargs: :class:`PaperController`'s other arguments.
     """
@@ -51,8 +57,11 @@ class CableDampingController(PaperController):
         *,
         gains: PIGains | None = None,
         rest_gate: bool = True,
+        design: str = "robust",
         **kwargs: Any,
     ) -> None:
+        if design not in DESIGNS:
+            raise ValueError(f"design={design!r} must be one of {', '.join(map(repr, DESIGNS))}")
         if damping is not None and not isinstance(damping, DampingGains):
             raise ValueError(
                 f"damping={damping!r} must be a baselines.DampingGains (e.g. DampingGains(kd=8e-5, lead_zero=0.1, "
@@ -63,7 +72,10 @@ class CableDampingController(PaperController):
         if not isinstance(rest_gate, bool):
             raise ValueError(f"rest_gate={rest_gate!r} must be True or False")
         super().__init__(env, gains, **kwargs)
-        self.damping = default_damping(self.params) if damping is None else damping
+        self.design = design
+        if damping is None:
+            damping = robust_default_damping(self.params) if design == "robust" else default_damping(self.params)
+        self.damping = damping
         self.rest_gate = rest_gate
         self._travel = GATE_SPEED * GATE_WINDOW / self.params.sample_rate
         self._allocate(0)

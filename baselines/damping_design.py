@@ -49,6 +49,7 @@ from .design import PIGains, _butterworth, _pad, default_gains, first_unstable_g
 __all__ = [
     "DampingDesign",
     "DampingGains",
+    "RobustDampingDesign",
     "critical_damping_gain",
     "damped_closed_loop_poles",
     "damped_step_error",
@@ -56,6 +57,8 @@ __all__ = [
     "default_damping",
     "default_design",
     "design_damping",
+    "robust_damping",
+    "robust_default_damping",
 ]
 
 #: the largest damping gain accepted, N m per N/s (the oracle's damper is 6.6e-5; 1e-2 is 150 times that)
@@ -269,3 +272,135 @@ def default_design(p: PlantParams | None = None) -> DampingDesign:
 def default_damping(p: PlantParams | None = None) -> DampingGains:
     """The damping :func:`design_damping` chooses for the nominal plant ``p``."""
     return default_design(p).gains
+
+
+# --- the robust design: the same term, its lead and gain chosen on a sample of the rigs it may meet ---------------
+
+#: the leads the robust design searches (a coarser grid than the nominal one: each lead costs a gain search over
+#: every model of the sample)
+ROBUST_LEADS = tuple(
+    (round(float(zc), 6), round(float(pc), 6)) for zc in (0.0, 0.4, 0.8) for pc in (-0.6, 0.0, 0.3)
+)
+
+
+@dataclass(frozen=True)
+class RobustDampingDesign:
+    """The result of :func:`robust_damping`."""
+
+    gains: DampingGains
+    nominal: DampingGains
+    """the nominal-model design (:func:`design_damping`) it is compared with"""
+    models: int
+    """models (sampled rig x payload height) the design keeps stable"""
+    candidates: np.ndarray = field(repr=False)
+    """(n, 4) rows ``(z_c, p_c, kd allowed, nominal figure of merit)``"""
+
+
+#: a loop counts as firmly stable on a model while its closed-loop poles stay within this radius
+FIRM_RADIUS = 0.995
+
+
+class _ModelSet:
+    """The models of a departure sample, each loop's stability checked with the last failing model first (a gain
+    search asks the same few models again and again)."""
+
+    def __init__(self, p: PlantParams, departures: object, sample: int, seed: int, extra_delay: int, corners: bool) -> None:
+        from .margins import departure_sample
+
+        self.models = []
+        for point in departure_sample(departures, sample, seed, corners):  # type: ignore[arg-type]
+            q, gauge = departures.apply(p, point)  # type: ignore[attr-defined]
+            q = q.replace(sensing_delay=min(q.sensing_delay + extra_delay, 10))
+            self.models += [(q, gauge, z) for z in stroke_positions(q)]
+
+    def stable(self, controller: tuple[np.ndarray, np.ndarray], only: list[int] | None = None) -> bool:
+        from .margins import _closed_radius, loop_polynomials
+
+        order = range(len(self.models)) if only is None else only
+        for i in order:
+            q, gauge, z = self.models[i]
+            if _closed_radius(*loop_polynomials(controller, q, z, gauge)) >= 1.0:
+                if only is not None:  # the failing model first next time
+                    only.remove(i)
+                    only.insert(0, i)
+                return False
+        return True
+
+    def stable_set(self, controller: tuple[np.ndarray, np.ndarray], below: float = FIRM_RADIUS) -> list[int]:
+        """The models on which ``controller``'s loop is firmly stable (every closed-loop pole within ``below``): a
+        design must keep those stable (one barely stable already is no constraint: a pole at 0.998 may cross 1 at
+        any added gain)."""
+        from .margins import _closed_radius, loop_polynomials
+
+        return [i for i, (q, g, z) in enumerate(self.models) if _closed_radius(*loop_polynomials(controller, q, z, g)) < below]
+
+
+def robust_damping(
+    p: PlantParams | None = None,
+    departures: object | None = None,
+    *,
+    pi: PIGains | None = None,
+    gain_margin: float = 2.0,
+    delay_margin: int = 2,
+    leads: tuple[tuple[float, float], ...] = ROBUST_LEADS,
+    sample: int = 16,
+    corners: bool = False,
+    seed: int = 0,
+    merit_window: float = 1.0,
+) -> RobustDampingDesign:
+    """The cable damping designed on a multi-model sample of the departure set (``baselines.margins.Departures``,
+    default its joint ranges) instead of the nominal model alone.
+
+    The paper's own loop is not stable on every rig of that set (its PI alone loses the linear model at a few of the
+    box's corners), so the design asks of the damping what the paper's loop has: on every sampled model (rig x
+    payload height, :func:`baselines.margins.departure_sample`) on which the paper's loop is stable, the damped loop
+    must be stable with ``gain_margin`` times its ``kd`` (6 dB by default), and on every model on which the paper's
+    loop is stable with ``delay_margin`` more samples of sensing delay, the damped loop must be too.  For each lead,
+    the largest such ``kd`` (bisection); the lead whose nominal figure of merit (the worst over the stroke of the RMS
+    tension deviation after a unit force step, as :func:`design_damping`) is smallest wins: as much of the nominal
+    gain as the set allows."""
+    from .margins import DEFAULT_DEPARTURES, controller_polynomials
+
+    p = PlantParams() if p is None else p
+    departures = DEFAULT_DEPARTURES if departures is None else departures
+    pi = default_gains(p) if pi is None else pi
+    nominal = default_damping(p)
+    base = _ModelSet(p, departures, sample, seed, 0, corners)
+    late = _ModelSet(p, departures, sample, seed, delay_margin, corners)
+    paper = controller_polynomials(p, pi)
+    keep_base, keep_late = base.stable_set(paper), late.stable_set(paper)
+    positions = stroke_positions(p)
+
+    def ok(d: DampingGains) -> bool:
+        return base.stable(controller_polynomials(p, pi, d.with_gain(min(gain_margin * d.kd, MAX_DAMPING_GAIN))),
+                           keep_base) and late.stable(controller_polynomials(p, pi, d), keep_late)  # fmt: skip
+
+    rows = []
+    for zc, pc in leads:
+        shape = DampingGains(0.0, zc, pc)
+        lo, hi = 0.0, float(nominal.kd) * 2.0
+        if ok(shape.with_gain(hi)):
+            kd = hi
+        else:
+            for _ in range(10):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if ok(shape.with_gain(mid)) else (lo, mid)
+            kd = lo
+        d = shape.with_gain(kd)
+        merit = max(float(np.sqrt(np.mean(damped_step_error(p, pi, d, z, merit_window) ** 2))) for z in positions)
+        rows.append((zc, pc, kd, merit))
+    table = np.asarray(rows)
+    i = int(np.argmin(table[:, 3]))
+    gains = DampingGains(float(table[i, 2]), float(table[i, 0]), float(table[i, 1]))
+    return RobustDampingDesign(gains, nominal, len(keep_base), table)
+
+
+@lru_cache(maxsize=32)
+def _robust_default(p: PlantParams) -> RobustDampingDesign:
+    return robust_damping(p)
+
+
+def robust_default_damping(p: PlantParams | None = None) -> DampingGains:
+    """The damping :func:`robust_damping` chooses for the nominal plant ``p`` and the default departure set
+    (computed once per parameter set)."""
+    return _robust_default(PlantParams() if p is None else p).gains

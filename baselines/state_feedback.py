@@ -53,6 +53,7 @@ buffer (``reference_feedforward``), instead of waiting for the PI's integral.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -64,7 +65,7 @@ from scipy import signal
 from gc_env import PlantParams
 
 from .cable_damping import CableDampingController
-from .damping_design import DampingGains, damping_filter, default_damping
+from .damping_design import DampingGains, _ModelSet, damping_filter, default_damping, robust_default_damping
 from .design import PIGains, _butterworth, _pad, default_gains, plant_models, stroke_positions
 from .estimator import StateDeviationEstimator
 
@@ -75,6 +76,8 @@ __all__ = [
     "default_state_design",
     "default_state_gains",
     "design_state_feedback",
+    "robust_default_state_design",
+    "robust_state_feedback",
     "state_closed_loop_poles",
     "state_step_response",
 ]
@@ -257,8 +260,13 @@ def design_state_feedback(
     positions: tuple[float, ...] | None = None,
     merit_window: float = 1.0,
     settle_target: float = 2.0,
+    also_stable: Callable[[StateGains], bool] | None = None,
+    paper_cap: bool = True,
 ) -> StateDesign:
-    """Choose ``(kv, kp)`` on the linear model (see the module docstring)."""
+    """Choose ``(kv, kp)`` on the linear model (see the module docstring).  ``also_stable(gains)``: a further test
+    the gains times ``gain_margin`` must pass (:func:`robust_state_feedback`: the departure set's models);
+    ``paper_cap=False`` drops the cap at the paper loop's acceleration error (a damping too weak to pay for the
+    recovery leaves no gains under it)."""
     p = PlantParams() if p is None else p
     if isinstance(gain_margin, bool) or not isinstance(gain_margin, (int, float)) or not gain_margin > 1.0:
         raise ValueError(f"gain_margin={gain_margin!r} must be a number above 1")
@@ -268,12 +276,13 @@ def design_state_feedback(
     none = StateGains(0.0, 0.0)
     paper_acc, paper_pos = _merit(p, pi, damping.with_gain(0.0), none, positions, merit_window)
     damped_acc, _ = _merit(p, pi, damping, none, positions, merit_window)
-    bound = min(paper_acc, (1.0 + acc_allowance) * damped_acc)
+    bound = min(paper_acc, (1.0 + acc_allowance) * damped_acc) if paper_cap else (1.0 + acc_allowance) * damped_acc
     rows = []
     for zeta in zetas:
         for w in omegas:
             g = StateGains.from_shape(w, zeta)
             ok = _stable(p, pi, damping, g, positions) and _stable(p, pi, damping, g.scaled(gain_margin), positions)
+            ok = ok and (also_stable is None or also_stable(g.scaled(gain_margin)))
             acc, pos = _merit(p, pi, damping, g, positions, merit_window) if ok else (np.nan, np.nan)
             rows.append((w, zeta, float(ok), acc, pos))
     table = np.asarray(rows)
@@ -287,7 +296,14 @@ def design_state_feedback(
         g
         for g in (StateGains.from_shape(w, 1.0) for w in sorted(omegas))
         if 5.83 / g.omega <= settle_target and _stable(p, pi, damping, g.scaled(gain_margin), positions)
+        and (also_stable is None or also_stable(g.scaled(gain_margin)))
     ]
+    if not fast and also_stable is not None:  # none that fast keeps the set: the fastest that does
+        fast = [
+            g
+            for g in (StateGains.from_shape(w, 1.0) for w in sorted(omegas, reverse=True))
+            if _stable(p, pi, damping, g.scaled(gain_margin), positions) and also_stable(g.scaled(gain_margin))
+        ][:1]
     if not fast:
         raise ArithmeticError(f"no critically damped gains on the grid settle within {settle_target} s with the margin")
     return StateDesign(
@@ -319,6 +335,51 @@ def default_state_design(p: PlantParams | None = None) -> StateDesign:
     return _default_design(PlantParams() if p is None else p)
 
 
+def robust_state_feedback(
+    p: PlantParams | None = None,
+    departures: object | None = None,
+    *,
+    damping: DampingGains | None = None,
+    delay_margin: int = 2,
+    sample: int = 16,
+    seed: int = 0,
+    **kwargs: object,
+) -> StateDesign:
+    """:func:`design_state_feedback` on the robust cable damping (:func:`baselines.damping_design.robust_damping`),
+    its state gains (times the gain margin) also kept stable on the models of the departure set
+    (``baselines.margins.DEFAULT_DEPARTURES`` by default: the one-axis ends and ``sample`` points inside) on which the
+    damped loop without them is, and with ``delay_margin`` more samples of delay where that loop is.  The robust
+    damping is too weak to pay for the recovery's acceleration cost, so the paper loop's cap on it is dropped
+    (``paper_cap=False``): the acceleration error may exceed the damped loop's by ``acc_allowance`` (3%)."""
+    from .margins import DEFAULT_DEPARTURES, controller_polynomials
+
+    p = PlantParams() if p is None else p
+    departures = DEFAULT_DEPARTURES if departures is None else departures
+    pi = default_gains(p)
+    damping = robust_default_damping(p) if damping is None else damping
+    base = _ModelSet(p, departures, sample, seed, 0, False)
+    late = _ModelSet(p, departures, sample, seed, delay_margin, False)
+    damped = controller_polynomials(p, pi, damping)
+    keep_base, keep_late = base.stable_set(damped), late.stable_set(damped)
+
+    def also(g: StateGains) -> bool:
+        c = controller_polynomials(p, pi, damping, (g.kv, g.kp), (VELOCITY_LEAK, POSITION_LEAK))
+        return base.stable(c, keep_base) and late.stable(c, keep_late)
+
+    kwargs.setdefault("paper_cap", False)
+    return design_state_feedback(p, pi=pi, damping=damping, also_stable=also, **kwargs)  # type: ignore[arg-type]
+
+
+@lru_cache(maxsize=32)
+def _robust_design(p: PlantParams) -> StateDesign:
+    return robust_state_feedback(p)
+
+
+def robust_default_state_design(p: PlantParams | None = None) -> StateDesign:
+    """:func:`robust_state_feedback` for the nominal plant ``p`` with the default arguments (computed once)."""
+    return _robust_design(PlantParams() if p is None else p)
+
+
 def default_state_gains(p: PlantParams | None = None) -> StateGains:
     """The state gains :func:`design_state_feedback` chooses for the nominal plant ``p``."""
     return default_state_design(p).gains
@@ -337,7 +398,9 @@ class StateFeedbackController(CableDampingController):
         force_threshold, force_hold: a force acts while the estimated external force exceeds ``force_threshold``
             (N, above the estimate's noise, 0.06 N RMS) and for ``force_hold`` s after.
         reference_feedforward: a change of the reference goes into the offset buffer as ``R dT_ref``.
-        damping: the cable damping; default the damping design's (``DampingGains(0, ...)``: none).
+        damping: the cable damping; default the ``design``'s (``DampingGains(0, ...)``: none).
+        design: ``"robust"`` (default): the cable damping and the state gains of :func:`robust_state_feedback`,
+            kept stable over the departure set; ``"nominal"``: :func:`design_state_feedback` on the nominal model.
         velocity_leak, position_leak: the estimator's leaks (s), as in the design.
         position_dead_band: position deviations (m) within this are not pursued (the part beyond it is): the
             residue of the reading's noise on a resting payload would otherwise be integrated by the PI into a
@@ -361,12 +424,14 @@ class StateFeedbackController(CableDampingController):
         force_threshold: float = 0.15,
         force_hold: float = 0.5,
         reference_feedforward: bool = True,
+        design: str = "robust",
         **kwargs: Any,
     ) -> None:
         if gains is not None and not isinstance(gains, StateGains):
             raise ValueError(f"gains={gains!r} must be a baselines.StateGains (e.g. StateGains(kv=6.0, kp=9.0)) or None")
-        super().__init__(env, damping, **kwargs)
-        self.state_gains = default_state_gains(self.params) if gains is None else gains
+        super().__init__(env, damping, design=design, **kwargs)
+        chosen = robust_default_state_design(self.params) if design == "robust" else default_state_design(self.params)
+        self.state_gains = chosen.gains if gains is None else gains
         if not (isinstance(position_dead_band, (int, float)) and 0.0 <= position_dead_band < 1.0):
             raise ValueError(f"position_dead_band={position_dead_band!r} must be a distance in [0, 1) m")
         self.position_dead_band = float(position_dead_band)
@@ -374,7 +439,7 @@ class StateFeedbackController(CableDampingController):
         if unforced_gains is not None and not isinstance(unforced_gains, StateGains):
             raise ValueError(f"unforced_gains={unforced_gains!r} must be a baselines.StateGains or None for the design's")
         if gains is None and unforced_gains is None:
-            unforced_gains = default_state_design(self.params).unforced_gains
+            unforced_gains = chosen.unforced_gains
         #: the gains while no force acts (None: ``state_gains`` throughout)
         self.unforced_gains = unforced_gains
         self.reference_feedforward = bool(reference_feedforward)

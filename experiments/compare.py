@@ -31,6 +31,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -79,6 +80,10 @@ DAMPED = "PI + fuzzy + cable damping"
 #: that with the feedback of the estimated velocity and position deviation (baselines.state_feedback): the paper's
 #: objective is the whole state deviation
 STATE = "PI + fuzzy + state feedback"
+#: the same two designed on the nominal linear model alone (their former default; the default designs are robust:
+#: kept stable over baselines.margins.DEFAULT_DEPARTURES)
+DAMPED_NOMINAL = "PI + fuzzy + cable damping (nominal design)"
+STATE_NOMINAL = "PI + fuzzy + state feedback (nominal design)"
 
 
 @dataclass
@@ -118,6 +123,8 @@ def controllers(
         classical(KICK, baselines.BreakawayKickController),
         classical(DAMPED, baselines.CableDampingController),
         classical(STATE, baselines.StateFeedbackController),
+        classical(DAMPED_NOMINAL, partial(baselines.CableDampingController, design="nominal")),
+        classical(STATE_NOMINAL, partial(baselines.StateFeedbackController, design="nominal")),
     ]
     if include_agents:
         import agents

@@ -48,13 +48,17 @@ from agents.robustness import (
     SEED,
     Axis,
     build_cases,
+    build_joint_cases,
     case_metrics,
+    joint_draw,
+    joint_table,
     label_rows,
     oscillation,
     parse_axes,
     point_table,
     quick_axes,
     score_axis,
+    sweep_seed,
 )
 from experiments import compare
 from experiments.cli import usable_cores
@@ -78,11 +82,16 @@ class RobustnessSpec:
     directory: Path | None = None
     controllers: tuple[str, ...] | None = None
     seed: int = SEED
+    joint: int = 0  # > 0: the joint draw of that many rigs (``agents.robustness.build_joint_cases``) instead
+    suite: str = "test"
+    wide: bool = False
 
     def build(self) -> tuple[list[suites.Case], list[compare.Entry]]:
         entries = compare.controllers(self.include_agents, None if self.names is None else list(self.names), self.directory)
         if self.controllers is not None:
             entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == "passive"]
+        if self.joint:
+            return build_joint_cases(self.joint, self.suite, self.wide), entries
         return build_cases(self.axes, self.rigs, self.seed), entries
 
 
@@ -91,7 +100,8 @@ def sweep(spec: RobustnessSpec, jobs: int = 1, progress: bool = True) -> list[di
     ``value`` and ``rig`` columns."""
     cases, entries = spec.build()
     rows, _ = compare.evaluate(cases, entries, progress=progress, jobs=jobs, spec=spec, metrics=case_metrics)
-    label_rows(rows, spec.axes)
+    if not spec.joint:
+        label_rows(rows, spec.axes)
     return rows
 
 
@@ -183,6 +193,7 @@ def plot_heatmap(scores: list[dict[str, Any]], out: Path) -> Path:
 
 CLASSICAL_ALIASES = {
     "passive": "passive", "pi": "PI", "paper": "PI + fuzzy (paper)", "kick": compare.KICK, "damped": compare.DAMPED,
+    "state": compare.STATE, "damped_nominal": compare.DAMPED_NOMINAL, "state_nominal": compare.STATE_NOMINAL,
     "oracle": "oracle", "oracle_damped": compare.DAMPED_ORACLE,
 }  # fmt: skip
 
@@ -204,11 +215,29 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--rigs", type=int, default=None, help=f"rigs per point (default {RIGS}; --quick {QUICK_RIGS})")
     parser.add_argument("--quick", action="store_true", help="each axis at its ends and nominal, on two rigs (smoke run)")
-    parser.add_argument("--out", type=Path, default=Path("results/robustness"), help="output folder (default %(default)s)")
+    parser.add_argument("--suite", choices=("validation", "test"), default="test",
+                        help="the draw of rigs (disjoint seeds): choose on validation, report on test "
+                             "(default %(default)s)")  # fmt: skip
+    parser.add_argument("--joint", type=int, default=0, metavar="N",
+                        help="instead of the one-axis sweep: N rigs each departing on every axis at once, each value "
+                             "drawn from its axis's joint range (agents.robustness.JOINT_RANGES: where the paper's "
+                             "controller passes the one-axis sweep); writes joint.csv")  # fmt: skip
+    parser.add_argument("--wide", action="store_true", help="with --joint: draw each value from the axis's whole sweep range")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default results/robustness; the validation draw: "
+                             "results/robustness_validation)")  # fmt: skip
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default %(default)s)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = Path("results/robustness" if args.suite == "test" else "results/robustness_validation")
+    if args.joint and not 1 <= args.joint <= 500:
+        parser.error(f"--joint {args.joint} must be in [1, 500] rigs")
+    if args.wide and not args.joint:
+        parser.error("--wide widens the joint draw's ranges: give --joint N")
+    if args.joint and (args.axes or args.quick or args.rigs is not None):
+        parser.error("--joint draws every axis at once: it takes no --axes, --quick or --rigs")
     axes = parse_axes(args.axes)
     if args.quick:
         axes = quick_axes(axes)
@@ -225,12 +254,15 @@ def main(argv: list[str] | None = None) -> int:
         controllers = tuple(CLASSICAL_ALIASES.get(c, c) for c in args.controllers)
     include_agents = args.agents is None or bool(args.agents) or args.agents_dir is not None
     names = tuple(args.agents) if args.agents else None
-    spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers)
-    build_cases(axes, rigs)  # an invalid value fails here, before anything runs or is written
-    spec.build()  # unknown agents too
+    spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers, sweep_seed(args.suite),
+                          args.joint, args.suite, args.wide)  # fmt: skip
+    build_cases(axes, rigs, spec.seed) if not args.joint else build_joint_cases(args.joint, args.suite, args.wide)
+    spec.build()  # unknown agents too (an invalid value failed above, before anything runs or is written)
     import torch
 
     torch.set_num_threads(1)
+    if args.joint:
+        return joint_main(spec, args, argv)
     start = time.perf_counter()
     rows = sweep(spec, jobs=args.jobs, progress=not args.no_progress)
     points = point_table(rows, axes)
@@ -246,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
         "axes": len(axes), "points": sum(len(a.values) for a in axes), "rigs_per_point": rigs,
         "cases_per_controller": cases, "controllers": len(names_run), "wall_time_s": round(elapsed, 1),
-        "jobs": args.jobs,
+        "jobs": args.jobs, "suite": args.suite,
     }  # fmt: skip
     write_rows([meta], args.out / "run.csv")
     if not args.no_plots:
@@ -256,6 +288,42 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(axes)} axes, {meta['points']} points x {rigs} rigs, {cases} cases per controller x {len(names_run)} "
           f"controllers in {elapsed:.0f} s; wrote {args.out}/robustness.csv, scores.csv, cases.csv and figures")  # fmt: skip
     return 0
+
+
+def joint_main(spec: RobustnessSpec, args: argparse.Namespace, argv: list[str] | None) -> int:
+    """``--joint N``: the joint draw, scored as a sweep point per controller; writes ``joint.csv`` (controller rows),
+    ``joint_cases.csv`` (every case), ``joint_rigs.csv`` (each rig's departures) and ``joint_run.csv``."""
+    start = time.perf_counter()
+    rows = sweep(spec, jobs=args.jobs, progress=not args.no_progress)
+    table = joint_table(rows)
+    elapsed = time.perf_counter() - start
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_rows(rows, args.out / "joint_cases.csv")
+    write_rows(table, args.out / "joint.csv")
+    rigs = joint_draw(spec.joint, sweep_seed(spec.suite, joint=True), spec.wide)
+    write_rows([{"rig": k + 1, **v} for k, (_, v) in enumerate(rigs)], args.out / "joint_rigs.csv")
+    ranges = "wide" if spec.wide else "default"
+    meta = {
+        "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "suite": spec.suite, "rigs": spec.joint, "ranges": ranges, "cases_per_controller": len(rows) // max(len(table), 1),
+        "controllers": len(table), "wall_time_s": round(elapsed, 1), "jobs": args.jobs,
+    }  # fmt: skip
+    write_rows([meta], args.out / "joint_run.csv")
+    print(joint_takeaway(table, spec))
+    print(f"wrote {args.out}/joint.csv, joint_cases.csv, joint_rigs.csv ({elapsed:.0f} s)")
+    return 0
+
+
+def joint_takeaway(table: list[dict[str, Any]], spec: RobustnessSpec) -> str:
+    lines = [f"joint departures, {spec.suite} draw, {spec.joint} rigs ({'wide' if spec.wide else 'default'} ranges), "
+             f"{len(CASES)} cases a rig:"]  # fmt: skip
+    width = max(len(r["controller"]) for r in table)
+    for r in table:
+        lines.append(f"  {r['controller']:<{width}}  failures {r['failures']:>3}  jolts {r['jolts']:>2}  rest motion "
+                     f"{r['rest_motion']:>2}  acc. reduction {100 * r['acc_reduction']:5.1f}%  "
+                     f"steps {100 * r['step_reduction']:5.1f}%  friction {100 * r['friction_reduction']:5.1f}%  "
+                     f"peak pos. {1e3 * r['peak_pos_error']:.1f} mm")  # fmt: skip
+    return "\n".join(lines)
 
 
 def takeaway(scores: list[dict[str, Any]], names: list[str], axes: tuple[Axis, ...]) -> str:
