@@ -188,6 +188,7 @@ PAGE_BLOCKS = {
     "faults": ("safety.md", "summary.md", True, "python -m experiments.faults --seeds 10"),
     "damping": ("controllers.md", "table.md", False, "python -m experiments.damping --suite test --estimator"),
     "saturation": ("controllers.md", "table.md", False, "python -m experiments.saturation"),
+    "margins": ("controllers.md", "margins.md", False, "python -m experiments.margins"),
 }
 
 
@@ -202,7 +203,43 @@ def fill_page_block(docs: Path, name: str, folder: Path) -> Path:
         body = "\n".join(line for line in body.splitlines() if line.startswith("|"))
     page = docs / page_name
     page.write_text(replace_block(page.read_text(), name, body))
+    for png in folder.glob("*.png") if name == "margins" else ():
+        (docs / "images").mkdir(parents=True, exist_ok=True)
+        shutil.copy2(png, docs / "images" / png.name)
     return page
+
+
+def joint_block(folder: Path) -> str:
+    """The joint-departure table from what ``python -m experiments.robustness --joint N`` wrote into ``folder``."""
+    rows = _read_csv(folder / "joint.csv")
+    run = _read_csv(folder / "joint_run.csv")[0] if (folder / "joint_run.csv").is_file() else {}
+
+    def pct(r: dict[str, str], key: str, lo: str, hi: str) -> str:
+        mean = f"{100 * float(r[key]):.1f}%"
+        return mean + (f" [{100 * float(r[lo]):.1f}, {100 * float(r[hi]):.1f}]" if r[lo] not in ("", "nan") else "")
+
+    lines = [
+        f"Written by `{run.get('command', 'python -m experiments.robustness --joint N')}` ({run.get('suite', '?')} draw, "
+        f"{run.get('rigs', '?')} rigs, {run.get('ranges', '?')} ranges, {run.get('cases_per_controller', '?')} cases per "
+        f"controller, {run.get('wall_time_s', '?')} s). Each rig of the training randomisation departs on every axis at "
+        "once, each value drawn from its axis's joint range (the table below); the cases are a sweep point's. Mean "
+        "[95% interval over rigs].",
+        "",
+        "| controller | failures | jolts | rest motion | RMS acc. error reduction vs passive | step tests' reduction | "
+        "static friction reduction | peak pos. error (mm) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['controller']} | {r['failures']} of {r['cases']} | {r['jolts']} | {r['rest_motion']} | "
+                     f"{pct(r, 'acc_reduction', 'acc_lo', 'acc_hi')} | {pct(r, 'step_reduction', 'step_lo', 'step_hi')} | "
+                     f"{pct(r, 'friction_reduction', 'friction_lo', 'friction_hi')} | "
+                     f"{1e3 * float(r['peak_pos_error']):.1f} |")  # fmt: skip
+    from agents import robustness as rb
+
+    wide = run.get("ranges") == "wide"
+    lines += ["", "| axis | joint range |", "|---|---|"]
+    lines += [f"| {a.name} | {a.joint_range(wide)[0]:g} to {a.joint_range(wide)[1]:g} |" for a in rb.AXES]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -247,7 +284,20 @@ def main(argv: list[str] | None = None) -> int:
         "--timing", type=Path, default=Path("results/compare_bench"), metavar="DIR",
         help="python -m experiments.compare_bench's timing.md, for docs/results.md (default %(default)s; left out if absent)",
     )  # fmt: skip
+    parser.add_argument(
+        "--joint", type=Path, default=None, metavar="DIR",
+        help="also (alone, without the sweep's page) the joint-departure block of docs/robustness.md from DIR/joint.csv "
+        "(python -m experiments.robustness --joint N writes it; default: leave it)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.joint is not None:
+        if not (args.joint / "joint.csv").is_file():
+            raise FileNotFoundError(f"no {args.joint / 'joint.csv'}: run python -m experiments.robustness --joint 40 first")
+        page = args.docs / "robustness.md"
+        text = page.read_text()
+        if "<!-- results:joint -->" not in text:
+            text = text.rstrip("\n") + "\n\n## Joint departures: every axis at once\n\n<!-- results:joint -->\n<!-- /results:joint -->\n"
+        page.write_text(replace_block(text, "joint", joint_block(args.joint)))
     robustness_dir = args.robustness or Path("results/robustness")
     if (robustness_dir / "scores.csv").is_file():
         robustness_page(robustness_dir, args.docs, args.readme, args.timing)
@@ -448,6 +498,9 @@ def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) ->
         "",
         *(f"![{f}](images/robustness/{f})" for f in figures),
     ]
+    joint = folder / "joint.csv"
+    parts += ["", "## Joint departures: every axis at once", "", "<!-- results:joint -->",
+              *([joint_block(folder)] if joint.is_file() else []), "<!-- /results:joint -->"]  # fmt: skip
     if timing.is_file():
         parts += ["", "## How long the sweep takes", "", timing.read_text().strip()]
     page = docs / "robustness.md"

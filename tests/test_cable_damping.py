@@ -102,7 +102,7 @@ def test_implemented_controller_has_the_designs_closed_loop_poles() -> None:
     p = PlantParams()
     design = default_design(p)
     # the linear part: the rest gate (a nonlinearity for a resting payload) off too
-    ctrl = CableDampingController(env, fuzzy_enabled=False, offset_adaptation=False, rest_gate=False)
+    ctrl = CableDampingController(env, fuzzy_enabled=False, offset_adaptation=False, rest_gate=False, design="nominal")
     h = _impulse_response(ctrl, 60)
     # the design's controller transfer function, tension -> command: -(PI * Butterworth) + the damping path
     pi, b = design.pi_gains, _butterworth(p.sample_rate)
@@ -225,3 +225,20 @@ def test_both_critical_gains_are_one_search() -> None:
     assert found == pytest.approx(1.2, rel=1e-4) and found <= 1.2
     assert design.first_unstable_gain(lambda k, z: 0.5, (0.0,), 1e-6, 10.0) == 10.0
     assert damping_design.first_unstable_gain is design.first_unstable_gain
+
+
+@pytest.mark.parametrize("design", ["robust", "nominal"])
+def test_the_margins_loop_is_the_implemented_controller(design: str) -> None:
+    """baselines.margins' controller polynomials (tension -> torque, the one-sample delay in, times z - 1 for the
+    cancelled integrator) are the implemented controller's linear part: its impulse response, the command applied a
+    sample later, times (z - 1), negated (negative feedback)."""
+    from baselines.margins import controller_polynomials
+
+    env = _env()
+    ctrl = CableDampingController(env, fuzzy_enabled=False, offset_adaptation=False, rest_gate=False, design=design)
+    h = _impulse_response(ctrl, 60)
+    p = PlantParams()
+    cn, cd = controller_polynomials(p, ctrl.gains, ctrl.damping)
+    model = signal.lfilter(cn, cd, np.r_[1.0, np.zeros(len(h))])
+    implemented = -np.diff(np.r_[0.0, h])  # (z - 1) z^-1 of the response (the loop's delay is the env's), negated
+    np.testing.assert_allclose(model[: len(h)], implemented[: len(h)], rtol=0, atol=1e-9 * np.max(np.abs(model)))

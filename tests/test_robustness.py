@@ -66,14 +66,15 @@ def test_passive_against_itself_scores_zero_reduction_everywhere() -> None:
 
 
 def test_an_unstable_setting_is_reported_as_a_failure() -> None:
-    axes = _axes("sensing_delay")  # three samples of extra delay destabilise the cable damping's loop
-    spec = rb.RobustnessSpec(axes, rigs=2, include_agents=False, controllers=(rb.compare.DAMPED,))
+    axes = _axes("sensing_delay")  # three samples of extra delay destabilise the nominal cable damping's loop
+    name = rb.compare.DAMPED_NOMINAL
+    spec = rb.RobustnessSpec(axes, rigs=2, include_agents=False, controllers=(name,))
     rows = rb.sweep(spec, progress=False)
     points = rb.point_table(rows, axes)
-    damped = {p["value"]: p for p in points if p["controller"] == rb.compare.DAMPED}
+    damped = {p["value"]: p for p in points if p["controller"] == name}
     assert damped[0]["failures"] == 0 and damped[3]["failures"] > 0
-    assert any(r["diverged"] for r in rows if r["controller"] == rb.compare.DAMPED and r["value"] == 3)
-    score = rb.score_axis(points, axes[0], rb.compare.DAMPED)
+    assert any(r["diverged"] for r in rows if r["controller"] == name and r["value"] == 3)
+    score = rb.score_axis(points, axes[0], name)
     assert score["score"] < 1 and "3" in score["failing_values"].split()
 
 

@@ -75,8 +75,8 @@ def test_the_residual_base() -> None:
     for _ in range(100):
         *_, info = res.step(np.zeros(1, dtype=np.float32))
         vel.append(info["payload_vel"])
-    env = _env(steps=100)
-    traj = rollout(env, StateFeedbackController(env), seed=4)
+    env = _env(steps=100)  # the base keeps the nominal design the shipped agents were trained on
+    traj = rollout(env, StateFeedbackController(env, design="nominal"), seed=4)
     np.testing.assert_array_equal(np.asarray(vel), traj["payload_vel"])
 
 
@@ -103,3 +103,14 @@ def test_argument_errors(kwargs: dict, match: str) -> None:
         StateFeedbackController(P, **kwargs)
     with pytest.raises(ValueError, match="kv"):
         StateGains(-1.0, 0.0)
+
+
+def test_the_robust_design_keeps_its_margin_on_the_nominal_rig_and_gives_up_gain() -> None:
+    from baselines.state_feedback import robust_default_state_design
+
+    d, n = robust_default_state_design(P), default_state_design(P)
+    for g in (d.gains, d.unforced_gains):
+        for z in stroke_positions(P):
+            assert np.max(np.abs(state_closed_loop_poles(P, d.pi_gains, d.damping, g.scaled(d.gain_margin), z))) < 1.0
+    assert d.damping.kd < n.damping.kd and d.gains.omega <= n.gains.omega
+    assert d.acc_rms <= d.acc_bound and d.peak_position < 0.7 * d.paper_peak_position
