@@ -35,6 +35,7 @@ __all__ = [
     "SEED",
     "SWEEP_SEEDS",
     "Axis",
+    "agent_joint",
     "agent_scores",
     "build_cases",
     "build_joint_cases",
@@ -379,6 +380,25 @@ def agent_scores(agent: Any, axes: tuple[Axis, ...] = AXES, rigs: int = RIGS, na
     label_rows(rows, axes)
     points = point_table(rows, axes)
     return [score_axis(points, a, name) for a in axes]
+
+
+def agent_joint(agent: Any, rigs: int, suite: str = "test", name: str = "agent") -> dict[str, float]:
+    """The joint draw (:func:`build_joint_cases`) of one agent beside the passive system and the paper's controller,
+    run in this process: the agent's :func:`joint_table` row's failures, jolts, rest motions and reductions, and the
+    paper's failures and step reduction on the same rigs (``paper_*``)."""
+    import baselines
+    from agents import scoring
+
+    cases = build_joint_cases(rigs, suite)
+    rows = []
+    for label, cls in ((scoring.PASSIVE, baselines.PassiveController), (scoring.PAPER, baselines.PaperController)):
+        rows += scoring.batched_rows(cases, label, "classical", scoring.classical_batch_maker(cls), metrics=case_metrics)[0]
+    rows += scoring.batched_rows(cases, name, "agent", scoring.agent_batch_maker(agent), metrics=case_metrics)[0]
+    suites.score_rows(rows)
+    table = {r["controller"]: r for r in joint_table(rows)}
+    mine, paper = table[name], table[scoring.PAPER]
+    keys = ("failures", "jolts", "rest_motion", "acc_reduction", "step_reduction", "friction_reduction")
+    return {**{k: float(mine[k]) for k in keys}, **{f"paper_{k}": float(paper[k]) for k in keys}}
 
 
 def label_rows(rows: list[dict[str, Any]], axes: tuple[Axis, ...]) -> None:

@@ -383,6 +383,7 @@ def work(
                 raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(evaluation.metrics)})")
             reported = evaluate(trained.agent, spec.report_suite) if spec.report_suite else None
             swept = sweep_scores(trained.agent) if spec.robustness else None
+            joint = joint_scores(trained.agent, spec.joint) if spec.joint else None
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
             _requeue(study, trial, slot, entry.name, seed)
             raise
@@ -402,6 +403,8 @@ def work(
             trial.set_user_attr(prefix + "metrics", {k: float(v) for k, v in reported.metrics.items()})
             trial.set_user_attr(prefix + "cases", reported.cases)
             trial.set_user_attr(prefix + "paper_cases", reported.paper_cases)
+        if joint is not None:  # the joint-departure draw (agents.robustness.agent_joint), nothing chooses on it
+            trial.set_user_attr("joint", joint)
         if swept is not None:  # the robustness score of every axis (agents.robustness), nothing chooses on it
             trial.set_user_attr("robustness", swept)
             trial.set_user_attr("robustness_mean", sum(swept.values()) / len(swept))
@@ -585,6 +588,13 @@ def sweep_scores(agent: Any) -> dict[str, float]:
     from agents.robustness import agent_scores
 
     return {s["axis"]: float(s["score"]) for s in agent_scores(agent)}
+
+
+def joint_scores(agent: Any, rigs: int) -> dict[str, float]:
+    """A trial's agent on ``rigs`` rigs of the joint-departure draw (``agents.robustness.agent_joint``, test)."""
+    from agents.robustness import agent_joint
+
+    return agent_joint(agent, rigs)
 
 
 def pick(trials: list[Any], entry: str) -> Any | None:

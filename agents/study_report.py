@@ -389,6 +389,40 @@ def _on_suite(trials: list[Any], suite: str) -> list[Any]:
     return out
 
 
+def joint_lines(final: dict[str, Any]) -> list[str]:
+    """The joint-departure section of a study whose spec asks for it (``joint: N``): per entry, over its complete
+    runs, the mean failures, jolts and rest motions and the step tests' reduction, beside the paper's on the same
+    rigs, and how many runs have no more failures, jolts or rest motions than the paper and a larger step reduction."""
+    runs: dict[str, list[dict[str, float]]] = {}
+    for t in final.values():
+        if _complete(t) and t.user_attrs.get("joint"):
+            runs.setdefault(t.user_attrs["entry"], []).append(t.user_attrs["joint"])
+    if not runs:
+        return []
+    lines = [
+        "## Joint departures over seeds",
+        "",
+        "Each run's agent on the joint-departure draw (`agents.robustness.agent_joint`: every axis at once, test draw), "
+        "beside the paper's controller on the same rigs; per entry the mean over its runs. **Holds up**: no more "
+        "failures, jolts or rest motions than the paper's controller, and a larger step reduction.",
+        "",
+        "| entry | runs | failures | jolts | rest motion | step reduction | the paper's failures | the paper's step "
+        "reduction | runs that hold up |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for entry, rs in runs.items():
+        m = {k: float(np.mean([r[k] for r in rs])) for k in rs[0]}
+        held = sum(
+            r["failures"] <= r["paper_failures"] and r["jolts"] <= r["paper_jolts"]
+            and r["rest_motion"] <= r["paper_rest_motion"] and r["step_reduction"] > r["paper_step_reduction"]
+            for r in rs
+        )  # fmt: skip
+        lines.append(f"| {entry} | {len(rs)} | {m['failures']:.1f} | {m['jolts']:.1f} | {m['rest_motion']:.1f} | "
+                     f"{100 * m['step_reduction']:.1f}% | {m['paper_failures']:.1f} | "
+                     f"{100 * m['paper_step_reduction']:.1f}% | {held} of {len(rs)} |")  # fmt: skip
+    return [*lines, ""]
+
+
 def robustness_lines(final: dict[str, Any]) -> list[str]:
     """The robustness section of a study whose spec asks for it (``robustness: true``): per entry and axis, the mean
     score over its complete runs with the lowest and highest run's (each run's score: ``agents.robustness``)."""
@@ -491,6 +525,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
     else:
         lines += ["No (entry, seed) with per-case scores has completed yet.", ""]
     lines += robustness_lines(final)
+    lines += joint_lines(final)
     for e in spec.entries:
         if e.search is None:
             continue

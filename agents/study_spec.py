@@ -78,6 +78,9 @@ class StudySpec:
     robustness: bool = False
     """also sweep every trial's agent over the robustness axes (``agents.robustness.agent_scores``, run by the
     workers like the training); ``report`` then gives each entry's scores over its seeds"""
+    joint: int = 0
+    """> 0: also score every trial's agent on that many rigs of the joint-departure draw (test;
+    ``agents.robustness.agent_joint``: every axis at once, beside the paper's controller on the same rigs)"""
 
     def slots(self) -> list[tuple[str, str, int]]:
         """``(slot, entry, seed)`` of every planned trial, seed-major (early results cover every entry)."""
@@ -110,11 +113,14 @@ class StudySpec:
             "report_suite": self.report_suite,
             "keep": self.keep,
             "robustness": self.robustness,
+            "joint": self.joint,
             "entries": entries,
         }
 
 
-_SPEC_KEYS = {"timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite", "keep", "robustness"}
+_SPEC_KEYS = {
+    "timesteps", "seeds", "suite", "entries", "eval_freq", "eval_episodes", "report_suite", "keep", "robustness", "joint",
+}  # fmt: skip
 _ENTRY_KEYS = {"name", "algo", "lib", "env", "env_kwargs", "hyperparams", "search"}
 
 
@@ -216,6 +222,9 @@ def parse_spec(data: Any) -> StudySpec:
     robustness = data.get("robustness", False)
     if not isinstance(robustness, bool):
         raise ValueError(f"robustness {robustness!r} must be true or false")
+    joint = data.get("joint", 0)
+    if isinstance(joint, bool) or not isinstance(joint, int) or not 0 <= joint <= 500:
+        raise ValueError(f"joint {joint!r} must be a number of rigs in [0, 500] (0: none)")
     timesteps = data.get("timesteps")
     if timesteps is not None:
         if isinstance(timesteps, float) and timesteps.is_integer():  # YAML's 3e4 is a float
@@ -231,6 +240,7 @@ def parse_spec(data: Any) -> StudySpec:
         report_suite=report_suite,
         keep=keep,
         robustness=robustness,
+        joint=joint,
     )
 
 

@@ -296,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         page = args.docs / "robustness.md"
         text = page.read_text()
         if "<!-- results:joint -->" not in text:
-            text = text.rstrip("\n") + "\n\n## Joint departures: every axis at once\n\n<!-- results:joint -->\n<!-- /results:joint -->\n"
+            section = "## Joint departures: every axis at once\n\n<!-- results:joint -->\n<!-- /results:joint -->\n"
+            text = text.rstrip("\n") + "\n\n" + section
         page.write_text(replace_block(text, "joint", joint_block(args.joint)))
     robustness_dir = args.robustness or Path("results/robustness")
     if (robustness_dir / "scores.csv").is_file():

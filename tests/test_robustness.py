@@ -116,3 +116,44 @@ def test_bad_input_is_one_error_line_and_writes_nothing(
 def test_the_extra_delay_axis_reaches_the_plant() -> None:
     axis = _axes("sensing_delay")[0]
     assert axis.apply(PlantParams(), 2).sensing_delay == 2
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--joint", "0", "--wide"], "--wide widens the joint draw"),
+        (["--joint", "501"], "--joint 501 must be in [1, 500]"),
+        (["--joint", "3", "--axes", "sensing_delay"], "takes no --axes"),
+        (["--suite", "train"], "invalid choice"),
+    ],
+)
+def test_bad_joint_input_is_one_error_line(argv: list[str], message: str, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    out = tmp_path / "out"
+    assert run_cli(rb.main, [*argv, "--out", str(out)], prog="robustness") == USAGE_ERROR
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_the_joint_table_counts_failures_and_the_steps_alone() -> None:
+    base = {"controller": "c", "kind": "classical", "jolt": 0, "note": "", "diverged": 0, "friction_reduction": 0.5,
+            "pos_scored": 0.01}  # fmt: skip
+    rows = [
+        {**base, "plant": "joint rig #1", "group": "step", "acc_reduction": 0.8},
+        {**base, "plant": "joint rig #2", "group": "step", "acc_reduction": 0.4, "note": "terminated: cable slack"},
+        {**base, "plant": "joint rig #1", "group": "random", "acc_reduction": 0.2},
+        {**base, "plant": "joint rig #1", "group": "rest", "acc_reduction": 0.0, "jolt": 1},
+        {**base, "plant": "joint rig #2", "group": "ramp", "acc_reduction": 0.0, "jolt": 1, "diverged": 1},
+    ]
+    (t,) = rb.joint_table(rows)
+    assert (t["failures"], t["jolts"], t["rest_motion"], t["cases"]) == (2, 1, 1, 5)
+    assert t["step_reduction"] == pytest.approx(0.6) and t["acc_reduction"] == pytest.approx((0.8 + 0.4 + 0.2) / 3)
+
+
+def test_the_validation_and_test_sweeps_draw_different_rigs() -> None:
+    val = suites.held_out_plants(2, rb.sweep_seed("validation"))
+    test = suites.held_out_plants(2, rb.sweep_seed("test"))
+    assert rb.sweep_seed("test") == rb.SEED and set(val).isdisjoint(test)
+    with pytest.raises(ValueError, match="'validation' or 'test'"):
+        rb.sweep_seed("quick")

@@ -852,3 +852,37 @@ def test_a_trials_agent_is_swept_by_the_workers_function() -> None:
     agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
     scores = robustness.agent_scores(agent, axes=robustness.parse_axes(["sensing_delay=0,3"]), rigs=1)
     assert [s["axis"] for s in scores] == ["sensing_delay"] and 0.0 <= scores[0]["score"] <= 1.0
+
+
+def test_a_spec_may_ask_for_the_joint_draw_of_every_trial() -> None:
+    from agents.study_spec import parse_spec
+
+    base = {"seeds": [0], "entries": [{"name": "a", "algo": "sac"}]}
+    assert parse_spec(base).joint == 0
+    spec = parse_spec({**base, "joint": 20})
+    assert spec.joint == 20 and parse_spec(spec.to_dict()) == spec
+    for bad in (True, -1, 2.5, 501):
+        with pytest.raises(ValueError, match="joint"):
+            parse_spec({**base, "joint": bad})
+
+
+def test_the_paper_on_the_joint_draw_is_scored_as_the_paper_beside_itself() -> None:
+    """agents.robustness.agent_joint on the paper's controller in the study's agent form: its figures are the
+    paper's own on the same rigs, and the report counts such a run as not holding up (no larger step reduction)."""
+    from types import SimpleNamespace
+
+    import baselines
+    from agents import robustness
+    from agents.scoring import LiveAgent
+    from agents.study_report import joint_lines
+    from gc_env import PlantParams
+
+    agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
+    scores = robustness.agent_joint(agent, 2)
+    for key in ("failures", "jolts", "rest_motion", "step_reduction", "friction_reduction"):
+        assert scores[key] == scores[f"paper_{key}"], key
+    trial = SimpleNamespace(user_attrs={"entry": "a", "seed": 0, "joint": scores}, state=SimpleNamespace(name="COMPLETE"),
+                            value=0.5)  # fmt: skip
+    text = "\n".join(joint_lines({"a/s0": trial}))
+    assert "| a | 1 |" in text and text.rstrip().endswith("| 0 of 1 |")
+    assert joint_lines({}) == []
