@@ -20,6 +20,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,7 @@ CONTROLLERS: dict[str, Callable[[Any], Any]] = {
     "PI + fuzzy + kick": baselines.BreakawayKickController,
     "PI + fuzzy + cable damping": baselines.CableDampingController,
     STATE: baselines.StateFeedbackController,
+    STATE + " (nominal design)": partial(baselines.StateFeedbackController, design="nominal"),
 }
 
 
@@ -252,15 +254,22 @@ def suite_table(suite: str) -> str:
 # --- the offsets ---
 
 
-def offset_plants(suite: str) -> list[PlantParams]:
-    """The nominal rig and the suite's four held-out rigs (``gc_env.suites.held_out_plants``)."""
+def offset_plants(suite: str, joint: int = 0) -> list[PlantParams]:
+    """The nominal rig and the suite's four held-out rigs (``gc_env.suites.held_out_plants``); ``joint > 0``: that
+    many rigs of the joint-departure draw instead (``agents.robustness.joint_draw``, the suite's draw: every axis
+    at once), the trim and the servo offset of each rig's own draw kept under the offsets' trims."""
+    if joint:
+        from agents import robustness as rb
+
+        return [p for p, _ in rb.joint_draw(joint, rb.sweep_seed(suite if suite != "quick" else "validation", joint=True))]
     return [PlantParams(), *suites.held_out_plants(4, suites.suite_seed(suite))]
 
 
-def offsets_table(suite: str) -> str:
-    """The offset case group on the suite's plants, for the controllers of :data:`CONTROLLERS` but the passive."""
+def offsets_table(suite: str, joint: int = 0) -> str:
+    """The offset case group on the suite's plants (``joint``: on rigs of the joint draw), for the controllers of
+    :data:`CONTROLLERS` but the passive."""
     start = time.perf_counter()
-    cases = offsets.offset_cases(offset_plants(suite), first_seed=suites.suite_seed(suite) + 50_000)
+    cases = offsets.offset_cases(offset_plants(suite, joint), first_seed=suites.suite_seed(suite) + 50_000)
     kinds = {"trim, rest": lambda c: c.name.endswith("rest"), "trim, push pair": lambda c: "push" in c.name,
              "weight change": lambda c: c.name.startswith("weight")}  # fmt: skip
     out = [
@@ -298,9 +307,14 @@ def offsets_table(suite: str) -> str:
                 if finite
                 else f"| {name} | {kind} | 0 of {len(sel)} | n/a | n/a | {never} | {sum(m['terminated'] for m in sel)} |"
             )
+    where = (
+        f"{joint} rigs of the joint-departure draw (every robustness axis at once, agents.robustness.joint_draw) "
+        if joint
+        else f"the nominal rig and the {suite} suite's four held-out rigs "
+    )
     head = [
-        f"Written by `{PROG} offsets --suite {suite}` ({time.perf_counter() - start:.0f} s of rollouts): "
-        f"`gc_env.offsets.offset_cases` on the nominal rig and the {suite} suite's four held-out rigs "
+        f"Written by `{PROG} offsets --suite {suite}{f' --joint {joint}' if joint else ''}` "
+        f"({time.perf_counter() - start:.0f} s of rollouts): `gc_env.offsets.offset_cases` on {where}"
         f"({len(cases)} cases, 6 s each): counterweight trims off by {', '.join(f'{k:+g}' for k in offsets.TRIMS)} "
         f"breakaway forces, at rest from the start and after a balanced +-{offsets.PUSH} N push pair at "
         f"{offsets.EVENT_TIME:g} s; sudden weight changes of {', '.join(f'{w:+g}' for w in offsets.WEIGHT_CHANGES)} N "
@@ -402,16 +416,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--suite", default=Args.suite, choices=suites.SUITES)
     parser.add_argument("--docs", action="store_true", help="also write the table into docs/controllers.md")
     parser.add_argument("--out", type=Path, default=Args.out)
+    parser.add_argument("--joint", type=int, default=0, metavar="N",
+                        help="offsets: on N rigs of the joint-departure draw instead of the suite's rigs")  # fmt: skip
     ns = parser.parse_args(argv)
+    if ns.joint and (ns.part != "offsets" or not 1 <= ns.joint <= 100 or ns.docs):
+        parser.error(f"--joint {ns.joint}: only for offsets, with 1 to 100 rigs, and not into the docs (--docs)")
     if ns.part == "estimator":
         text = estimator_table(ns.suite, FIGURE if ns.docs else ns.out / "estimator" / "estimator.png")
     elif ns.part == "suite":
         text = suite_table(ns.suite)
     elif ns.part == "offsets":
-        text = offsets_table(ns.suite)
+        text = offsets_table(ns.suite, ns.joint)
     else:
         text = gate_table()
-    path = write(ns.part, ns.suite, text, ns.out, ns.docs)
+    path = write(ns.part, ns.suite + (f"-joint{ns.joint}" if ns.joint else ""), text, ns.out, ns.docs)
     print(text)
     print(f"\nwritten to {path}" + (f" and {DOCS}" if ns.docs else ""))
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -126,3 +127,14 @@ def test_the_joint_draw_departs_inside_its_ranges_and_its_draws_are_disjoint() -
     for a in seeds:
         for b in seeds:
             assert a == b or seeds[a].isdisjoint(seeds[b])
+
+
+def test_the_margins_command_rejects_a_bad_sample_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from experiments import margins
+    from experiments.cli import USAGE_ERROR, run_cli
+
+    out = tmp_path / "out"
+    assert run_cli(margins.main, ["--sample", "-1", "--out", str(out)], prog="margins") == USAGE_ERROR
+    err = capsys.readouterr().err
+    assert "--sample -1 must be in [0, 10000]" in err and err.count("\n") == 1
+    assert not out.exists()
