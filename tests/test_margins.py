@@ -138,3 +138,14 @@ def test_the_margins_command_rejects_a_bad_sample_in_one_line(tmp_path: Path, ca
     err = capsys.readouterr().err
     assert "--sample -1 must be in [0, 10000]" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_the_tradeoff_command_rejects_a_bad_gain_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from experiments import tradeoff
+    from experiments.cli import USAGE_ERROR, run_cli
+
+    out = tmp_path / "out"
+    assert run_cli(tradeoff.main, ["--kd", "0.5", "--out", str(out)], prog="tradeoff") == USAGE_ERROR
+    err = capsys.readouterr().err
+    assert "must be gains in [0, 1e-2]" in err and err.count("\n") == 1
+    assert not out.exists()
