@@ -81,6 +81,8 @@ def margins_table(p: PlantParams, sample: int = 64, seed: int = 0) -> tuple[list
             worst_dm = min(mine, key=lambda r: r["delay_margin"])
             worst_gm = min(mine, key=lambda r: r["gain_margin_db"])
             firm = [r for r in mine if r["stable"]]
+            alone = [r for r in mine if len(points[r["point"]]) <= 1]  # the nominal rig and each axis's ends alone
+            worst_alone = min(alone, key=lambda r: r["delay_margin"])
             summary.append({
                 "controller": name,
                 "nominal_gain_margin_db": min(r["gain_margin_db"] for r in nominal),
@@ -93,6 +95,11 @@ def margins_table(p: PlantParams, sample: int = 64, seed: int = 0) -> tuple[list
                 "worst_stable_delay_margin": min((r["delay_margin"] for r in firm), default=math.nan),
                 "unstable_models": len(mine) - len(firm),
                 "models": len(mine),
+                "one_axis_gain_margin_db": min(r["gain_margin_db"] for r in alone),
+                "one_axis_delay_margin": worst_alone["delay_margin"],
+                "one_axis_worst_point": _describe(points[worst_alone["point"]], worst_alone["height"]),
+                "one_axis_unstable": sum(not r["stable"] for r in alone),
+                "one_axis_models": len(alone),
             })  # fmt: skip
     return summary, rows
 
@@ -113,16 +120,25 @@ def markdown(summary: list[dict[str, Any]], command: str, sample: int) -> str:
         f"Written by `{command}` (baselines.margins: the discrete loop broken at the torque command, python-control's "
         f"stability_margins; the departure set baselines.margins.DEFAULT_DEPARTURES with {sample} points drawn inside).",
         "",
+        "The least over the stroke (three payload heights) on the nominal rig; over the set's one-axis departures (each "
+        "axis at each end of its joint range alone, the sweep's protocol: the worst point named); over the whole set "
+        "(with the box's corners and the points inside, where axes depart together): how many models the loop leaves "
+        "unstable, and the least margins where it is stable. A negative phase margin is that of a crossover at a "
+        "cable mode; the delay margin (extra samples of sensing delay the loop tolerates) is the least over every "
+        "crossover.",
+        "",
         "| controller | nominal: gain margin (dB) | nominal: phase margin (deg) | nominal: delay margin (samples) | "
-        "set: models unstable | set, where stable: least gain margin (dB) | set, where stable: least delay margin "
-        "(samples) |",
-        "|---|---|---|---|---|---|---|",
+        "one axis at a time: least gain margin (dB) | one axis at a time: least delay margin (samples), where | "
+        "whole set: models unstable | whole set, where stable: least gain margin (dB) / delay margin (samples) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         head.append(
             f"| {s['controller']} | {_fmt(s['nominal_gain_margin_db'])} | {_fmt(s['nominal_phase_margin_deg'])} | "
-            f"{_fmt(s['nominal_delay_margin'], 2)} | {s['unstable_models']} of {s['models']} | "
-            f"{_fmt(s['worst_stable_gain_margin_db'])} | {_fmt(s['worst_stable_delay_margin'], 2)} |"
+            f"{_fmt(s['nominal_delay_margin'], 2)} | {_fmt(s['one_axis_gain_margin_db'])} | "
+            f"{_fmt(s['one_axis_delay_margin'], 2)} ({s['one_axis_worst_point']}) | "
+            f"{s['unstable_models']} of {s['models']} | {_fmt(s['worst_stable_gain_margin_db'])} / "
+            f"{_fmt(s['worst_stable_delay_margin'], 2)} |"
         )
     return "\n".join(head)
 
