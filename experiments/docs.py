@@ -331,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
             text = replace_block(text, note.stem, note.read_text().strip())
         page.write_text(text)
     if not (args.results / "test" / "results.csv").is_file() and (
-        args.training or args.install or any(getattr(args, n) is not None for n in PAGE_BLOCKS)
+        args.training or args.install or args.joint is not None or any(getattr(args, n) is not None for n in PAGE_BLOCKS)
     ):
         print(f"wrote the pages asked for; no {args.results / 'test' / 'results.csv'}, so the README and results.md "
               "are left as they are (python -m experiments.compare writes it)")  # fmt: skip
