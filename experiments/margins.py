@@ -65,6 +65,7 @@ def margins_table(p: PlantParams, sample: int = 64, seed: int = 0) -> tuple[list
     points = departure_sample(DEFAULT_DEPARTURES, sample, seed, corners=True)
     rows: list[dict[str, Any]] = []
     summary = []
+    paper_holds: set[tuple[int, float]] = set()  # (point, height) where the paper's PI loop is stable
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # python-control's note that it falls back to the frequency-response method
         for name, c in controllers(p).items():
@@ -77,12 +78,16 @@ def margins_table(p: PlantParams, sample: int = 64, seed: int = 0) -> tuple[list
                                  "phase_margin_deg": m.phase_margin, "delay_margin": m.delay_margin,
                                  "stable": int(m.stable), "radius": m.radius})  # fmt: skip
             rows += mine
+            if not paper_holds:
+                paper_holds = {(r["point"], r["height"]) for r in mine if r["stable"]}
             nominal = [r for r in mine if r["point"] == 0]
             worst_dm = min(mine, key=lambda r: r["delay_margin"])
             worst_gm = min(mine, key=lambda r: r["gain_margin_db"])
             firm = [r for r in mine if r["stable"]]
             alone = [r for r in mine if len(points[r["point"]]) <= 1]  # the nominal rig and each axis's ends alone
             worst_alone = min(alone, key=lambda r: r["delay_margin"])
+            held = [r for r in alone if (r["point"], r["height"]) in paper_holds]
+            worst_held = min(held, key=lambda r: r["delay_margin"])
             summary.append({
                 "controller": name,
                 "nominal_gain_margin_db": min(r["gain_margin_db"] for r in nominal),
@@ -100,6 +105,11 @@ def margins_table(p: PlantParams, sample: int = 64, seed: int = 0) -> tuple[list
                 "one_axis_worst_point": _describe(points[worst_alone["point"]], worst_alone["height"]),
                 "one_axis_unstable": sum(not r["stable"] for r in alone),
                 "one_axis_models": len(alone),
+                "held_gain_margin_db": min(r["gain_margin_db"] for r in held),
+                "held_delay_margin": worst_held["delay_margin"],
+                "held_worst_point": _describe(points[worst_held["point"]], worst_held["height"]),
+                "held_unstable": sum(not r["stable"] for r in held),
+                "held_models": len(held),
             })  # fmt: skip
     return summary, rows
 
@@ -127,16 +137,21 @@ def markdown(summary: list[dict[str, Any]], command: str, sample: int) -> str:
         "cable mode; the delay margin (extra samples of sensing delay the loop tolerates) is the least over every "
         "crossover.",
         "",
+        "The paper's own PI loop is not stable on every one-axis departure of the linear model (the softest cable "
+        "and the shortest loss time at the top of the stroke, which the rig's friction and nonlinearity hold in the "
+        "sweep): the columns *where the paper's PI holds* leave those models out.",
+        "",
         "| controller | nominal: gain margin (dB) | nominal: phase margin (deg) | nominal: delay margin (samples) | "
-        "one axis at a time: least gain margin (dB) | one axis at a time: least delay margin (samples), where | "
-        "whole set: models unstable | whole set, where stable: least gain margin (dB) / delay margin (samples) |",
-        "|---|---|---|---|---|---|---|---|",
+        "one axis at a time: models unstable | one axis at a time, where the paper's PI holds: least gain margin (dB) | "
+        "... least delay margin (samples), where | whole set: models unstable | whole set, where stable: least gain "
+        "margin (dB) / delay margin (samples) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         head.append(
             f"| {s['controller']} | {_fmt(s['nominal_gain_margin_db'])} | {_fmt(s['nominal_phase_margin_deg'])} | "
-            f"{_fmt(s['nominal_delay_margin'], 2)} | {_fmt(s['one_axis_gain_margin_db'])} | "
-            f"{_fmt(s['one_axis_delay_margin'], 2)} ({s['one_axis_worst_point']}) | "
+            f"{_fmt(s['nominal_delay_margin'], 2)} | {s['one_axis_unstable']} of {s['one_axis_models']} | "
+            f"{_fmt(s['held_gain_margin_db'])} | {_fmt(s['held_delay_margin'], 2)} ({s['held_worst_point']}) | "
             f"{s['unstable_models']} of {s['models']} | {_fmt(s['worst_stable_gain_margin_db'])} / "
             f"{_fmt(s['worst_stable_delay_margin'], 2)} |"
         )
