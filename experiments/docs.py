@@ -189,6 +189,7 @@ PAGE_BLOCKS = {
     "damping": ("controllers.md", "table.md", False, "python -m experiments.damping --suite test --estimator"),
     "saturation": ("controllers.md", "table.md", False, "python -m experiments.saturation"),
     "margins": ("controllers.md", "margins.md", False, "python -m experiments.margins"),
+    "tradeoff": ("controllers.md", "tradeoff_validation.md", False, "python -m experiments.tradeoff --suite validation"),
 }
 
 

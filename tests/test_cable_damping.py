@@ -15,6 +15,7 @@ from baselines.damping_design import (
     damped_closed_loop_poles,
     damping_filter,
     default_design,
+    robust_default_damping,
 )
 from baselines.design import _butterworth
 from gc_env import PlantParams
@@ -184,6 +185,12 @@ def test_residual_base_is_the_damped_controller() -> None:
     for _ in range(5):
         env.step(np.zeros(1, dtype=np.float32))
     assert isinstance(env.unwrapped.core.controller, CableDampingController)
+    # the shipped agents were trained on the nominal design: their base keeps it; the robust one is a base of its own
+    assert env.unwrapped.core.controller.damping == default_design().gains
+    robust = gym.make("gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy_damped_robust")
+    robust.reset(seed=0)
+    robust.step(np.zeros(1, dtype=np.float32))
+    assert robust.unwrapped.core.controller.damping == robust_default_damping()
 
 
 def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.CaptureFixture[str]) -> None:
