@@ -77,8 +77,8 @@ class Axis:
     values: tuple[float, ...]
     nominal: float
     integer: bool = False
-    #: the joint draw's default range (the values where the paper's controller passes the one-axis sweep, on the
-    #: validation draw) and its wide range (the axis's whole sweep), in the axis's own values
+    #: the joint draw's default range (:data:`JOINT_RANGES`: where the paper's controller passes the one-axis
+    #: sweep) and its wide range (the axis's whole sweep), in the axis's own values
     joint: tuple[float, float] | None = None
     wide: tuple[float, float] | None = None
 
@@ -181,9 +181,10 @@ AXES: tuple[Axis, ...] = (
          (0.0, GRAVITY_PRESETS["lunar"], GRAVITY_PRESETS["mars"]), 0.0),
 )  # fmt: skip
 #: each axis's joint range (``Axis.joint``): the values at which the paper's controller passes the one-axis sweep,
-#: from its lowest to its highest passing value (``python -m experiments.robustness --controllers paper`` writes
-#: scores.csv; ``--check-joint-ranges`` compares this table with it).  The linear loop's share of it is
-#: ``baselines.margins.DEFAULT_DEPARTURES`` (held equal by tests/test_margins.py).
+#: from its lowest to its highest passing value, read off the sweep of docs/robustness.md (the test draw, 6 rigs a
+#: point, before the sweep had a validation draw; ``python -m experiments.robustness --suite validation
+#: --controllers paper`` gives the validation draw's, which passes one value fewer of cable stiffness, 0.618).  The
+#: linear loop's share of it is ``baselines.margins.DEFAULT_DEPARTURES`` (held equal by tests/test_margins.py).
 JOINT_RANGES: dict[str, tuple[float, float]] = {
     "static_friction": (0.8, 2.5), "coulomb_ratio": (0.2, 2.0), "stribeck_velocity": (0.1, 10.0),
     "payload_mass": (0.8, 1.4), "trim_error": (-0.21, 0.0), "servo_offset": (-0.001995, 0.0),
