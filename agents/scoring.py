@@ -298,3 +298,21 @@ def agent_scores(
     robustness.label_rows(rows, axes)
     points = robustness.point_table(rows, axes)
     return [robustness.score_axis(points, a, name) for a in axes]
+
+
+def agent_joint(agent: Any, rigs: int, suite: str = "test", name: str = "agent") -> dict[str, float]:
+    """The joint draw (:func:`gc_env.protocol.robustness.build_joint_cases`) of one agent beside the passive system
+    and the paper's controller, run in this process: the agent's ``joint_table`` row's failures, jolts, rest motions
+    and reductions, and the paper's on the same rigs (``paper_*``)."""
+    import baselines
+
+    cases = robustness.build_joint_cases(rigs, suite)
+    rows = []
+    for label, cls in ((PASSIVE, baselines.PassiveController), (PAPER, baselines.PaperController)):
+        rows += batched_rows(cases, label, "classical", classical_batch_maker(cls), metrics=robustness.case_metrics)[0]
+    rows += batched_rows(cases, name, "agent", agent_batch_maker(agent), metrics=robustness.case_metrics)[0]
+    suites.score_rows(rows)
+    table = {r["controller"]: r for r in robustness.joint_table(rows)}
+    mine, paper = table[name], table[PAPER]
+    keys = ("failures", "jolts", "rest_motion", "acc_reduction", "step_reduction", "friction_reduction")
+    return {**{k: float(mine[k]) for k in keys}, **{f"paper_{k}": float(paper[k]) for k in keys}}

@@ -24,6 +24,8 @@ __all__ = ["COMMANDS", "VOCABULARY", "command_parsers", "commands_page", "flag_r
 COMMANDS = (
     "experiments.compare",
     "experiments.robustness",
+    "experiments.margins",
+    "experiments.tradeoff",
     "experiments.fresh_draws",
     "experiments.damping",
     "experiments.state",

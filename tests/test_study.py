@@ -872,3 +872,36 @@ def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
     assert added == [["gate_reference", "shield"], ["zero_start"], ["departures"], ["action_history", "history"],
                      ["caps_sigma", "caps_spatial", "caps_temporal"]]  # fmt: skip
     assert parse_spec(spec.to_dict()) == spec
+
+
+def test_a_spec_may_ask_for_the_joint_draw_of_every_trial() -> None:
+    from agents.study_spec import parse_spec
+
+    base = {"seeds": [0], "entries": [{"name": "a", "algo": "sac"}]}
+    assert parse_spec(base).joint == 0
+    spec = parse_spec({**base, "joint": 20})
+    assert spec.joint == 20 and parse_spec(spec.to_dict()) == spec
+    for bad in (True, -1, 2.5, 501):
+        with pytest.raises(ValueError, match="joint"):
+            parse_spec({**base, "joint": bad})
+
+
+def test_the_paper_on_the_joint_draw_is_scored_as_the_paper_beside_itself() -> None:
+    """agents.scoring.agent_joint on the paper's controller in the study's agent form: its figures are the
+    paper's own on the same rigs, and the report counts such a run as not holding up (no larger step reduction)."""
+    from types import SimpleNamespace
+
+    import baselines
+    from agents.scoring import LiveAgent, agent_joint
+    from agents.study_report import joint_lines
+    from gc_env import PlantParams
+
+    agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
+    scores = agent_joint(agent, 2)
+    for key in ("failures", "jolts", "rest_motion", "step_reduction", "friction_reduction"):
+        assert scores[key] == scores[f"paper_{key}"], key
+    trial = SimpleNamespace(user_attrs={"entry": "a", "seed": 0, "joint": scores}, state=SimpleNamespace(name="COMPLETE"),
+                            value=0.5)  # fmt: skip
+    text = "\n".join(joint_lines({"a/s0": trial}))
+    assert "| a | 1 |" in text and text.rstrip().endswith("| 0 of 1 |")
+    assert joint_lines({}) == []
