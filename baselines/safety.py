@@ -121,7 +121,7 @@ def shield_model(p: PlantParams, horizon: float = 2.0) -> float:
     over ``horizon`` s (0.12 s: two periods of the rig's lowest cable mode, 18 Hz, and the rigid rise).  It bounds
     how far any residual sequence of at most 1 N m can move the tension over that time, however it resonates with
     the cable modes, so a residual within ``(T - floor) / gain`` cannot take the tension below ``floor``."""
-    from .linear import elastic_state_space, zoh_state_space
+    from gc_env.sim.linear import elastic_state_space, zoh_state_space
 
     a, b, c, d = elastic_state_space(p, 0.0, motor_lag=True)
     ad, bd, cd, _ = zoh_state_space(a, b[:, :1], c, d[:, :1], p.sample_period)

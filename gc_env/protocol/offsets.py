@@ -160,7 +160,7 @@ LOW_FRICTION_RIGS = 8
 def low_friction_rigs(n: int, seed: int, nominal: PlantParams | None = None) -> list[PlantParams]:
     """``n`` low-friction rigs (:data:`LOW_FRICTION`) drawn with ``seed``, their unknown offset cycling through
     :data:`LOW_FRICTION_TRIMS` breakaway torques (:func:`trimmed`)."""
-    from .params import Randomization
+    from gc_env.sim.params import Randomization
 
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n={n!r} must be a positive integer")
