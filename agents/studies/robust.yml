@@ -62,3 +62,15 @@ entries:
     algo: sac
     env_kwargs: *memory
     hyperparams: {zero_start: true, caps_temporal: 1.0, caps_spatial: 0.5, caps_sigma: 0.05}
+  - name: smooth_damped_robust
+    algo: sac
+    env_kwargs:
+      <<: *memory
+      base: pi_fuzzy_damped_robust
+    hyperparams: {zero_start: true, caps_temporal: 1.0, caps_spatial: 0.5, caps_sigma: 0.05}
+  - name: smooth_state_robust
+    algo: sac
+    env_kwargs:
+      <<: *memory
+      base: pi_fuzzy_state_robust
+    hyperparams: {zero_start: true, caps_temporal: 1.0, caps_spatial: 0.5, caps_sigma: 0.05}
