@@ -381,8 +381,12 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
         wall_clock = WallClock()
         if args.eval_freq > 0:
             # the episodes of seeds EVAL_SEED + k, k < eval_episodes, side by side: one batched env, one episode each
+            # checkpoints are chosen on the training randomisation without the departures: training on departures
+            # asks the residual to hold up there, but a base that fails on some of them (the nominal cable damping
+            # under extra delay) leaves no zero-action reference to score a checkpoint against
+            eval_kwargs = {k: v for k, v in env_kwargs.items() if k != "departures"}
             eval_env = SameEpisodes(
-                EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=env_kwargs)), EVAL_SEED
+                EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=eval_kwargs)), EVAL_SEED
             )
             if isinstance(env, CapTerminalPenalty):  # the same reward as training (they differ only on an early end)
                 eval_env = CapTerminalPenalty(eval_env, env.cap)
@@ -400,7 +404,7 @@ def train(args: Args, callbacks: list[Any] | None = None) -> Path:
             )
             if args.env == RESIDUAL_ENV_ID:  # also the RMS acceleration error against the base on the same episodes,
                 # and rests of the suites' length on randomised rigs of the training distribution (seeds of their own)
-                rest_kwargs = dict(env_kwargs, scenario={"rest": {}}, max_episode_steps=REST_STEPS)
+                rest_kwargs = dict(eval_kwargs, scenario={"rest": {}}, max_episode_steps=REST_STEPS)
                 rest_env = SameEpisodes(
                     EpisodeRecorder(make_native_vec_env(args.env, args.eval_episodes, env_kwargs=rest_kwargs)), REST_SEED
                 )
