@@ -858,11 +858,13 @@ def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
     from agents.config import DEFAULT_ENV_KWARGS
 
     spec = load_spec(ROOT / "agents" / "studies" / "robust.yml")
-    assert [e.name for e in spec.entries] == ["recommended", "shield", "zero_start", "departures", "memory", "smooth"]
+    names = ["recommended", "shield", "zero_start", "departures", "memory", "smooth"]
+    assert [e.name for e in spec.entries] == [*names, "smooth_damped_robust", "smooth_state_robust"]
     assert spec.robustness and len(spec.seeds) == 5 and spec.suite == "validation" and spec.timesteps == 28000
     assert spec.entries[0].env_kwargs == DEFAULT_ENV_KWARGS and not spec.entries[0].hyperparams
     added = []
-    for before, after in zip(spec.entries, spec.entries[1:], strict=False):
+    ladder = spec.entries[: len(names)]
+    for before, after in zip(ladder, ladder[1:], strict=False):
         assert after.algo == before.algo == "sac"
         env = {k: v for k, v in after.env_kwargs.items() if before.env_kwargs.get(k) != v}
         hyper = {k: v for k, v in (after.hyperparams or {}).items() if (before.hyperparams or {}).get(k) != v}
@@ -871,6 +873,9 @@ def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
         added.append(sorted(env) + sorted(hyper))
     assert added == [["gate_reference", "shield"], ["zero_start"], ["departures"], ["action_history", "history"],
                      ["caps_sigma", "caps_spatial", "caps_temporal"]]  # fmt: skip
+    # the last rung again on each robust base: the base is chosen on validation too
+    for entry, base in zip(spec.entries[len(names) :], ("pi_fuzzy_damped_robust", "pi_fuzzy_state_robust"), strict=True):
+        assert entry.env_kwargs == {**ladder[-1].env_kwargs, "base": base} and entry.hyperparams == ladder[-1].hyperparams
     assert parse_spec(spec.to_dict()) == spec
 
 

@@ -1,4 +1,4 @@
-# Learned residuals that hold up wherever the paper's controller holds up (issue 32): the ablation ladder at one
+# Learned residuals that hold up wherever the paper's controller holds up: the ablation ladder at one
 # budget.  Each rung adds one technique to the one before, five seeds each, every trial also swept over the
 # robustness axes.  Select on the validation suite (and the validation sweep); report on test.
 #
@@ -12,7 +12,9 @@
 # zero_start:  + the actor's mean head zeroed and the warm-up from the base (agents.techniques);
 # departures:  + the sweep's departures drawn per episode (baselines.safety.DEPARTURE_RANGES);
 # memory:      + 12 past residual actions and base commands (and tension errors, velocities) in the observation;
-# smooth:      + the CAPS temporal and spatial smoothness terms in the actor loss (agents.techniques).
+# smooth:      + the CAPS temporal and spatial smoothness terms in the actor loss (agents.techniques);
+# smooth_damped_robust, smooth_state_robust: the top rung on the robust designs' bases (baselines.margins):
+#              the base is chosen on validation too.
 # One trial of the first rung took 778 s of wall time on the project's shared 2-core machine (training 316 s, of
 # which 65 s of CPU; scoring on both suites and the sweep 447 s): 30 trials are about 6.5 h on one worker there.
 timesteps: 28000       # agents.train's default budget (sac.yml), evaluations every 7000 steps
