@@ -96,6 +96,7 @@ def test_an_untrained_zero_start_agent_scores_exactly_as_its_base_on_the_quick_s
     agent = LiveAgent(model, RESIDUAL_ENV_ID, dict(KW))
     cases = suites.build_suite("quick")
     mine, _ = batched_rows(cases, "agent", "agent", agent_batch_maker(agent))
-    base, _ = batched_rows(cases, "base", "classical", classical_batch_maker(CableDampingController))
+    # the residual base keeps the nominal design (the shipped agents were trained on it)
+    base, _ = batched_rows(cases, "base", "classical", classical_batch_maker(CableDampingController, design="nominal"))
     strip = lambda r: {k: v for k, v in r.items() if k not in ("controller", "kind")}  # noqa: E731
     assert len(mine) == len(cases) and [strip(r) for r in mine] == [strip(r) for r in base]
