@@ -189,6 +189,14 @@ def _policy_class(algo: str) -> type:
     raise ValueError(f"unknown algorithm {algo!r} in the agent's metadata")
 
 
+class _NoOptimizer:
+    """The optimizer a loaded agent's policy is built with: none.  A shipped agent only predicts, and building a
+    torch optimizer imports torch's compiler stack on first use (seconds of a quick run's start)."""
+
+    def __init__(self, params: Any, lr: float = 0.0, **kwargs: Any) -> None:
+        pass
+
+
 def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DIR) -> PretrainedAgent:
     """Load a shipped agent by name (see ``agents.PRETRAINED``), or one in the shipped format from ``directory``."""
     import torch
@@ -219,6 +227,7 @@ def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DI
     env = agent.make_env()
     if algo in ("ppo", "sac", "tqc", "crossq") and meta.get("use_sde"):
         policy_kwargs["use_sde"] = True  # a model argument in SB3, but it shapes the policy network
+    policy_kwargs.setdefault("optimizer_class", _NoOptimizer)  # inference only: no torch optimizer to build
     policy = _policy_class(algo)(env.observation_space, env.action_space, lambda _: 0.0, **policy_kwargs)
     try:
         if meta.get("weights_of") == "actor":  # an SBX agent: the actor only (all that predict uses)

@@ -12,6 +12,8 @@ being trained).  The passive system's and the paper's rows of a suite are comput
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -151,6 +153,21 @@ def agent_maker(agent: Any) -> Any:
     return make
 
 
+@contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Torch on one thread while an agent is scored, then as it was.  The agents' small MLPs on a batch of a suite's
+    cases are fastest on one thread; on a busy machine torch's default (one thread per core) waits on the others
+    and made ``score(agent, "quick")`` several times slower.  (The main job's workers set one thread for good.)"""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 _CLASSICAL: dict[tuple[str, int | None], list[dict[str, Any]]] = {}
 
 
@@ -254,8 +271,9 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
     if name in (PASSIVE, PAPER):
         raise ValueError(f"name={name!r} is taken by a reference controller")
     cases = suites.build_suite(suite, seed)
-    own, _ = batched_rows(cases, name, "agent", agent_batch_maker(agent))
-    rows = suites.score_rows(classical_rows(suite, seed) + own)
+    with one_torch_thread():
+        own, _ = batched_rows(cases, name, "agent", agent_batch_maker(agent))
+        rows = suites.score_rows(classical_rows(suite, seed) + own)
     mine = [r for r in rows if r["controller"] == name]
     paired = suites.paired_differences(rows, PAPER, [name])[name]
     return Score(

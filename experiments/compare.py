@@ -40,7 +40,7 @@ import numpy as np
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from experiments.cli import existing_file, usable_cores
-from gc_env import PlantParams, suites
+from gc_env import PlantParams, suites, verdicts
 from gc_env import evaluation as ev
 from gc_env.suites import (
     ACC_GROUPS,
@@ -51,7 +51,10 @@ from gc_env.suites import (
     held_out_plants,
 )
 
-__all__ = ["Case", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "summarise"]
+__all__ = [
+    "Case", "SuiteResult", "SuiteSpec", "build_suite", "controllers", "evaluate", "held_out_plants", "main", "run",
+    "summarise",
+]  # fmt: skip
 
 
 def build_suite(
@@ -395,7 +398,8 @@ def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFER
 
 def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> str:
     """Markdown: each controller against ``reference``, case by case, with rig-level intervals; "better than the
-    paper" by :func:`gc_env.suites.better_than`."""
+    paper" by :func:`gc_env.verdicts.verdict` (the rule of :func:`gc_env.suites.better_than`), a "no" with the
+    criteria that failed and their figures."""
     paired = paired_differences(rows, reference)
     summary = summarise(rows)
     lines = [
@@ -406,10 +410,9 @@ def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) 
     for name, d in paired.items():
         acc, fric, pos = d["acc"], d["friction"], d["position"]
         j, n = summary[name]["jolts"]
-        better = suites.better_than(d, j)
         lines.append(f"| {name} | {acc.format(100, 1, '%', True)} | {fric.format(1, 4, '', True)} | "
                      f"{pos.format(100, 1, '%', True)} | {j} of {n} ({len(summary[name]['jolt_rigs'])}) | "
-                     f"{'yes' if better else 'no'} |")  # fmt: skip
+                     f"{verdicts.verdict(d, j).text()} |")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -478,20 +481,32 @@ def story_names(
     return names + [n for n, k in kinds.items() if k.startswith("oracle")]
 
 
+def figure_lines(names: list[str], keep: tuple[str, ...] = ()) -> list[str]:
+    """At most :data:`experiments.figures.MAX_LINES` of ``names`` for a panel of lines: passive, the paper's
+    controller, the recommended agent, ``keep`` and the first oracle always, then the others in their order."""
+    from experiments import figures
+
+    must = [scoring.PASSIVE, scoring.PAPER, RECOMMENDED, *keep, "oracle"]
+    chosen = [n for n in must if n in names]
+    chosen += [n for n in names if n not in chosen][: max(0, figures.MAX_LINES - len(chosen))]
+    return [n for n in names if n in chosen]
+
+
 def plot_traces(traces: dict, out: Path, show: list[str] | None = None) -> list[Path]:
-    """The step responses of the nominal plant, one figure per step: ``show`` (default: all) in distinct colours,
-    oracles dashed, the legend beside the data."""
+    """The step responses of the nominal plant, one figure per step: ``show`` (default: all; at most
+    :data:`experiments.figures.MAX_LINES`, :func:`figure_lines`), each in its own colour and line style, the
+    oracles grey and dotted, the legend beside the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from experiments import figures
+
     paths = []
     names = show if show is not None else list(dict.fromkeys(n for _, n in traces))
-    palette = iter(
-        ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
-    )
-    colors = {n: {"passive": "k", "oracle": "0.55", DAMPED_ORACLE: "0.25"}.get(n) or next(palette, "0.4") for n in names}
+    names = figure_lines(names)
+    style = figures.line_styles(names)
     for case in sorted({c for c, _ in traces}):
         fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
         for name in names:
@@ -500,7 +515,8 @@ def plot_traces(traces: dict, out: Path, show: list[str] | None = None) -> list[
                 continue
             t = traj.time - STEP_START
             for ax, y in zip(axes, (traj.acc_error, traj.vel_error, traj.pos_error), strict=True):
-                ax.plot(t, y, lw=1.0, label=name, color=colors[name], ls="--" if name.startswith("oracle") else "-")
+                st = style[name]
+                ax.plot(t, y, lw=st["lw"] * 0.8, label=name, color=st["color"], ls=st["ls"])
         for ax, label in zip(axes, ("acceleration error (m/s$^2$)", "velocity error (m/s)", "position error (m)"), strict=True):
             ax.set_ylabel(label)
             ax.axhline(0, color="0.8", lw=0.5)
@@ -524,29 +540,48 @@ def plot_bars(summary: dict[str, dict[str, Any]], out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from experiments import figures
+
     names = list(summary)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 1.6), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 2.0), sharey=True)
+    notes = []
     for ax, key, title in zip(
         axes,
         ("acc_reduction", "friction_reduction"),
         ("RMS acceleration error reduction vs passive (%)", "apparent static friction reduction (%)"),
         strict=True,
     ):
+        lo_lim, hi_lim, outside = figures.clipped_limits(
+            {n: [100 * summary[n][key].mean, 100 * summary[n][key].lo, 100 * summary[n][key].hi] for n in names}
+        )
+        lo_lim, hi_lim = min(lo_lim, 0.0), max(hi_lim, 0.0)
         for i, name in enumerate(names):
             st: Stat = summary[name][key]
             color = "0.3" if name == "passive" else "0.65" if name.startswith("oracle") else "tab:blue"
             if st.n == 0 or math.isnan(st.mean):
                 ax.text(0, i, " n/a", va="center", fontsize=8)
                 continue
-            err = None if not st.has_interval else [[100 * (st.mean - st.lo)], [100 * (st.hi - st.mean)]]
-            ax.barh(i, 100 * st.mean, xerr=err, capsize=3, color=color, hatch="//" if name.startswith("oracle") else None)
-            ax.text(max(100 * st.mean, 0) + 1, i, f"n={st.n}", va="center", fontsize=7, color="0.3")
+            m = 100 * st.mean
+            if name in outside or not lo_lim <= m <= hi_lim:  # a broken controller: clipped at the edge, its value said
+                edge = lo_lim if m < lo_lim else hi_lim
+                ax.barh(i, edge, color="#D55E00", alpha=0.5)
+                ax.text(edge, i, f" {m:.0f}% (off scale)", va="center", ha="left", fontsize=7, color="0.2")
+                notes.append(f"{name}: {m:.0f}%")
+                continue
+            err = None if not st.has_interval else [[m - 100 * st.lo], [100 * st.hi - m]]
+            ax.barh(i, m, xerr=err, capsize=3, color=color, hatch="//" if name.startswith("oracle") else None)
+        ax.set_xlim(lo_lim, hi_lim)
         ax.set_yticks(range(len(names)), names, fontsize=8)
         ax.invert_yaxis()
         ax.set_title(title, fontsize=10)
         ax.axvline(0, color="k", lw=0.6)
         ax.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
+    rigs = {summary[n]["rigs"] for n in names}
+    caption = f"mean and 95% interval over rigs ({'/'.join(map(str, sorted(rigs)))} rigs)"
+    if notes:
+        caption += "; off scale, clipped: " + ", ".join(dict.fromkeys(notes))
+    fig.text(0.5, 0.005, caption, ha="center", va="bottom", fontsize=7, color="0.3")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
     path = out / "bars.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -582,6 +617,181 @@ def _story_ranking(suite: str, out: Path) -> tuple[dict[str, dict[str, Any]] | N
     return None, f"best on this {suite} suite (no {val} to choose on: run --suite validation first)"
 
 
+#: the agent ``python -m agents.train`` makes (the recommended configuration): always a row of the terminal's table
+RECOMMENDED = "sac_recommended"
+
+
+def main_job_names() -> list[str]:
+    """The controllers of the main job (every classical one, every shipped agent, the oracles), by name, without
+    loading an agent: what a run's folder holds unless it is told otherwise (:func:`output_folders`)."""
+    from agents.pretrained import PRETRAINED_DIR, available
+
+    classical = [scoring.PASSIVE, "PI", scoring.PAPER, KICK, DAMPED, STATE]
+    return classical + list(available(PRETRAINED_DIR)) + ["oracle", DAMPED_ORACLE]
+
+
+def selection_tag(
+    names: list[str], agents_dir: Path | None = None, suite_seed: int | None = None, rigs: int | None = None
+) -> str | None:
+    """The folder name of a run that is not the main job (another set of controllers, a fresh draw of the suite,
+    another number of rigs), so that it never lands on the main job's results; None for the main job itself."""
+    parts = []
+    if list(names) != main_job_names():
+        parts.append(agents_dir.name if agents_dir is not None else "selection")
+    if suite_seed is not None:
+        parts.append(f"seed{suite_seed}")
+    if rigs is not None and rigs != suites.RIGS:
+        parts.append(f"rigs{rigs}")
+    return "_".join(parts) or None
+
+
+def output_folders(
+    plan: list[str], names: list[str], out: Path | None, root: Path, tag: str | None, force: bool
+) -> dict[str, Path]:
+    """suite -> the folder its results go to: ``out`` (``<out>/<suite>`` for several suites), else
+    ``<root>/<suite>``, or ``<root>/<tag>/<suite>`` for a run that is not the main job (:func:`selection_tag`).  A
+    folder that already holds results of another set of controllers is refused unless ``force`` (the quick suite's
+    smoke folder excepted): results are never overwritten silently."""
+    if out is None:
+        base = root if tag is None else root / tag
+        outs = {s: base / s for s in plan}
+    elif len(plan) == 1:
+        outs = {plan[0]: out}
+    else:
+        outs = {s: out / s for s in plan}
+    for suite, folder in outs.items():
+        previous = folder / "results.csv"
+        if suite == "quick" or force or not previous.is_file():
+            continue
+        with open(previous, newline="") as fh:
+            held = list(dict.fromkeys(r["controller"] for r in csv.DictReader(fh)))
+        if held != list(names):
+            gone, new = sorted(set(held) - set(names)), sorted(set(names) - set(held))
+            raise ValueError(
+                f"{folder} holds the results of other controllers ({len(held)}; not in this run: {', '.join(gone) or '-'}; "
+                f"new: {', '.join(new) or '-'}): pass --out FOLDER for this run, or --force to replace them"
+            )
+    return outs
+
+
+@dataclass
+class SuiteResult:
+    """One suite of a comparison: where it was written, every scored row (a case and a controller each), the
+    summary (:func:`summarise`), the paired changes against the paper's controller, the controllers the terminal
+    shows (:func:`headline_names`) and the takeaway it printed."""
+
+    suite: str
+    out: Path
+    rows: list[dict[str, Any]]
+    summary: dict[str, dict[str, Any]]
+    paired: dict[str, dict[str, Stat]]
+    shown: list[str]
+    text: str = ""
+
+    def verdict(self, name: str) -> Any:
+        """:func:`gc_env.verdicts.verdict` of controller ``name`` (better than the paper, and why not)."""
+        return verdicts.verdict(self.paired[name], self.summary[name]["jolts"][0])
+
+
+def run(
+    plan: list[str] | tuple[str, ...] = ("validation", "test"),
+    *,
+    agents: list[str] | None = None,
+    agents_dir: Path | None = None,
+    shipped: bool = True,
+    include_agents: bool = True,
+    rigs: int | None = None,
+    suite_seed: int | None = None,
+    params: Path | None = None,
+    out: Path | None = None,
+    jobs: int = 1,
+    plots: bool = True,
+    progress: bool = True,
+    force: bool = False,
+) -> dict[str, SuiteResult]:
+    """The comparison from Python: every controller on the suites of ``plan`` (``"validation"``, ``"test"``,
+    ``"quick"``), in that order, each suite's ``summary.md``, ``results.csv`` and figures written to its folder
+    (:func:`output_folders`), and suite -> :class:`SuiteResult` returned::
+
+        from experiments import compare
+        res = compare.run(["quick"])
+        res["quick"].summary["sac_recommended"]["acc_reduction"], res["quick"].verdict("sac_recommended").text()
+
+    ``agents``: only these agents (default: all those found; on the quick suite the recommended one and those of
+    ``agents_dir``); ``agents_dir``: a folder of agents in the shipped format, compared as well (``shipped=False``:
+    only those); ``include_agents=False``: classical controllers and oracles only; ``params``: a rig of one's own
+    (``PlantParams.to_json``); ``jobs > 1`` spreads the controllers over worker processes (call it under
+    ``if __name__ == "__main__":`` then)."""
+    import torch
+
+    plan = list(plan)
+    quick = plan == ["quick"]
+    nominal = None if params is None else PlantParams.coerce(str(params), "params")
+    if quick and agents is None and include_agents:
+        from agents.pretrained import PRETRAINED_DIR, available
+
+        # a smoke run: the recommended agent and the user's, not every shipped one (run without --quick for all)
+        agents = ([RECOMMENDED] if shipped and RECOMMENDED in available(PRETRAINED_DIR) else []) + (
+            list(available(agents_dir)) if agents_dir is not None else []
+        )
+    torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
+    names = None if agents is None else tuple(agents)
+    specs = {s: SuiteSpec(s, include_agents, names, agents_dir, suite_seed, shipped, rigs, nominal) for s in plan}
+    say = (lambda m: print(m, file=sys.stderr, flush=True)) if progress else (lambda m: None)
+    if names is not None and include_agents:  # a wrong name fails here, before the first line of progress
+        from agents.pretrained import PRETRAINED_DIR, available
+
+        known = set(available(PRETRAINED_DIR) if shipped else ()) | set(available(agents_dir) if agents_dir else ())
+        unknown = sorted(set(names) - known)
+        if unknown:
+            raise ValueError(f"no agent(s) {unknown} among the agents compared; available: {sorted(known)}")
+    say(f"compare: building the {', '.join(plan)} suite{'s' if len(plan) > 1 else ''} and loading the controllers ...")
+    built = {s: spec.build() for s, spec in specs.items()}  # raises on unknown agents before anything is written
+    entry_names = [e.name for e in built[plan[0]][1]]
+    root = Path("results/compare") if params is None else Path("results/compare") / Path(params).stem
+    tag = None if quick else selection_tag(entry_names, agents_dir, suite_seed, rigs)
+    outs = output_folders(plan, entry_names, out, root, tag, force)
+    chosen_on: dict[str, dict[str, Any]] | None = None
+    results: dict[str, SuiteResult] = {}
+    pool = None
+    if jobs > 1:
+        say(f"compare: starting {jobs} worker processes (each builds the cases and loads the controllers once) ...")
+        pool = worker_pool(jobs)
+    try:
+        for suite in plan:
+            cases, entries = built[suite]
+            folder = outs[suite]
+            folder.mkdir(parents=True, exist_ok=True)
+            start = time.perf_counter()
+            say(f"compare: {suite} suite, {len(cases)} cases x {len(entries)} controllers")
+            rows, traces = evaluate(cases, entries, progress=progress, jobs=jobs, spec=specs[suite], pool=pool)
+            overall = summarise(rows)
+            if suite == "validation":
+                chosen_on = overall
+            ranking, chosen = (chosen_on, "best on the validation suite, run first in this command") \
+                if chosen_on is not None and suite != "validation" else _story_ranking(suite, folder)  # fmt: skip
+            text = suite_report(suite, suite_seed, cases, entries, rows, traces, folder, ranking, chosen, plots,
+                                None if params is None else str(params))  # fmt: skip
+            text.append(f"wall time {time.perf_counter() - start:.1f} s")
+            (folder / "summary.md").write_text("\n".join(text) + "\n")
+            write_csv(rows, folder / "results.csv")
+            extra = list(agents or ()) + (list(_available(agents_dir)) if agents_dir is not None else [])
+            shown = headline_names(overall, entries, ranking, rows, extra)
+            res = SuiteResult(suite, folder, rows, overall, paired_differences(rows), shown)
+            res.text = takeaway(res, tag is not None and out is None)
+            results[suite] = res
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return results
+
+
+def _available(directory: Path) -> tuple[str, ...]:
+    from agents.pretrained import available
+
+    return available(directory)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m experiments.compare",
@@ -590,11 +800,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--suite", choices=("validation", "test"), default=None,
                         help="run this suite alone (default: validation, then test, choosing on validation)")  # fmt: skip
-    parser.add_argument("--quick", action="store_true", help="a handful of cases only (smoke run; its own output folder)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run in seconds: the quick suite, the classical controllers, the recommended agent "
+                        "and the oracles (and --agents / --agents-dir's), in this process; its own output folder")  # fmt: skip
     parser.add_argument(
         "--out", type=Path, default=None,
-        help="output folder (default results/compare/<suite> for each suite run; with both suites: <out>/<suite>)",
+        help="output folder (default results/compare/<suite> for the main job; a run of other controllers, another "
+        "--suite-seed or --rigs: results/compare/<--agents-dir's name, or 'selection'>/<suite>; with both suites: "
+        "<out>/<suite>)",
     )  # fmt: skip
+    parser.add_argument("--force", action="store_true",
+                        help="replace the results of another set of controllers in the output folder")  # fmt: skip
     parser.add_argument("--rigs", type=int, default=None,
                         help=f"held-out rigs per suite (default {suites.RIGS}; quick {suites.QUICK_RIGS})")  # fmt: skip
     parser.add_argument(
@@ -613,15 +829,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-shipped", action="store_true", help="with --agents-dir: only that folder's agents, not the shipped ones"
     )
-    parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default: one per core, %(default)s)")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help=f"worker processes (default: one per core, {usable_cores()}; --quick: 1, in this "
+                        "process)")  # fmt: skip
     parser.add_argument("--suite-seed", type=int, default=None,
                         help="first seed of the suite's plants and motions (default: the suite's own, gc_env.suites.SUITE_SEEDS; "
                              "another value >= 100000: a fresh suite of the same design; needs --suite)")  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    if args.jobs < 1:  # before anything is written
-        parser.error(f"--jobs {args.jobs} must be at least 1")
+    jobs = args.jobs if args.jobs is not None else (1 if args.quick else usable_cores())
+    if jobs < 1:  # before anything is written
+        parser.error(f"--jobs {jobs} must be at least 1")
     if args.rigs is not None and not 1 <= args.rigs <= suites.MAX_RIGS:
         parser.error(f"--rigs {args.rigs} must be in [1, {suites.MAX_RIGS}]")
     if args.no_agents and (args.agents or args.agents_dir):
@@ -634,49 +853,13 @@ def main(argv: list[str] | None = None) -> int:
     if nominal is not None and nominal.sample_rate != PlantParams().sample_rate:
         parser.error(f"--params: the suites' cases are laid out at {PlantParams().sample_rate:g} Hz; this rig samples at "
                      f"{nominal.sample_rate:g} Hz")  # fmt: skip
-    if args.quick:
-        plan = ["quick"]
-    elif args.suite is not None:
-        plan = [args.suite]
-    else:
-        plan = ["validation", "test"]
-    root = Path("results/compare") if args.params is None else Path("results/compare") / args.params.stem
-    if args.out is None:
-        outs = {s: root / s for s in plan}
-    elif len(plan) == 1:
-        outs = {plan[0]: args.out}
-    else:
-        outs = {s: args.out / s for s in plan}
-    import torch
-
-    torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
-    names = None if args.agents is None else tuple(args.agents)
-    specs = {s: SuiteSpec(s, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped, args.rigs,
-                          nominal) for s in plan}  # fmt: skip
-    built = {s: spec.build() for s, spec in specs.items()}  # raises on unknown agents before anything is written
-    chosen_on: dict[str, dict[str, Any]] | None = None
-    takeaways = []
-    pool = worker_pool(args.jobs) if args.jobs > 1 else None
-    for suite in plan:
-        cases, entries = built[suite]
-        out = outs[suite]
-        out.mkdir(parents=True, exist_ok=True)
-        start = time.perf_counter()
-        rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=specs[suite], pool=pool)
-        overall = summarise(rows)
-        if suite == "validation":
-            chosen_on = overall
-        ranking, chosen = (chosen_on, "best on the validation suite, run first in this command") if chosen_on is not None \
-            and suite != "validation" else _story_ranking(suite, out)  # fmt: skip
-        text = suite_report(suite, args.suite_seed, cases, entries, rows, traces, out, ranking, chosen, not args.no_plots,
-                            None if args.params is None else str(args.params))  # fmt: skip
-        text.append(f"wall time {time.perf_counter() - start:.1f} s")
-        (out / "summary.md").write_text("\n".join(text) + "\n")
-        write_csv(rows, out / "results.csv")
-        takeaways.append(takeaway(suite, rows, entries, ranking, out))
-    if pool is not None:
-        pool.shutdown()
-    print("\n\n".join(takeaways))
+    plan = ["quick"] if args.quick else [args.suite] if args.suite is not None else ["validation", "test"]
+    results = run(
+        plan, agents=args.agents, agents_dir=args.agents_dir, shipped=not args.no_shipped,
+        include_agents=not args.no_agents, rigs=args.rigs, suite_seed=args.suite_seed, params=args.params,
+        out=args.out, jobs=jobs, plots=not args.no_plots, progress=not args.no_progress, force=args.force,
+    )  # fmt: skip
+    print("\n\n".join(r.text for r in results.values()))
     return 0
 
 
@@ -776,29 +959,64 @@ def suite_report(
     return text
 
 
-def takeaway(
-    suite: str, rows: list[dict[str, Any]], entries: list[Entry], ranking: dict[str, dict[str, Any]] | None, out: Path
-) -> str:
-    """The few lines the terminal gets: the story's rows, which controllers are better than the paper, where the
-    files went (the tables are in summary.md)."""
-    overall = summarise(rows)
+def headline_names(
+    summary: dict[str, dict[str, Any]],
+    entries: list[Entry],
+    ranking: dict[str, dict[str, Any]] | None,
+    rows: list[dict[str, Any]],
+    extra: list[str] | tuple[str, ...] = (),
+) -> list[str]:
+    """The terminal's rows: the story's controllers (:func:`story`), the recommended agent, the agents the user
+    named or brought (``extra``), and every controller better than the paper (a verdict never names a controller
+    that is not shown), in table order, the oracles last."""
     paired = paired_differences(rows)
-    names = story(overall, entries, ranking)
+    better = [n for n, d in paired.items() if verdicts.verdict(d, summary[n]["jolts"][0]).better]
+    wanted = set(story(summary, entries, ranking)) | {RECOMMENDED, *extra, *better}
+    names = [e.name for e in entries if e.name in wanted and e.name in summary]
+    return [n for n in names if not n.startswith("oracle")] + [n for n in names if n.startswith("oracle")]
+
+
+def takeaway(result: SuiteResult, own_folder: bool = False) -> str:
+    """The few lines the terminal gets: per shown controller (:func:`headline_names`) the acceleration error's
+    reduction against passive, its paired change against the paper's and the verdict with its reason; what was left
+    out, and where the files went (the full tables are in summary.md)."""
+    rows, overall, paired, names = result.rows, result.summary, result.paired, result.shown
     rigs = len({r["plant"] for r in rows})
-    lines = [f"{suite} suite: {len({(r['case'], r['plant']) for r in rows})} cases on {rigs} rigs "
-             "(95% intervals resample rigs)"]  # fmt: skip
-    width = max(len(n) for n in names)
+    cases = len({(r["case"], r["plant"]) for r in rows})
+    interval = "95% intervals resample rigs" if rigs >= suites.MIN_INTERVAL_RIGS else \
+        f"fewer than {suites.MIN_INTERVAL_RIGS} rigs: means only, no intervals"  # fmt: skip
+    lines = [f"{result.suite} suite: {cases} cases on {rigs} rigs ({interval})"]
+    if result.suite == "quick":
+        lines.append("  (a smoke run: the quick suite's short cases and fast ramps do not compare with the suites')")
+    width = max(len(n) for n in [*names, "controller"])
+    head = (f"  {'controller':<{width}}  {'acc. error cut vs passive':<25}  {'acc. error vs paper':<26}  jolts  "
+            "better than the paper?")  # fmt: skip
+    lines.append(head)
     for name in names:
         cols = overall[name]
         j, n = cols["jolts"]
-        vs = paired.get(name)
-        rel = f"  vs paper {vs['acc'].format(100, 1, '%', True).split(' (')[0]}" if vs else ""
-        lines.append(f"  {name:<{width}}  acc. error -{cols['acc_reduction'].format(100, 1, '%').split(' (')[0]} of passive"
-                     f"{rel}  jolts {j}/{n}")  # fmt: skip
-    better = [n for n, d in paired.items() if suites.better_than(d, overall[n]["jolts"][0])]
-    lines.append("  better than the paper (acc. and friction intervals below zero, no worse on position, no jolt): "
-                 + (", ".join(better) or "none"))  # fmt: skip
-    lines.append(f"  tables and figures: {out}/summary.md, every case: {out}/results.csv")
+        if name == scoring.PASSIVE:
+            cut = "(reference)"
+        else:
+            cut = verdicts.reduction(cols["acc_reduction"])
+        if name in paired:
+            vs = verdicts.signed(paired[name]["acc"])
+            v = verdicts.verdict(paired[name], j)
+            said = "yes" if v.better else f"no: {v.reasons[0]}" + (f" (+{len(v.reasons) - 1} more)" if len(v.reasons) > 1 else "")
+        else:
+            vs, said = "(reference)", ""
+        lines.append(f"  {name:<{width}}  {cut:<25}  {vs:<26}  {f'{j}/{n}':<5}  {said}".rstrip())
+    better = [n for n, d in paired.items() if verdicts.verdict(d, overall[n]["jolts"][0]).better]
+    lines.append(f"  better than the paper (acc. and friction intervals below zero, position's not above, no jolt): "
+                 f"{', '.join(better) or 'none'} of {len(paired)}")  # fmt: skip
+    left = [n for n in overall if n not in names]
+    if left:
+        lines.append(f"  left out here: {len(left)} of {len(overall)} controllers ({', '.join(left)})")
+    where = "its own folder (other controllers than the main job's)" if own_folder else "the folder"
+    lines.append(f"  wrote {where}: {result.out}/ -- every controller: {result.out}/summary.md, every case: "
+                 f"{result.out}/results.csv")  # fmt: skip
+    if result.suite == "quick":
+        lines.append("  the quick run compares only these; all of them: python -m experiments.compare (minutes)")
     return "\n".join(lines)
 
 

@@ -20,8 +20,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from experiments import compare
-from gc_env import suites
+from experiments import compare, figures
+from gc_env import suites, verdicts
 
 __all__ = ["headline_table", "main", "read_rows", "replace_block"]
 
@@ -30,50 +30,59 @@ read_rows = compare.read_rows  # the scored rows a comparison wrote (results.csv
 
 def story_names(rows: list[dict[str, Any]], chosen_on: list[dict[str, Any]] | None = None) -> list[str]:
     """The controllers a short table shows, as compare's figures do (:func:`experiments.compare.story`): passive, the
-    paper's, the best other classical one, the best agent of each algorithm, the oracles; "best" on the rows of
-    ``chosen_on`` (the validation suite's) where they score the controller, else on ``rows``."""
+    paper's, the best other classical one, the best agent of each algorithm, the recommended agent (what
+    ``python -m agents.train`` makes), the oracles; "best" on the rows of ``chosen_on`` (the validation suite's)
+    where they score the controller, else on ``rows``."""
     from agents.pretrained import available, load_pretrained
 
     kinds = {r["controller"]: r["kind"] for r in rows}
     shipped = set(available())
     algos = {n: str(load_pretrained(n).meta.get("algo", "agent")) if n in shipped else n for n in kinds}
     ranking = compare.summarise(chosen_on) if chosen_on else None
-    return [n for n in compare.story_names(compare.summarise(rows), kinds, algos, ranking) if n in kinds]
+    names = [n for n in compare.story_names(compare.summarise(rows), kinds, algos, ranking) if n in kinds]
+    if compare.RECOMMENDED in kinds and compare.RECOMMENDED not in names:  # what agents.train makes: always shown
+        at = next((i for i, n in enumerate(names) if n.startswith("oracle")), len(names))
+        names.insert(at, compare.RECOMMENDED)
+    return names
+
+
+#: the front page's figure's alternative text (docs/images/results/paired.png, :func:`experiments.figures.plot_paired`)
+FRONT_ALT = ("Change against the paper's controller on the same cases, per story controller: RMS acceleration error, "
+             "static friction and peak position, mean and 95% interval over rigs")  # fmt: skip
 
 
 def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -> str:
-    """Per controller (``names``, default all, in the rows' order): the reductions against passive, the three state
-    deviations (RMS acceleration error, peak velocity and position error), jolts and the rigs they were on, and the
-    paired change against the paper's, every interval over rigs; "better than the paper" as
-    :func:`gc_env.suites.better_than`."""
+    """Per controller (``names``, default all, in the rows' order), in seven columns: the RMS acceleration error's
+    and the static friction's cut against passive, the paired changes against the paper's controller (RMS
+    acceleration error, static friction, peak position error), and the verdict, "better than the paper", with the
+    reason of a no (:func:`gc_env.verdicts.verdict`).  The cases and rigs are said once, above the table; every
+    interval is over rigs."""
     summary = compare.summarise(rows)
     paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
-    kinds = {r["controller"]: r["kind"] for r in rows}
     if names is not None:
         summary = {n: summary[n] for n in names}
+    cases = len({(r["case"], r["plant"]) for r in rows})
+    rigs = len({r["plant"] for r in rows})
     lines = [
-        "| controller | what it is | RMS acc. error reduction vs passive | static friction reduction | peak vel. error "
-        "(mm/s) | peak pos. error (mm) | jolts (rigs) | RMS acc. error vs the paper, paired | static friction vs the "
-        "paper, paired (N) | peak pos. error vs the paper, paired | better than the paper |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"{cases} cases on {rigs} rigs; mean [95% interval over rigs]; \"vs the paper\": the change against the "
+        "paper's controller on the same cases (negative is better).",
+        "",
+        "| controller | RMS acc. error cut vs passive | static friction cut vs passive | RMS acc. error vs the paper "
+        "| static friction vs the paper | peak position vs the paper | better than the paper? |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, cols in summary.items():
-        j, n = cols["jolts"]
+        j, _ = cols["jolts"]
         if name in paired:
             d = paired[name]
-            pa, pf, pp = d["acc"].format(100, 1, "%", True), d["friction"].format(1, 4, "", True), d["position"].format(
-                100, 1, "%", True
-            )
-            b = "yes" if suites.better_than(d, j) else "no"
+            pa, pf, pp = verdicts.signed(d["acc"]), verdicts.signed(d["friction"], 1, 3, " N"), verdicts.signed(d["position"])
+            b = verdicts.verdict(d, j).text()
         else:
             pa = pf = pp = "(reference)"
             b = ""
-        vel, pos = cols["vel_scored"], cols["pos_scored"]
-        lines.append(
-            f"| {name} | {kinds[name]} | {cols['acc_reduction'].format(100, 1, '%')} | "
-            f"{cols['friction_reduction'].format(100, 1, '%')} | {1e3 * vel.mean:.0f} | {1e3 * pos.mean:.0f} | "
-            f"{j} of {n} ({len(cols['jolt_rigs'])}) | {pa} | {pf} | {pp} | {b} |"
-        )
+        acc = "(reference)" if name == "passive" else verdicts.reduction(cols["acc_reduction"])
+        fric = "(reference)" if name == "passive" else verdicts.reduction(cols["friction_reduction"])
+        lines.append(f"| {name} | {acc} | {fric} | {pa} | {pf} | {pp} | {b} |")
     return "\n".join(lines)
 
 
@@ -84,7 +93,7 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     def verdict(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[str, Any]], int, int]:
         summary = compare.summarise(rows)
         paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
-        better = [n for n, d in paired.items() if suites.better_than(d, summary[n]["jolts"][0])]
+        better = [n for n, d in paired.items() if verdicts.verdict(d, summary[n]["jolts"][0]).better]
         cases = len({(r["case"], r["plant"]) for r in rows})
         return better, summary, cases, len({r["plant"] for r in rows})
 
@@ -327,8 +336,13 @@ def main(argv: list[str] | None = None) -> int:
         parts += ["", "## How long the main job takes", "", timing.read_text().strip()]
     if val_rows is not None:
         parts += ["", "## The validation suite (where every choice was made)", "", headline_table(val_rows)]
+    front = figures.plot_paired(test_rows, names, images / "paired.png")
+    heading, _, body = parts[2].partition("\n")  # the figure right under the page's title
+    parts[2] = f"{heading}\n\n![{FRONT_ALT}](images/results/paired.png)\n{body}"
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
     readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, names))
+    if "<!-- results:figure -->" in readme:
+        readme = replace_block(readme, "figure", f"![{FRONT_ALT}](docs/images/results/paired.png)")
     if "<!-- results:story -->" in readme:
         readme = replace_block(readme, "story", story_block(test_rows, val_rows, names))
     args.readme.write_text(readme)
@@ -336,7 +350,8 @@ def main(argv: list[str] | None = None) -> int:
         pages = [args.readme, *sorted(args.docs.glob("*.md"))]
         changed = study_blocks(name, args.study_storage, args.docs / "studies" / name, pages)
         print(f"study {name}: wrote {args.docs / 'studies' / name}/; blocks changed in: {', '.join(map(str, changed)) or 'none'}")
-    print(f"wrote {args.docs / 'results.md'}, {images}/ and the generated blocks of {args.readme}")
+    print(f"wrote {args.docs / 'results.md'}, {images}/ (the front page's figure: {front}) and the generated blocks "
+          f"of {args.readme}")
     return 0
 
 
@@ -353,6 +368,9 @@ def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) ->
 
     scores = _read_csv(folder / "scores.csv")
     run = _read_csv(folder / "run.csv")[0] if (folder / "run.csv").is_file() else {}
+    if run.get("quick") == "1":
+        raise ValueError(f"{folder} holds a quick smoke run's scores (two rigs, three values an axis): they are not the "
+                         "sweep's; run python -m experiments.robustness without --quick for the docs")  # fmt: skip
     images = docs / "images" / "robustness"
     images.mkdir(parents=True, exist_ok=True)
     for png in folder.glob("*.png"):

@@ -32,6 +32,7 @@ import csv
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,7 +57,7 @@ from agents.robustness import (
     quick_axes,
     score_axis,
 )
-from experiments import compare
+from experiments import compare, figures
 from experiments.cli import usable_cores
 from gc_env import suites
 
@@ -103,38 +104,74 @@ def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
         writer.writerows(rows)
 
 
-def plot_axes(points: list[dict[str, Any]], axes: tuple[Axis, ...], out: Path, metric: str = "acc_reduction") -> list[Path]:
-    """One figure per axis group: a panel per axis, the metric against the value, a line per controller with its
-    rig-level interval as a band, the nominal value marked."""
+def figure_controllers(points: list[dict[str, Any]], limit: int = figures.MAX_LINES, keep: Sequence[str] = ()) -> list[str]:
+    """The controllers the sweep's panels show (at most ``limit`` lines): passive, the paper's controller, the
+    recommended agent, those named in ``keep`` and the oracle, then the others by their mean score over the axes
+    (highest first), in the sweep's order; the rest are in the heatmap and the CSVs."""
+    names = list(dict.fromkeys(p["controller"] for p in points))
+    rank: dict[str, list[float]] = {}
+    for p in points:
+        rank.setdefault(p["controller"], []).append(float(p["acc_reduction"]))
+    must = ["passive", "PI + fuzzy (paper)", compare.RECOMMENDED, *keep, "oracle"]
+    chosen = [n for n in must if n in names]
+    others = sorted((n for n in names if n not in chosen and not n.startswith("oracle")),
+                    key=lambda n: -float(np.nanmean(rank[n])))  # fmt: skip
+    chosen += others[: max(0, limit - len(chosen))]
+    return [n for n in names if n in chosen]
+
+
+def plot_axes(
+    points: list[dict[str, Any]], axes: tuple[Axis, ...], out: Path, metric: str = "acc_reduction", quick: bool = False,
+    keep: Sequence[str] = (),
+) -> list[Path]:
+    """One figure per axis group: a panel per axis, the metric against the value, a line per controller (at most
+    :data:`experiments.figures.MAX_LINES`, :func:`figure_controllers`) with its rig-level interval as a band, the
+    nominal value marked; a controller far below the others is drawn clipped at the panel's edge, and said so."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = list(dict.fromkeys(p["controller"] for p in points))
-    colors = {n: plt.get_cmap("tab20")(i % 20) for i, n in enumerate(names)}
+    names = figure_controllers(points, keep=keep)
+    style = figures.line_styles(names)
     paths = []
     for group in dict.fromkeys(a.group for a in axes):
         mine = [a for a in axes if a.group == group]
         cols = min(3, len(mine))
         rows_ = math.ceil(len(mine) / cols)
-        fig, grid = plt.subplots(rows_, cols, figsize=(5.2 * cols, 3.6 * rows_ + 1.0), squeeze=False)
+        fig, grid = plt.subplots(rows_, cols, figsize=(max(7.5, 5.4 * cols), 3.8 * rows_ + 1.4), squeeze=False)
+        notes: list[str] = []
         for ax, axis in zip(grid.flat, mine, strict=False):
+            series = {}
             for name in names:
                 pts = sorted((p for p in points if p["axis"] == axis.name and p["controller"] == name), key=lambda p: p["value"])
-                if not pts:
-                    continue
+                if pts:
+                    series[name] = pts
+            lo_lim, hi_lim, outside = figures.clipped_limits(
+                {n: [100 * p[metric] for p in pts] for n, pts in series.items()}
+            )
+            for name, pts in series.items():
                 x = np.array([p["value"] for p in pts])
                 y = 100 * np.array([p[metric] for p in pts])
-                style = "--" if name.startswith("oracle") else "-"
-                ax.plot(x, y, style, marker=".", lw=1.2, color=colors[name], label=name)
-                if metric == "acc_reduction":
+                st = style[name]
+                ax.plot(x, np.clip(y, lo_lim, hi_lim), ls=st["ls"], marker=st["marker"] or ".", ms=4, lw=st["lw"],
+                        color=st["color"], label=name)  # fmt: skip
+                if metric == "acc_reduction" and name not in outside:
                     lo, hi = 100 * np.array([p["acc_lo"] for p in pts]), 100 * np.array([p["acc_hi"] for p in pts])
                     if np.isfinite(lo).all():
-                        ax.fill_between(x, lo, hi, color=colors[name], alpha=0.12, lw=0)
+                        ax.fill_between(x, np.clip(lo, lo_lim, hi_lim), np.clip(hi, lo_lim, hi_lim), color=st["color"],
+                                        alpha=0.22, lw=0)  # fmt: skip
+                if name in outside:
+                    notes.append(f"{name}: down to {np.nanmin(y):.0f}% (clipped at the edge)")
+            if notes:
+                ax.text(0.02, 0.03, "\n".join(notes), transform=ax.transAxes, fontsize=7, color="0.2", va="bottom",
+                        bbox={"facecolor": "white", "edgecolor": "0.7", "pad": 2})  # fmt: skip
+                notes = []
+            ax.set_ylim(lo_lim, hi_lim)
             ax.axvline(axis.nominal, color="k", lw=0.8, ls=":")
             if axis.kind == "scale" and min(axis.values) > 0:
                 ax.set_xscale("log")
+            _value_ticks(ax, axis.values)
             ax.set_title(axis.name, fontsize=10)
             ax.set_xlabel(axis.label, fontsize=8)
             ax.set_ylabel("RMS acc. error reduction vs passive (%)" if metric == "acc_reduction" else metric, fontsize=8)
@@ -142,9 +179,13 @@ def plot_axes(points: list[dict[str, Any]], axes: tuple[Axis, ...], out: Path, m
         for ax in list(grid.flat)[len(mine) :]:
             ax.set_visible(False)
         handles, labels = grid.flat[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=7)
-        fig.suptitle(f"Robustness: {group} (dotted: nominal; bands: 95% interval over rigs)", fontsize=11)
-        fig.tight_layout(rect=(0, 0.12 if len(labels) > 6 else 0.08, 1, 0.96))
+        fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8)
+        title = f"Robustness: {group} (dotted: nominal; bands: 95% interval over rigs)"
+        if quick:
+            title = f"QUICK SMOKE RUN, not the sweep: {group} (few rigs and values; do not compare)"
+        fig.suptitle(title, fontsize=11, color="#D55E00" if quick else "k")
+        bottom = (0.03 + 0.03 * math.ceil(len(labels) / 4)) / max(1.0, rows_ * 0.8)
+        fig.tight_layout(rect=(0, bottom, 1, 0.95))
         path = out / f"robustness_{group.replace(' ', '_')}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
@@ -152,8 +193,30 @@ def plot_axes(points: list[dict[str, Any]], axes: tuple[Axis, ...], out: Path, m
     return paths
 
 
-def plot_heatmap(scores: list[dict[str, Any]], out: Path) -> Path:
-    """The robustness scores, controllers x axes, the number of passing values in each cell."""
+def _value_ticks(ax: Any, values: Sequence[float]) -> None:
+    """Ticks at the axis's own values, written plainly (no "3x10^-1" minor labels running into each other); every
+    other one when there are many."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    vals = sorted(set(values))
+    step = 1 if len(vals) <= 7 else 2
+    shown = vals[::step]
+    ax.xaxis.set_major_locator(FixedLocator(shown))
+    ax.xaxis.set_major_formatter(matplotlib_formatter(shown))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.tick_params(axis="x", labelsize=7)
+
+
+def matplotlib_formatter(values: Sequence[float]) -> Any:
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda v, _: f"{v:g}")
+
+
+def plot_heatmap(scores: list[dict[str, Any]], out: Path, quick: bool = False) -> Path:
+    """The robustness scores, controllers x axes, the number of passing values in each cell (dark text on light
+    cells, white on dark ones, large enough to read)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -164,15 +227,22 @@ def plot_heatmap(scores: list[dict[str, Any]], out: Path) -> Path:
     grid = np.full((len(names), len(axes)), np.nan)
     for s in scores:
         grid[names.index(s["controller"]), axes.index(s["axis"])] = s["score"]
-    fig, ax = plt.subplots(figsize=(0.55 * len(axes) + 3.5, 0.38 * len(names) + 2.2))
-    im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+    fig, ax = plt.subplots(figsize=(0.75 * len(axes) + 4.0, 0.45 * len(names) + 2.6))
+    cmap = plt.get_cmap("RdYlGn")
+    im = ax.imshow(grid, cmap=cmap, vmin=0, vmax=1, aspect="auto")
     for s in scores:
         i, j = names.index(s["controller"]), axes.index(s["axis"])
-        ax.text(j, i, f"{s['passing']}/{s['values']}", ha="center", va="center", fontsize=6)
-    ax.set_xticks(range(len(axes)), axes, rotation=60, ha="right", fontsize=8)
+        r, g, b, _ = cmap(float(s["score"]))
+        dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5
+        ax.text(j, i, f"{s['passing']}/{s['values']}", ha="center", va="center", fontsize=8,
+                color="white" if dark else "black")  # fmt: skip
+    ax.set_xticks(range(len(axes)), axes, rotation=50, ha="right", fontsize=8)
     ax.set_yticks(range(len(names)), names, fontsize=8)
-    ax.set_title("Robustness score: share of an axis's values with no failure, jolt or rest motion\n"
-                 f"and at least {KEEP_SHARE:.0%} of the nominal acceleration error reduction", fontsize=9)  # fmt: skip
+    title = ("Robustness score: share of an axis's values with no failure, jolt or rest motion\n"
+             f"and at least {KEEP_SHARE:.0%} of the nominal acceleration error reduction")  # fmt: skip
+    if quick:
+        title = "QUICK SMOKE RUN (few rigs, three values an axis): not the sweep's scores, do not compare\n" + title
+    ax.set_title(title, fontsize=9, color="#D55E00" if quick else "k")
     fig.colorbar(im, ax=ax, fraction=0.03)
     fig.tight_layout()
     path = out / "scores.png"
@@ -204,12 +274,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--rigs", type=int, default=None, help=f"rigs per point (default {RIGS}; --quick {QUICK_RIGS})")
     parser.add_argument("--quick", action="store_true", help="each axis at its ends and nominal, on two rigs (smoke run)")
-    parser.add_argument("--out", type=Path, default=Path("results/robustness"), help="output folder (default %(default)s)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default results/robustness; --quick: results/robustness/quick)")  # fmt: skip
     parser.add_argument("--jobs", type=int, default=usable_cores(), help="worker processes (default %(default)s)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     axes = parse_axes(args.axes)
+    args.out = args.out or Path("results/robustness") / ("quick" if args.quick else "")
     if args.quick:
         axes = quick_axes(axes)
     rigs = args.rigs if args.rigs is not None else (QUICK_RIGS if args.quick else RIGS)
@@ -246,21 +318,25 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
         "axes": len(axes), "points": sum(len(a.values) for a in axes), "rigs_per_point": rigs,
         "cases_per_controller": cases, "controllers": len(names_run), "wall_time_s": round(elapsed, 1),
-        "jobs": args.jobs,
+        "jobs": args.jobs, "quick": int(args.quick),
     }  # fmt: skip
     write_rows([meta], args.out / "run.csv")
     if not args.no_plots:
-        plot_axes(points, axes, args.out)
-        plot_heatmap(scores, args.out)
-    print(takeaway(scores, names_run, axes))
+        plot_axes(points, axes, args.out, quick=args.quick, keep=names or ())
+        plot_heatmap(scores, args.out, quick=args.quick)
+    print(takeaway(scores, names_run, axes, quick=args.quick))
     print(f"{len(axes)} axes, {meta['points']} points x {rigs} rigs, {cases} cases per controller x {len(names_run)} "
           f"controllers in {elapsed:.0f} s; wrote {args.out}/robustness.csv, scores.csv, cases.csv and figures")  # fmt: skip
     return 0
 
 
-def takeaway(scores: list[dict[str, Any]], names: list[str], axes: tuple[Axis, ...]) -> str:
-    """Per controller: its mean score and the axes it is least robust on."""
+def takeaway(scores: list[dict[str, Any]], names: list[str], axes: tuple[Axis, ...], quick: bool = False) -> str:
+    """Per controller: its mean score and the axes it is least robust on (a quick run's said to be a smoke test's:
+    on two rigs and three values an axis, the scores do not compare with the sweep's)."""
     lines = ["robustness score (share of an axis's values passed), mean over axes; least robust axes:"]
+    if quick:
+        lines = ["QUICK SMOKE RUN: scores on two rigs and three values an axis, NOT the sweep's (they do not compare "
+                 "with python -m experiments.robustness without --quick); mean over axes; least robust axes:"]
     width = max(len(n) for n in names)
     for name in names:
         mine = [s for s in scores if s["controller"] == name]

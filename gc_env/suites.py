@@ -120,6 +120,11 @@ OFFSET_SEED = 5000
 #: held-out rigs per suite (``build_suite(rigs=...)``, ``compare --rigs``): enough that no single rig decides a result
 RIGS = 40
 QUICK_RIGS = 2
+#: the quick suite's force ramps (N/s): four times the suites' rate, so that a ramp reaches 2 N in 2 s and the
+#: smoke run stays short (a smoke figure: it does not compare with the suites' 0.25 N/s ramps)
+QUICK_RAMP_RATE = 1.0
+#: the quick suite's ramps, rests and random motions: 2.5 s (0.5 s at rest, then 2 s), the longest episode it has
+QUICK_LONG_STEPS = int(2.5 * 230)
 #: the held-out rigs (after the nominal one) that also get the lunar-gravity and truss-share cases
 GRAVITY_RIGS = 2
 
@@ -140,7 +145,12 @@ def build_suite(
     first :data:`GRAVITY_RIGS` held-out rigs also run lunar gravity and a varying truss share, and the first
     :data:`OFFSET_RIGS` rigs the offset group (``gc_env.offsets``: the counterweight's trim off by up to 1.5x the rig's
     static friction either way, a sudden weight change of 1 N at rest; scored by the time until the payload is at
-    rest again and its drift after)."""
+    rest again and its drift after).
+
+    The quick suite (``name="quick"``) is a smoke run, small so that a run takes seconds: on each rig two steps,
+    one ramp at :data:`QUICK_RAMP_RATE` (its sign alternating), a rest and a random motion, none longer than
+    :data:`QUICK_LONG_STEPS` steps, all at earth gravity (one batch of short and one of long episodes per
+    controller); its figures are for checking that things run, not for comparing with the suites'."""
     quick = name == "quick"
     seed = suite_seed(name) if seed is None else seed
     if not isinstance(seed, (int, np.integer)) or seed < MIN_SUITE_SEED:
@@ -167,32 +177,37 @@ def build_suite(
 
     drawn = held_out_plants(int(rigs), seed=int(seed), nominal=nominal)
     plants = [("nominal", nominal)] + [(f"held-out #{k + 1}", p) for k, p in enumerate(drawn)]
+    if quick:
+        for k, (label, p) in enumerate(plants):
+            for a in [1.03, 0.286] if k == 0 else [1.03, -0.286]:
+                step(label, p, a)
+            rate = QUICK_RAMP_RATE if k % 2 == 0 else -QUICK_RAMP_RATE
+            add(f"ramp {rate:+.2g} N/s", "ramp", label, p, sc.ramp(rate, start=RAMP_START), steps=QUICK_LONG_STEPS)
+            add("rest", "rest", label, p, sc.rest(), steps=QUICK_LONG_STEPS)
+            add("random motion 1", "random", label, p, sc.RandomMotion(), steps=QUICK_LONG_STEPS)
+        return cases
     for k, (label, p) in enumerate(plants):
-        if quick:
-            amps = [1.03, 0.286] if k == 0 else [1.03, -0.286]
-        elif k == 0:
+        if k == 0:
             amps = [1.03, -1.03, 0.286, -0.286, 0.6, -0.6]
         else:
             amps = [1.03, -1.03, 0.286, -0.286, 0.6 if k % 2 else -0.6]
         for a in amps:
             step(label, p, a)
-        for r in [RAMP_RATE, -RAMP_RATE] if not (quick and k == 0) else [RAMP_RATE]:
+        for r in [RAMP_RATE, -RAMP_RATE]:
             add(f"ramp {r:+.2g} N/s", "ramp", label, p, sc.ramp(r, start=RAMP_START), steps=RAMP_STEPS)
         add("rest", "rest", label, p, sc.rest(), steps=REST_STEPS)
-        for j in range(2 if k == 0 and not quick else 1):
+        for j in range(2 if k == 0 else 1):
             add(f"random motion {j + 1}", "random", label, p, sc.RandomMotion())
-        if k <= (0 if quick else GRAVITY_RIGS):
+        if k <= GRAVITY_RIGS:
             add("lunar random motion", "lunar", label, p, sc.RandomMotion(), target_gravity=1.62)
             step(label, p, 1.03, target_gravity=1.62)
             cases[-1] = replace(cases[-1], name="lunar step +1.03 N", group="lunar")
-            if not quick:
-                add("truss share, random motion", "truss", label, p, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
-                add("truss share, rest", "truss", label, p, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
-    if not quick:
-        from .offsets import offset_cases  # offsets builds on this module's Case
+            add("truss share, random motion", "truss", label, p, sc.RandomMotion() + sc.truss_share(0.3, 0.15, 2.5))
+            add("truss share, rest", "truss", label, p, sc.rest() + sc.truss_share(0.3, 0.15, 2.5))
+    from .offsets import offset_cases  # offsets builds on this module's Case
 
-        shared = [p for _, p in plants[:OFFSET_RIGS]]
-        cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
+    shared = [p for _, p in plants[:OFFSET_RIGS]]
+    cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
     return cases
 
 
@@ -334,11 +349,14 @@ class Stat:
         """``mean [lo, hi] (n=N on R rigs)``, or ``mean (n=...)`` without an interval; ``n/a`` without cases."""
         if self.n == 0 or math.isnan(self.mean):
             return "n/a (n=0)"
-        f = f"{{:{'+' if signed else ''}.{digits}f}}"
-        m = f.format(scale * self.mean) + unit
+        def num(x: float) -> str:  # a rounded zero has no sign: never "-0.0" or "+0.0"
+            v = round(scale * x, digits) + 0.0
+            return f"{v:{'+' if signed and v != 0 else ''}.{digits}f}"
+
+        m = num(self.mean) + unit
         if not self.has_interval:
             return f"{m} ({self.count()})"
-        return f"{m} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}] ({self.count()})"
+        return f"{m} [{num(self.lo)}, {num(self.hi)}] ({self.count()})"
 
 
 #: an aggregate over fewer rigs than this is shown as a mean only, without an interval

@@ -89,7 +89,9 @@ class _Jolter:
 
 
 def _case(group: str = "ramp") -> suites.Case:
-    return next(c for c in suites.build_suite("quick") if c.group == group and c.plant == "nominal")
+    """The validation suite's first nominal case of ``group`` (its ramps are the suites' 0.25 N/s; the quick suite's
+    run four times faster, which the thresholds below are not for)."""
+    return next(c for c in suites.build_suite("validation", rigs=1) if c.group == group and c.plant == "nominal")
 
 
 def _row(case: suites.Case, name: str, policy_cls: type) -> dict:
