@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import sys
 import time
+import types
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -153,6 +154,8 @@ def command_line(args: Args) -> str:
             parts.append(f"{flag} {getattr(args, name)}")
     if args.save_as:
         parts.append(f"--save-as {args.save_as}")
+        if Path(args.save_dir).resolve() != Path(d.save_dir).resolve():  # where the agent went: part of the command
+            parts.append(f"--save-dir {args.save_dir}")
     return " ".join(parts)
 
 
@@ -626,6 +629,41 @@ def main(argv: list[str] | None = None) -> int:
     for note in stop_notes(json.loads((run_dir / "meta.json").read_text())):
         print(f"note: {note}")
     return 0
+
+
+def fit(seed: int = 0, *, save_as: str = "my_agent", save_dir: str = "my_agents", **fields: Any) -> Any:
+    """Train one agent from Python and return it, loaded (:class:`agents.PretrainedAgent`: ``predict``,
+    ``make_env``), as ``python -m agents.train --seed SEED --save-as SAVE_AS --save-dir SAVE_DIR`` would::
+
+        import agents
+        agent = agents.train(seed=0)                       # the recommended configuration, 28 000 env steps
+        agents.scoring.score(agent, suite="validation")
+
+    ``fields``: any other field of :class:`Args` (``algo="td3"``, ``timesteps=2000``, ``progress=False``, ...).  The
+    agent is written to ``SAVE_DIR/SAVE_AS.{pt,json}`` (the shipped folder only with ``force=True``); the run
+    directory is the agent's ``meta["run_dir"]``."""
+    from agents.pretrained import load_pretrained
+
+    unknown = sorted(set(fields) - set(Args.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"agents.train got {unknown}: not fields of agents.train.Args ({', '.join(Args.__dataclass_fields__)})")
+    args = Args(seed=seed, save_as=save_as, save_dir=str(save_dir), **fields)
+    run_dir = train(args)
+    agent = load_pretrained(save_as, save_dir)
+    agent.meta["run_dir"] = str(run_dir)
+    return agent
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable: ``agents.train(seed=0)`` is :func:`fit` (the module's name is the command's, ``python
+    -m agents.train``, and an attribute ``agents.train`` cannot be both a function and the submodule Python binds
+    there on import)."""
+
+    def __call__(self, seed: int = 0, **kwargs: Any) -> Any:
+        return fit(seed, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
 
 
 if __name__ == "__main__":

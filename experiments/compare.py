@@ -351,7 +351,9 @@ def failures_table(rows: list[dict[str, Any]]) -> str:
 
 def offsets_table(rows: list[dict[str, Any]]) -> str:
     """The offset group (``gc_env.offsets``): per controller, the cases back at rest within the target time and
-    drifting less than the target after, the median and worst time to rest, and the largest drift."""
+    drifting less than the target after, the median and worst time to rest ("never": not back at rest by the end),
+    and the largest drift once back at rest, with the number of cases it is over (none for a controller that
+    never comes to rest: not a drift of 0)."""
     from gc_env import offsets
 
     lines = [f"| controller | target met (at rest within {offsets.SETTLE_TARGET:g} s, then drift < "
@@ -365,8 +367,12 @@ def offsets_table(rows: list[dict[str, Any]]) -> str:
         drift = [r["rest_drift"] for r in mine if not math.isnan(r["rest_drift"])]
         met = sum(int(r["met"]) for r in mine)
         worst = "never" if np.isinf(t).any() else f"{np.nanmax(t):.2f}"
-        lines.append(f"| {name} | {met} of {len(mine)} on {len({r['plant'] for r in mine})} rigs | {np.nanmedian(t):.2f} | "
-                     f"{worst} | {1e3 * max(drift, default=math.nan):.1f} |")  # fmt: skip
+        median = float(np.nanmedian(t))
+        # the drift is measured only once at rest: over the cases that came to rest, and said how many
+        largest = (f"{1e3 * max(drift):.1f} (over the {len(drift)} of {len(mine)} cases back at rest)" if drift
+                   else "none: never back at rest")  # fmt: skip
+        lines.append(f"| {name} | {met} of {len(mine)} on {len({r['plant'] for r in mine})} rigs | "
+                     f"{'never' if math.isinf(median) else f'{median:.2f}'} | {worst} | {largest} |")  # fmt: skip
     return "\n".join(lines) if len(lines) > 2 else "no offset cases in this suite"
 
 

@@ -466,10 +466,33 @@ VELOCITY_SAMPLES = 10
 ENCODER_SIGMA = 1.0
 #: the finite-difference step of the Jacobian in the fit's coordinates (stick-slip makes smaller steps noisy)
 FD_STEP = 1e-2
+#: how report.md describes its intervals (one description: what :func:`fit` does)
+INTERVALS_NOTE = (
+    "Each 95% interval is the value +- q standard errors; the standard error combines the fit's own (the Jacobians' "
+    "sandwich covariance: the noise) with the spread of the parametric bootstrap's refits where there are any (the "
+    "stick-slip timing the stages trade off), and q is then Student's quantile for that many refits (1.96 without). "
+    "A positive quantity whose interval would reach zero takes it on the log scale (value x/ exp(q se / value)). "
+    "docs/identification.md gives their measured coverage."
+)
 #: refits of the parametric bootstrap that widens the intervals (each about as long as the fit itself)
 BOOTSTRAP = 6
 #: the report warns where the held-back gauge residual's RMS exceeds this many times the gauge's noise
 WARN_FACTOR = 25.0
+
+
+#: fields that may be negative (offsets): their intervals are always symmetric
+SIGNED_FIELDS = ("gauge_offset", "servo_offset")
+
+
+def interval(name: str, value: float, se: float, q: float) -> tuple[float, float]:
+    """The 95% interval of an estimate: ``value +- q se``; for a positive quantity whose symmetric interval would
+    reach zero or below (a Stribeck velocity with a wide spread, say), the interval on the log scale instead,
+    ``value */ exp(q se / value)`` (the delta method on ``log value``): never a negative friction velocity or mass."""
+    lo, hi = value - q * se, value + q * se
+    if name in SIGNED_FIELDS or value <= 0 or lo > 0:
+        return lo, hi
+    factor = math.exp(q * se / value)
+    return value / factor, value * factor
 
 
 @dataclass(frozen=True)
@@ -987,7 +1010,7 @@ def fit_log(
         se = float(math.sqrt(max(grads[name] @ cov @ grads[name], 0.0)))
         value = float(base_fields[name])
         unit = PlantParams.__dataclass_fields__[name].metadata["unit"]
-        estimates.append(Estimate(name, value, se, value - 1.96 * se, value + 1.96 * se, unit, method[name]))
+        estimates.append(Estimate(name, value, se, *interval(name, value, se, 1.96), unit, method[name]))
 
     def volts_of(p: PlantParams) -> np.ndarray:
         return simulated([p])[0][0]
@@ -995,7 +1018,7 @@ def fit_log(
     held_idx = np.concatenate([np.arange(*segments[i]) for i in held]) if held else np.arange(0)
     noise, se = gauge_noise(log, known)
     how = "quiet rests, quantised-normal likelihood"
-    estimates.append(Estimate(NOISE_FIELD, noise, se, max(noise - 1.96 * se, 0.0), noise + 1.96 * se, "V", how))
+    estimates.append(Estimate(NOISE_FIELD, noise, se, *interval(NOISE_FIELD, noise, se, 1.96), "V", how))
     fitted = fitted.replace(gauge_noise=min(noise, 1.0))
     refits = _bootstrap(log, fitted, known, bootstrap, seed, holdout_every=holdout_every, max_nfev=max_nfev)
     if refits:
@@ -1007,9 +1030,9 @@ def fit_log(
         for e in estimates:
             d = np.array([getattr(p, e.name) for p in refits]) - e.value
             se = math.sqrt(e.stderr**2 + float(np.mean(d**2)))
-            lo = max(e.value - q * se, 0.0) if e.name == NOISE_FIELD else e.value - q * se
+            lo, hi = interval(e.name, e.value, se, q)
             how = f"{e.method}; with a parametric bootstrap of {len(refits)} refits"
-            widened.append(dataclasses.replace(e, stderr=se, lo=lo, hi=e.value + q * se, method=how))
+            widened.append(dataclasses.replace(e, stderr=se, lo=lo, hi=hi, method=how))
         estimates = widened
     regressor = {**reg.values, "breakaway_torque": static}
     kept = tuple(f.name for f in dataclasses.fields(PlantParams) if f.name not in (*FITTED, NOISE_FIELD))
@@ -1137,8 +1160,7 @@ def write_report(fit: Fit, log: Log, directory: str | Path, command: str = "") -
         lines.append(f"| {e.name} | {e.value:.5g} | {e.unit} | {e.stderr:.2g} | [{e.lo:.5g}, {e.hi:.5g}] | {e.method} |")
     lines += [
         "",
-        "The intervals are the fit's own (the Jacobians' sandwich covariances): they hold the noise, not the",
-        "stick-slip timing the stages trade off; docs/identification.md gives their measured coverage.",
+        INTERVALS_NOTE,
         "",
         "## Kept at their known values",
         "",

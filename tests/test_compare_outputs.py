@@ -57,3 +57,14 @@ def test_the_terminal_shows_the_recommended_and_the_users_agents_and_what_it_lef
             pytest.fail(f"a verdict without a reason: {line}")
     v = quick.verdict("sac_recommended")
     assert not v.better and v.reasons  # three rigs: no intervals, and the verdict says so
+
+
+def test_the_offset_table_says_never_at_rest_not_a_drift_of_zero() -> None:
+    inf, nan = float("inf"), float("nan")
+    rows = [{"controller": "stuck", "group": "offset", "plant": "nominal", "settle_time": inf, "rest_drift": nan, "met": 0},
+            {"controller": "ok", "group": "offset", "plant": "nominal", "settle_time": 0.5, "rest_drift": 0.002, "met": 1},
+            {"controller": "ok", "group": "offset", "plant": "held-out #1", "settle_time": inf, "rest_drift": nan,
+             "met": 0}]  # fmt: skip
+    table = compare.offsets_table(rows)
+    assert "| stuck | 0 of 1 on 1 rigs | never | never | none: never back at rest |" in table
+    assert "| ok | 1 of 2 on 2 rigs | never | never | 2.0 (over the 1 of 2 cases back at rest) |" in table
