@@ -13,7 +13,7 @@ pytest.importorskip("stable_baselines3")
 def test_a_bad_field_is_refused_before_anything_runs(tmp_path: Path) -> None:
     import agents
 
-    with pytest.raises(ValueError, match="not fields of agents.train.Args"):
+    with pytest.raises(ValueError, match=r"not fields of agents\.train\.Args"):
         agents.train(seed=0, timestep=10, save_dir=str(tmp_path))
     assert not any(tmp_path.iterdir())
 
