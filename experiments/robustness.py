@@ -298,8 +298,11 @@ def main(argv: list[str] | None = None) -> int:
     include_agents = args.agents is None or bool(args.agents) or args.agents_dir is not None
     names = tuple(args.agents) if args.agents else None
     spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers)
-    build_cases(axes, rigs)  # an invalid value fails here, before anything runs or is written
+    cases = build_cases(axes, rigs)  # an invalid value fails here, before anything runs or is written
     spec.build()  # unknown agents too
+    if not args.no_progress:  # a first line at once: the workers' start (each loads every controller) takes longer
+        print(f"robustness: {len(axes)} axes, {len(cases)} cases per controller"
+              f"{f'; starting {args.jobs} workers' if args.jobs > 1 else ''} ...", file=sys.stderr, flush=True)  # fmt: skip
     import torch
 
     torch.set_num_threads(1)
