@@ -30,6 +30,8 @@ validation:
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
+exclude_docs: |
+  README_draft.md
 not_in_nav: |
   /studies/**
 markdown_extensions:

@@ -105,7 +105,8 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
         "rigs); every interval is a 95% cluster bootstrap that resamples rigs. It shows "
         f"{shown} of the {len(everyone)} controllers compared, by one rule: passive, the paper's controller, the best "
         "other classical controller, the best agent of each algorithm (best: the mean RMS acceleration error "
-        "reduction on the validation suite) and the two oracles; every controller is in "
+        "reduction on the validation suite), the recommended agent (`sac_recommended`, what `python -m agents.train` "
+        "makes) and the two oracles; every controller is in "
         "[docs/results.md](docs/results.md).",
         "",
         "**Better than the paper** (the rig-level intervals of the paired change of the RMS acceleration error and of "
