@@ -2,6 +2,7 @@
 
     python -m experiments.compare_bench                       # the main job at 10, 40 and 160 rigs, the sweeps
     python -m experiments.compare_bench --rigs 40 --no-sweep  # one size only
+    python -m experiments.compare_bench --rigs 40 --no-sweep --repeat 5   # the quick runs too, medians of 5
 
 Each command runs in its own process, as a user runs it (imports, agents' loading, both suites, writing the
 results), ``--repeat`` times; the table gives the median wall time and the CPU time of the process and its
@@ -28,6 +29,11 @@ from experiments.cli import usable_cores
 __all__ = ["main", "time_command"]
 
 
+#: the README's snippet that scores the recommended agent on the quick suite, as one process
+QUICK_SCORE = 'score(agents.load_pretrained("sac_recommended"), suite="quick")'
+QUICK_SCORE_CODE = "import agents; from agents.scoring import score; " + QUICK_SCORE
+
+
 def time_command(argv: list[str]) -> tuple[float, float, float]:
     """(wall s, CPU s of the process and its children, 1-min load average before) of one run of ``argv``."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -49,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-sweep", action="store_true", help="leave out the robustness sweeps")
     parser.add_argument("--full-sweep", action="store_true", help="also the full sweep (else --quick only; the full "
                         "sweep writes its own time into its run.csv)")  # fmt: skip
+    parser.add_argument("--no-quick", action="store_true",
+                        help="leave out the quick runs (compare --quick, the README's score(agent, suite='quick'))")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("results/compare_bench"))
     args = parser.parse_args(argv)
     if args.repeat < 1 or any(r < 1 for r in args.rigs):
@@ -56,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     py = sys.executable
     commands: list[tuple[str, list[str]]] = []
     with tempfile.TemporaryDirectory() as tmp:
+        if not args.no_quick:  # what a newcomer runs first: the README says what each costs
+            commands.append(("python -m experiments.compare --quick",
+                             [py, "-m", "experiments.compare", "--quick", "--no-progress", "--out", f"{tmp}/quick"]))  # fmt: skip
+            commands.append((QUICK_SCORE, [py, "-c", QUICK_SCORE_CODE]))
         for rigs in args.rigs:
             shown = f"python -m experiments.compare --rigs {rigs}"
             commands.append((shown, [py, "-m", "experiments.compare", "--rigs", str(rigs), "--no-progress", "--out",

@@ -342,6 +342,8 @@ def main(argv: list[str] | None = None) -> int:
     parts[2] = f"{heading}\n\n![{FRONT_ALT}](images/results/paired.png)\n{body}"
     (args.docs / "results.md").write_text("\n".join(parts) + "\n")
     readme = replace_block(args.readme.read_text(), "headline", headline_table(test_rows, names))
+    if "<!-- results:costs -->" in readme and timing.is_file():  # what each command costs, as measured
+        readme = replace_block(readme, "costs", timing.read_text().strip())
     if "<!-- results:figure -->" in readme:
         readme = replace_block(readme, "figure", f"![{FRONT_ALT}](docs/images/results/paired.png)")
     if "<!-- results:story -->" in readme:
