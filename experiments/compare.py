@@ -568,7 +568,7 @@ def plot_bars(summary: dict[str, dict[str, Any]], out: Path) -> Path:
                 ax.text(0, i, " n/a", va="center", fontsize=8)
                 continue
             m = 100 * st.mean
-            if name in outside or not lo_lim <= m <= hi_lim:  # a broken controller: clipped at the edge, its value said
+            if name in outside:  # a broken controller: clipped at the edge, its value said
                 edge = lo_lim if m < lo_lim else hi_lim
                 ax.barh(i, edge, color="#D55E00", alpha=0.5)
                 ax.text(edge, i, f" {m:.0f}% (off scale)", va="center", ha="left", fontsize=7, color="0.2")

@@ -50,12 +50,14 @@ def line_styles(names: Sequence[str]) -> dict[str, dict[str, Any]]:
 
 
 def clipped_limits(
-    values: dict[str, Sequence[float]], margin: float = 0.08, reach: float = 1.5
+    values: dict[str, Sequence[float]], margin: float = 0.08, reach: float = 1.5, never: Sequence[str] = ("passive",)
 ) -> tuple[float, float, list[str]]:
     """The axis limits ``(lo, hi)`` that show every controller whose values stay near the others', and the names of
     those that do not (drawn clipped at the edge).  A controller falls outside when its values lie more than
-    ``reach`` times the spread of the others' (their range's width) beyond that range: the rule is relative, so a
-    sweep where every controller is bad is shown in full."""
+    ``reach`` times the spread of the others' beyond that range (the spread: their range's width, at least half their
+    largest magnitude, so that a tight cluster does not push a merely worse controller off the scale): the rule is
+    relative, so a sweep where every controller is bad is shown in full.  ``never``: names always shown in full (the
+    reference, passive, whose reductions are 0 by definition)."""
     clean = {n: np.asarray([v for v in vs if math.isfinite(v)], dtype=float) for n, vs in values.items()}
     clean = {n: v for n, v in clean.items() if v.size}
     if not clean:
@@ -63,11 +65,11 @@ def clipped_limits(
     outside: list[str] = []
     for name, v in clean.items():
         rest = [w for m, w in clean.items() if m != name and m not in outside]
-        if not rest:
+        if not rest or name in never:
             continue
         allv = np.concatenate(rest)
         lo, hi = float(allv.min()), float(allv.max())
-        width = max(hi - lo, 1e-12)
+        width = max(hi - lo, 0.5 * max(abs(lo), abs(hi)), 1e-12)
         if v.min() < lo - reach * width or v.max() > hi + reach * width:
             outside.append(name)
     keep = np.concatenate([v for n, v in clean.items() if n not in outside] or list(clean.values()))
@@ -104,7 +106,8 @@ def plot_paired(rows: list[dict[str, Any]], names: Sequence[str], path: Path, re
     fig, axes = plt.subplots(1, 3, figsize=(13, 0.42 * len(shown) + 1.9), sharey=True)
     for ax, (key, title, scale, unit) in zip(axes, PAIRED_PANELS, strict=True):
         stats = {n: paired[n][key] for n in shown}
-        lo, hi, outside = clipped_limits({n: [scale * s.mean, scale * s.lo, scale * s.hi] for n, s in stats.items()})
+        # here passive is a controller like the others (the reference is the paper's): clipped if it is far out
+        lo, hi, outside = clipped_limits({n: [scale * s.mean, scale * s.lo, scale * s.hi] for n, s in stats.items()}, never=())
         lo, hi = min(lo, 0.0), max(hi, 0.0)
         pad = 0.06 * (hi - lo)
         lo, hi = lo - pad, hi + pad

@@ -71,6 +71,8 @@ def test_a_broken_controller_is_clipped_not_allowed_to_squash_the_rest() -> None
     assert 40 < lo < 55 and 75 < hi < 90
     lo, hi, outside = figures.clipped_limits({"a": [-200.0, 10.0], "b": [-150.0, 20.0]})  # all bad: shown in full
     assert outside == [] and lo < -200 and hi > 20
+    lo, hi, outside = figures.clipped_limits({"passive": [0.0], "a": [70.0, 88.0], "b": [72.0, 80.0]})
+    assert outside == [] and lo < 0  # the reference of a reduction (0 by definition) is never clipped
 
 
 def _points(axis: str, values: list[float], names: list[str]) -> list[dict]:
