@@ -237,6 +237,15 @@ class Score:
         )
 
     @property
+    def verdict(self) -> Any:
+        """:func:`gc_env.verdicts.verdict`: :attr:`beats_paper` with the reasons of a no (each failed criterion and
+        its figure); ``s.verdict.text()`` prints ``"yes"`` or ``"no: ..."``."""
+        from gc_env import verdicts
+
+        paired = {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper}
+        return verdicts.verdict(paired, self.jolts)
+
+    @property
     def metrics(self) -> dict[str, float]:
         """A flat dict of floats (e.g. for an Optuna trial's user attributes)."""
         own = [r for r in self.rows if r["controller"] == self.name]

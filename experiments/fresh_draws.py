@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             s = score(agent, suite="test", seed=seed, name=name)
             paper_jolts = sum(int(r["jolt"]) for r in s.rows if r["controller"] == PAPER and r["group"] in ("ramp", "rest"))
             rows.append({
-                "agent": name, "suite_seed": seed, "beats_paper": int(s.beats_paper),
+                "agent": name, "suite_seed": seed, "beats_paper": int(s.beats_paper), "verdict": s.verdict.text(),
                 "acc_vs_paper": s.acc_vs_paper.mean, "acc_lo": s.acc_vs_paper.lo, "acc_hi": s.acc_vs_paper.hi,
                 "steps_vs_paper": _paired_group(s.rows, name, "step").mean,
                 "random_vs_paper": _paired_group(s.rows, name, "random").mean,
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
                 "position_vs_paper": s.position_vs_paper.mean, "position_lo": s.position_vs_paper.lo,
                 "jolts": s.jolts, "paper_jolts": paper_jolts, "rigs": s.acc_vs_paper.rigs, "cases": s.acc_vs_paper.n,
             })  # fmt: skip
-            print(f"{name} on draw {seed}: beats the paper {'yes' if s.beats_paper else 'no'} "
+            print(f"{name} on draw {seed}: beats the paper {s.verdict.text()} "
                   f"(acc {s.acc_vs_paper.format(100, 1, '%', True)}, jolts {s.jolts})", flush=True)  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / "fresh_draws.csv", "w", newline="") as fh:
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for r in rows:
         lines.append(
-            f"| {r['agent']} | {r['suite_seed']} | {'yes' if r['beats_paper'] else 'no'} | {100 * r['acc_vs_paper']:+.1f}% "
+            f"| {r['agent']} | {r['suite_seed']} | {r['verdict']} | {100 * r['acc_vs_paper']:+.1f}% "
             f"[{100 * r['acc_lo']:+.1f}, {100 * r['acc_hi']:+.1f}] | {100 * r['steps_vs_paper']:+.1f}% | "
             f"{100 * r['random_vs_paper']:+.1f}% | {r['friction_vs_paper']:+.4f} | {100 * r['position_vs_paper']:+.1f}% | "
             f"{r['jolts']} ({r['paper_jolts']}) |"

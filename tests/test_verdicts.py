@@ -66,3 +66,11 @@ def test_signs_never_contradict() -> None:
     assert verdicts.reduction(_stat(-0.05, -0.08, -0.02)) == "-5.0% [-8.0, -2.0]"  # an increase
     assert _stat(-1e-9, -2e-9, 1e-9).format(100, 1, "%", True) == "0.0% [0.0, 0.0] (n=100 on 41 rigs)"
     assert _stat(-0.2, -0.3, -0.1).format(100, 1, "%", True).startswith("-20.0% [-30.0, -10.0]")
+
+
+def test_a_score_carries_its_verdict() -> None:
+    """agents.scoring.Score.verdict is beats_paper with its reasons (the same rule)."""
+    from agents.scoring import Score
+
+    s = Score("x", "test", KINDS["below"], KINDS["below"], KINDS["above"], KINDS["below"], KINDS["below"], 0, 10, 0, [])
+    assert not s.beats_paper and s.verdict.text() == "no: peak position +30.0% [+28.0, +32.0] is wholly above zero"
