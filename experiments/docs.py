@@ -75,7 +75,7 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
         j, _ = cols["jolts"]
         if name in paired:
             d = paired[name]
-            pa, pf, pp = verdicts.signed(d["acc"]), verdicts.signed(d["friction"], 1, 3, " N"), verdicts.signed(d["position"])
+            pa, pf, pp = verdicts.signed(d["acc"]), verdicts.signed(d["friction"], 1, 4, " N"), verdicts.signed(d["position"])
             b = verdicts.verdict(d, j).text()
         else:
             pa = pf = pp = "(reference)"
