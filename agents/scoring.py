@@ -12,6 +12,8 @@ being trained).  The passive system's and the paper's rows of a suite are comput
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -152,6 +154,21 @@ def agent_maker(agent: Any) -> Any:
     return make
 
 
+@contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Torch on one thread while an agent is scored, then as it was.  The agents' small MLPs on a batch of a suite's
+    cases are fastest on one thread; on a busy machine torch's default (one thread per core) waits on the others
+    and made ``score(agent, "quick")`` several times slower.  (The main job's workers set one thread for good.)"""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 _CLASSICAL: dict[tuple[str, int | None], list[dict[str, Any]]] = {}
 
 
@@ -229,6 +246,15 @@ class Score:
         )
 
     @property
+    def verdict(self) -> Any:
+        """:func:`gc_env.protocol.verdicts.verdict`: :attr:`beats_paper` with the reasons of a no (each failed criterion and
+        its figure); ``s.verdict.text()`` prints ``"yes"`` or ``"no: ..."``."""
+        from gc_env.protocol import verdicts
+
+        paired = {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper}
+        return verdicts.verdict(paired, self.added_jolts)
+
+    @property
     def metrics(self) -> dict[str, float]:
         """A flat dict of floats (e.g. for an Optuna trial's user attributes)."""
         own = [r for r in self.rows if r["controller"] == self.name]
@@ -264,8 +290,9 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
     if name in (PASSIVE, PAPER):
         raise ValueError(f"name={name!r} is taken by a reference controller")
     cases = suites.build_suite(suite, seed)
-    own, _ = batched_rows(cases, name, "agent", agent_batch_maker(agent))
-    rows = suites.score_rows(classical_rows(suite, seed) + own)
+    with one_torch_thread():
+        own, _ = batched_rows(cases, name, "agent", agent_batch_maker(agent))
+        rows = suites.score_rows(classical_rows(suite, seed) + own)
     mine = [r for r in rows if r["controller"] == name]
     paired = suites.paired_differences(rows, PAPER, [name])[name]
     return Score(

@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
+import itertools
 import os
 import shutil
 import signal
@@ -864,7 +865,7 @@ def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
     assert spec.entries[0].env_kwargs == DEFAULT_ENV_KWARGS and not spec.entries[0].hyperparams
     added = []
     ladder = spec.entries[: len(names)]
-    for before, after in zip(ladder, ladder[1:], strict=False):
+    for before, after in itertools.pairwise(ladder):
         assert after.algo == before.algo == "sac"
         env = {k: v for k, v in after.env_kwargs.items() if before.env_kwargs.get(k) != v}
         hyper = {k: v for k, v in (after.hyperparams or {}).items() if (before.hyperparams or {}).get(k) != v}

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fit import Fit
+from .fit import INTERVALS_NOTE, Fit
 from .log import Log
 from .simulate import simulate_outputs
 
@@ -90,8 +90,7 @@ def write_report(fit: Fit, log: Log, directory: str | Path, command: str = "") -
         lines.append(f"| {e.name} | {e.value:.5g} | {e.unit} | {e.stderr:.2g} | [{e.lo:.5g}, {e.hi:.5g}] | {e.method} |")
     lines += [
         "",
-        "The intervals are the fit's own (the Jacobians' sandwich covariances): they hold the noise, not the",
-        "stick-slip timing the stages trade off; docs/identification.md gives their measured coverage.",
+        INTERVALS_NOTE,
         "",
         "## Kept at their known values",
         "",

@@ -82,11 +82,15 @@ class Stat:
         """``mean [lo, hi] (n=N on R rigs)``, or ``mean (n=...)`` without an interval; ``n/a`` without cases."""
         if self.n == 0 or math.isnan(self.mean):
             return "n/a (n=0)"
-        f = f"{{:{'+' if signed else ''}.{digits}f}}"
-        m = f.format(scale * self.mean) + unit
+
+        def num(x: float) -> str:  # a rounded zero has no sign: never "-0.0" or "+0.0"
+            v = round(scale * x, digits) + 0.0
+            return f"{v:{'+' if signed and v != 0 else ''}.{digits}f}"
+
+        m = num(self.mean) + unit
         if not self.has_interval:
             return f"{m} ({self.count()})"
-        return f"{m} [{f.format(scale * self.lo)}, {f.format(scale * self.hi)}] ({self.count()})"
+        return f"{m} [{num(self.lo)}, {num(self.hi)}] ({self.count()})"
 
 
 #: an aggregate over fewer rigs than this is shown as a mean only, without an interval
