@@ -24,14 +24,13 @@ nav:
   - Robustness: robustness.md
   - Your own rig: identification.md
   - Safety: safety.md
+  - Commands: commands.md
   - API reference: api.md
 validation:
   omitted_files: warn
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
-exclude_docs: |
-  README_draft.md
 not_in_nav: |
   /studies/**
 markdown_extensions:

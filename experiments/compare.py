@@ -986,8 +986,8 @@ def takeaway(result: SuiteResult, own_folder: bool = False) -> str:
     rows, overall, paired, names = result.rows, result.summary, result.paired, result.shown
     rigs = len({r["plant"] for r in rows})
     cases = len({(r["case"], r["plant"]) for r in rows})
-    interval = "95% intervals resample rigs" if rigs >= suites.MIN_INTERVAL_RIGS else \
-        f"fewer than {suites.MIN_INTERVAL_RIGS} rigs: means only, no intervals"  # fmt: skip
+    interval = "95% intervals resample rigs" if rigs >= stats.MIN_INTERVAL_RIGS else \
+        f"fewer than {stats.MIN_INTERVAL_RIGS} rigs: means only, no intervals"  # fmt: skip
     lines = [f"{result.suite} suite: {cases} cases on {rigs} rigs ({interval})"]
     if result.suite == "quick":
         lines.append("  (a smoke run: the quick suite's short cases and fast ramps do not compare with the suites')")

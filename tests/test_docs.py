@@ -31,7 +31,7 @@ def test_docs_regenerates_the_headline_from_the_csv(tmp_path: Path) -> None:
     (tmp_path / "docs").mkdir()
     block = "<!-- results:training-seeds -->\nold\n<!-- /results:training-seeds -->"
     (tmp_path / "docs" / "training.md").write_text(f"a\n{block}\nb\n")
-    argv = ["--results", str(results), "--readme", str(readme), "--docs", str(tmp_path / "docs")]
+    argv = ["--results", str(results), "--readme", str(readme), "--docs-dir", str(tmp_path / "docs")]
     block += "\n<!-- results:training-other -->\nstale\n<!-- /results:training-other -->"
     (tmp_path / "docs" / "training.md").write_text(f"a\n{block}\nb\n")
     assert docs.main([*argv, "--training", str(tmp_path / "training"), f"other={tmp_path / 'training'}"]) == 0
@@ -102,7 +102,7 @@ def test_docs_fills_the_fault_and_install_blocks_without_a_comparison(tmp_path: 
     pages.mkdir()
     (pages / "safety.md").write_text("a\n<!-- results:faults -->\nold\n<!-- /results:faults -->\nb\n")
     (pages / "training.md").write_text("c\n<!-- results:install-jax -->\n<!-- /results:install-jax -->\nd\n")
-    argv = ["--results", str(tmp_path / "no-results"), "--readme", str(tmp_path / "README.md"), "--docs", str(pages)]
+    argv = ["--results", str(tmp_path / "no-results"), "--readme", str(tmp_path / "README.md"), "--docs-dir", str(pages)]
     assert docs.main([*argv, "--faults", str(tmp_path / "faults"), "--install", str(tmp_path / "install")]) == 0
     assert (pages / "safety.md").read_text() == "a\n<!-- results:faults -->\n| case | x |\n|---|---|\n| none | 1.5 |\n" \
         "<!-- /results:faults -->\nb\n"  # fmt: skip

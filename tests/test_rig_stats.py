@@ -51,7 +51,11 @@ def test_a_rig_weighs_by_its_cases_as_in_the_point_estimate() -> None:
 
 
 def test_no_case_or_rig_is_dropped() -> None:
-    cases = suites.build_suite("validation", rigs=6)
+    with_group = suites.build_suite("validation", rigs=6)
+    cases = suites.build_suite("validation", rigs=6, low_friction=False)
+    lf = [c for c in with_group if c.group == "low_friction"]
+    assert with_group[: len(cases)] == cases and len(with_group) == len(cases) + len(lf)  # the group comes last
+    assert len({c.plant for c in lf}) == 8 and not {c.plant for c in lf} & {c.plant for c in cases}  # rigs of its own
     assert len({c.plant for c in cases}) == 7
     per_rig: dict[str, set[str]] = {}  # every rig gets the cases that tell the story
     for c in cases:

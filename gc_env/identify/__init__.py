@@ -24,7 +24,7 @@ it on drawn plants.
 from __future__ import annotations
 
 from .cli import main
-from .fit import BOOTSTRAP, FITTED, NOISE_FIELD, Estimate, Fit, fit_log
+from .fit import BOOTSTRAP, FITTED, INTERVALS_NOTE, NOISE_FIELD, SIGNED_FIELDS, Estimate, Fit, fit_log, interval
 from .log import LOG_COLUMNS, Log, read_log, write_log
 from .plan import (
     DEFAULT_PLAN_SECONDS,
@@ -42,6 +42,9 @@ from .report import write_report
 from .simulate import simulate_log, simulate_outputs
 
 __all__ = [
+    "INTERVALS_NOTE",
+    "SIGNED_FIELDS",
+    "interval",
     "BOOTSTRAP",
     "DEFAULT_PLAN_SECONDS",
     "FITTED",
