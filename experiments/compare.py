@@ -704,7 +704,7 @@ def run(
     rigs: int | None = None,
     suite_seed: int | None = None,
     params: Path | None = None,
-    out: Path | None = None,
+    out: Path | str | None = None,
     jobs: int = 1,
     plots: bool = True,
     progress: bool = True,
@@ -726,6 +726,7 @@ def run(
     import torch
 
     plan = list(plan)
+    out = None if out is None else Path(out)  # a str from a notebook is a folder too
     quick = plan == ["quick"]
     nominal = None if params is None else PlantParams.coerce(str(params), "params")
     if quick and agents is None and include_agents:

@@ -15,6 +15,7 @@ from experiments import bound
 from experiments import compare as cmp
 from gc_env import PlantParams
 from gc_env.protocol import evaluation as ev
+from gc_env.protocol.cases import base_env
 from gc_env.sim import scenarios as sc
 
 
@@ -58,7 +59,7 @@ def test_bound_lies_below_an_independent_controller_and_the_oracle_above_it() ->
     case = _step_case(p, -0.286)
     result = bound.step_bound(case)
     rig = dataclasses.replace(case, true_params=p.replace(static_friction=0.0, coulomb_friction=0.0))
-    env = cmp._base_env(rig)
+    env = base_env(rig)
     paper = ev.rms_acceleration_error(ev.rollout(env, baselines.PaperController(env), seed=case.seed), *case.window)
     assert result.rms_acc_error < paper
     assert result.rms_acc_error < 0.5 * result.history[0]  # the damped oracle's error, the starting point
@@ -88,7 +89,7 @@ def test_bound_with_friction_improves_on_the_damped_oracle_of_the_real_rig() -> 
     least as good as its starting point (the damped oracle on that rig) and far better after a downward step."""
     case = _step_case(PlantParams(), -0.286)
     result = bound.step_bound(case, friction=True, iterations=3)
-    env = cmp._base_env(case)
+    env = base_env(case)
     damped = baselines.OracleController(env, cable_damping=cmp.ORACLE_CABLE_DAMPING)
     start = ev.rms_acceleration_error(ev.rollout(env, damped, seed=case.seed), *case.window)
     assert result.history[0] == pytest.approx(start, rel=1e-9)
@@ -134,13 +135,13 @@ def test_where_the_oracles_run_into_an_end_stop_the_search_starts_from_the_paper
     ended = []
     for case in suite:
         rig = dataclasses.replace(case, true_params=identification_plant(case.true_params))
-        env = cmp._base_env(rig)
+        env = base_env(rig)
         if len(ev.rollout(env, baselines.OracleController(env), seed=case.seed)) < case.steps:
             ended.append(case)
     assert ended, "no test step where the oracle reaches an end stop: this test needs another case"
     case = ended[0]
     result = bound.step_bound(case, iterations=1)
     rig = dataclasses.replace(case, true_params=identification_plant(case.true_params))
-    env = cmp._base_env(rig)
+    env = base_env(rig)
     paper = ev.rms_acceleration_error(ev.rollout(env, baselines.PaperController(env), seed=case.seed), *case.window)
     assert np.isfinite(result.rms_acc_error) and result.rms_acc_error <= paper

@@ -184,7 +184,7 @@ def test_residual_base_is_the_damped_controller() -> None:
     bit for bit, as that controller alone on the plain env (same rig, motion and seed)."""
     env = gym.make("gc_env/ResidualGravityCompensation-v0", base="pi_fuzzy_damped", scenario=sc.step(1.03, start=0.1))
     plain = _env()
-    ctrl = CableDampingController(plain.unwrapped)
+    ctrl = CableDampingController(plain.unwrapped, design="nominal")  # the residual base keeps the nominal design
     env.reset(seed=0)
     obs, _ = plain.reset(seed=0)
     ctrl.reset()
@@ -207,7 +207,7 @@ def test_damping_script_refuses_an_agent_that_is_not_shipped(capsys: pytest.Capt
     from experiments import damping
 
     with pytest.raises(SystemExit) as exc:
-        damping.main(["--suite", "quick", "--agents", "no_such_agent"])
+        damping.main(["--quick", "--agents", "no_such_agent"])
     assert exc.value.code == 2 and "no shipped agent ['no_such_agent']" in capsys.readouterr().err
 
 

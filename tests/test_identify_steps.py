@@ -344,4 +344,4 @@ def test_the_benchmark_scores_controllers_on_the_suites_own_cases() -> None:
     assert cases[0].window == (suites.STEP_START, suites.STEP_WINDOW)
     assert len({c.seed for c in cases}) == len(cases) and min(c.seed for c in cases) > ib.BENCH_SEED
     with pytest.raises(ValueError, match="--seed=5 must be at least"):
-        ib.main(["--seed", "5", "--plants", "1", "--beyond", "0", "--controllers", "1"])
+        ib.main(["--seed", "5", "--plants", "1", "--beyond", "0", "--designs", "1"])

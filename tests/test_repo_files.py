@@ -21,7 +21,7 @@ def _pyproject() -> dict:
 
 
 def test_the_license_file_is_the_license_pyproject_names() -> None:
-    assert _pyproject()["license"] == {"text": "MIT"}
+    assert _pyproject()["license"] == "MIT"  # an SPDX expression (PEP 639)
     text = (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License") and "Permission is hereby granted, free of charge" in text
 
