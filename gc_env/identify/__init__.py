@@ -42,17 +42,16 @@ from .report import write_report
 from .simulate import simulate_log, simulate_outputs
 
 __all__ = [
-    "INTERVALS_NOTE",
-    "SIGNED_FIELDS",
-    "interval",
     "BOOTSTRAP",
     "DEFAULT_PLAN_SECONDS",
     "FITTED",
+    "INTERVALS_NOTE",
     "LOG_COLUMNS",
     "MAX_PLAN_SECONDS",
     "MIN_PLAN_SECONDS",
     "NOISE_FIELD",
     "PLAN_COLUMNS",
+    "SIGNED_FIELDS",
     "Estimate",
     "Fit",
     "Log",
@@ -63,6 +62,7 @@ __all__ = [
     "find_segments",
     "fit_log",
     "gauge_noise",
+    "interval",
     "main",
     "make_plan",
     "read_log",
