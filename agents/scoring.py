@@ -68,19 +68,16 @@ def rollout_rows(
 
 def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Case]) -> gym.vector.VectorEnv:
     """One native vector env of ``env_id`` (with the agent's or controller's ``env_kwargs``) holding ``cases``, one
-    rig each: their true plants, and their gravity (which must be the same; :func:`batched_rows` groups by it).
-    Scenarios and seeds are given at reset (:func:`gc_env.evaluation.rollout_batch`)."""
+    rig each: their true plants and their target gravities (one per rig).  Scenarios and seeds are given at reset
+    (:func:`gc_env.evaluation.rollout_batch`)."""
     import gc_env  # noqa: F401  (registers the envs)
 
-    gravity = {c.target_gravity for c in cases}
-    if len(gravity) != 1:
-        raise ValueError(f"one vector env runs one target gravity; these cases have {sorted(gravity)}")
     models = {c.model for c in cases}
     if len(models) != 1:
         raise ValueError("one vector env runs controllers designed on one model: these cases have several")
     model = {} if cases[0].model is None else {"params": cases[0].model}
     kwargs = {**env_kwargs, "randomize": False, "true_params": [c.true_params for c in cases],
-              "target_gravity": cases[0].target_gravity, "max_episode_steps": None, **model}  # fmt: skip
+              "target_gravity": [c.target_gravity for c in cases], "max_episode_steps": None, **model}  # fmt: skip
     return gym.make_vec(env_id, num_envs=len(cases), vectorization_mode="vector_entry_point", **kwargs)
 
 
@@ -91,13 +88,13 @@ SHORT_EPISODE = 300
 def batched_rows(
     cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None, metrics: Any = suites.case_metrics
 ) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
-    """:func:`rollout_rows` with the cases of the same gravity in two batches, the short and the long episodes (each
-    episode ends at its own step; a rig past its end runs on, ignored): ``make_batch(cases) ->
-    (vector env, policy)``.  The rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case,
-    trajectory)`` makes a row's numbers (default ``gc_env.suites.case_metrics``)."""
-    groups: dict[tuple[float, bool], list[int]] = {}
+    """:func:`rollout_rows` in two batches, the short and the long episodes, each of every gravity (each episode
+    ends at its own step; a rig past its end runs on, ignored): ``make_batch(cases) -> (vector env, policy)``.  The
+    rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case, trajectory)`` makes a row's
+    numbers (default ``gc_env.suites.case_metrics``)."""
+    groups: dict[bool, list[int]] = {}
     for i, case in enumerate(cases):  # short episodes (steps) apart from long ones: fewer batch steps, little padding
-        groups.setdefault((case.target_gravity, case.steps <= SHORT_EPISODE), []).append(i)
+        groups.setdefault(case.steps <= SHORT_EPISODE, []).append(i)
     rows: list[dict[str, Any] | None] = [None] * len(cases)
     kept = {}
     for index in groups.values():

@@ -102,7 +102,10 @@ class StateDeviationEstimator:
         self.mass_from_reference = bool(mass_from_reference)
         self.mass_tolerance = float(mass_tolerance)
         target = getattr(getattr(env, "unwrapped", env), "target_gravity", 0.0)
-        self.target_gravity = float(target) if isinstance(target, (int, float)) else 0.0
+        #: m/s^2: one for every env, or an array of one per env (a vector env holding cases of several gravities)
+        self.target_gravity: float | np.ndarray = (
+            np.array(target, dtype=np.float64) if np.ndim(target) else float(target) if isinstance(target, (int, float)) else 0.0
+        )
         self.velocity_leak = float(velocity_leak)
         self.position_leak = float(position_leak)
         self.lambda_v = _leak(velocity_leak, dt, "velocity_leak")
@@ -157,7 +160,12 @@ class StateDeviationEstimator:
         s[rows, 11] = 1.0
         self.mass[rows] = self.nominal_mass
         if self.mass_from_reference:
-            m = obs[rows, 1] / (self.params.gravity - self.target_gravity)
+            gravity = self.target_gravity
+            if isinstance(gravity, np.ndarray):
+                if gravity.shape != (self.num,):
+                    raise ValueError(f"the estimator has {gravity.size} target gravities (one per env) for {self.num} envs")
+                gravity = gravity[rows]
+            m = obs[rows, 1] / (self.params.gravity - gravity)
             ok = np.isfinite(m) & (np.abs(m / self.nominal_mass - 1.0) <= self.mass_tolerance)
             self.mass[rows] = np.where(ok, m, self.nominal_mass)
 

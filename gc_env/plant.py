@@ -118,15 +118,16 @@ class _FasterKernel:
 
 
 class PlantBatch:
-    """``num`` rigs sharing nominal parameters, target gravity and reward weights.  ``true_params``: the simulated
-    plant of every rig, or a list with one per rig (an evaluation batch of different rigs)."""
+    """``num`` rigs sharing nominal parameters and reward weights.  ``target_gravity``: one for every rig, or an
+    array with one per rig; ``true_params``: the simulated plant of every rig, or a list with one per rig (an
+    evaluation batch of different rigs, e.g. a suite's cases on earth and under lunar gravity in one batch)."""
 
     def __init__(
         self,
         num: int,
         params: PlantParams,
         *,
-        target_gravity: float,
+        target_gravity: float | np.ndarray,
         reward_weights: RewardWeights | Mapping[str, float] | None,
         randomization: Randomization | None,
         initial_position: float | None,
@@ -145,14 +146,21 @@ class PlantBatch:
                 f"initial_position={initial_position!r} must be a number in (-{params.half_stroke}, {params.half_stroke}) m "
                 f"(inside the end stops) or None"
             )
-        if not target_gravity < params.gravity:
-            raise ValueError(
-                f"target_gravity={target_gravity!r} m/s^2 must be below the plant's gravity={params.gravity!r} m/s^2 "
-                f"(the cable must still carry part of the weight)"
-            )
+        per_rig = np.ndim(target_gravity) > 0
+        gravities = np.asarray(target_gravity, dtype=np.float64).reshape(-1)
+        if per_rig and gravities.shape != (num,):
+            raise ValueError(f"target_gravity has {gravities.size} values for {num} rigs: give one, or one per rig")
+        for g in gravities.tolist():
+            if not g < params.gravity:
+                raise ValueError(
+                    f"target_gravity={g!r} m/s^2 must be below the plant's gravity={params.gravity!r} m/s^2 "
+                    f"(the cable must still carry part of the weight)"
+                )
         self.num = num
         self.nominal = params
-        self.target_gravity = target_gravity
+        self.target_gravity = gravities.copy() if per_rig else target_gravity
+        #: each rig's target gravity, m/s^2 (Python floats: the support is computed as with a single number)
+        self.gravities: list[float] = gravities.tolist() if per_rig else [float(target_gravity)] * num
         self.randomization = randomization
         if isinstance(true_params, list) and len(true_params) != num:
             raise ValueError(f"true_params has {len(true_params)} plants for {num} rigs: give one per rig")
@@ -283,10 +291,10 @@ class PlantBatch:
             p = self.episode_params[b]
             if not constant_share:
                 share = np.asarray(profile.share(t), dtype=np.float64).reshape(BLOCK, n)
-                self.support[b] = share * p.payload_mass * p.gravity + p.payload_mass * self.target_gravity
+                self.support[b] = share * p.payload_mass * p.gravity + p.payload_mass * self.gravities[b]
             elif start == 0.0:  # a constant support is written once per episode (below, for all at once)
                 fresh.append(b)
-                fresh_support.append(p.payload_mass * self.target_gravity)
+                fresh_support.append(p.payload_mass * self.gravities[b])
             if not constant_gain:
                 self.gain[b] = np.asarray(profile.motor_gain(t), dtype=np.float64).reshape(BLOCK, n)
             elif start == 0.0:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -558,8 +558,8 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
     The native :class:`gc_env.GravityCompensationVectorEnv` under one batched base controller: the same
     :class:`ResidualCore` as the single env, so rig ``i`` of ``reset(seed=s)`` reproduces a single residual env
     seeded ``s + i`` step for step.  Same arguments as :class:`ResidualGravityCompensationEnv`, plus ``num_envs`` and
-    ``max_episode_steps``.  Autoreset ``NEXT_STEP``; ``reset(options={"reset_mask": m})`` starts new episodes of
-    the rigs in ``m`` only.  ``info`` holds the base env's arrays plus ``base_torque`` and ``residual_torque``.
+    ``max_episode_steps``; ``target_gravity`` may be one per rig, as in the plain vector env.  Autoreset
+    ``NEXT_STEP``; ``reset(options={"reset_mask": m})`` starts new episodes of the rigs in ``m`` only.  ``info`` holds the base env's arrays plus ``base_torque`` and ``residual_torque``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -575,7 +575,7 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
         scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
         randomization: Randomization | Mapping[str, Any] | None = None,
-        target_gravity: float | str = 0.0,
+        target_gravity: float | str | Sequence[float | str] = 0.0,
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
         true_params: PlantParams | Mapping[str, Any] | None = None,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -30,7 +30,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
 
     Same arguments as :class:`gc_env.GravityCompensationEnv`, plus ``num_envs`` and ``max_episode_steps``
     (truncation, 1150 = 5 s by default from the registration); ``true_params`` may also be a list of one plant per
-    rig, and ``reset(options={"scenarios": [...]})`` gives each rig its own scenario (an evaluation batch of different
+    rig, ``target_gravity`` a list of one per rig (then ``env.target_gravity`` is that array), and ``reset(options={"scenarios": [...]})`` gives each rig its own scenario (an evaluation batch of different
     cases, ``gc_env.evaluation.rollout_batch``).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
     as ``SyncVectorEnv`` does, so rig ``i`` reproduces a single env seeded ``s + i`` step for step.
     Autoreset: ``NEXT_STEP`` (the step after an episode ends returns the new episode's first observation, with
@@ -47,7 +47,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
         scenario: Scenario | str | Mapping[str, Any] = "random",
         randomize: bool = False,
         randomization: Randomization | Mapping[str, Any] | None = None,
-        target_gravity: float | str = 0.0,
+        target_gravity: float | str | Sequence[float | str] = 0.0,
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         initial_position: float | None = None,
         true_params: PlantParams | Mapping[str, Any] | list[PlantParams] | None = None,
@@ -74,7 +74,7 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
             check_true_params(params, p, randomize)
         self.params = params
         self.scenario = as_scenario(scenario)
-        self.target_gravity = resolve_gravity(target_gravity)
+        self.target_gravity = resolve_gravities(target_gravity, num_envs)
         self.max_episode_steps = max_episode_steps
         self.num_envs = num_envs
         self.render_mode = None
@@ -193,6 +193,17 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
             info["termination_reason"] = reasons
             info["_termination_reason"] = code != 0
         return info
+
+
+def resolve_gravities(target_gravity: Any, num_envs: int) -> float | np.ndarray:
+    """The vector env's ``target_gravity``: one value (m/s^2 or a preset name) for every rig, as a float, or a
+    list or array of one per rig, as a float array (num_envs,), so that one batch holds cases of several gravities."""
+    if isinstance(target_gravity, (str, bool)) or np.ndim(target_gravity) == 0:
+        return resolve_gravity(target_gravity)
+    values = list(target_gravity)
+    if len(values) != num_envs:
+        raise ValueError(f"target_gravity has {len(values)} values for num_envs={num_envs}: give one, or one per env")
+    return np.array([resolve_gravity(g) for g in values], dtype=np.float64)
 
 
 def check_reset_mask(mask: Any, num_envs: int) -> np.ndarray:
