@@ -68,11 +68,13 @@ def save_pretrained(
 
 @dataclass
 class PretrainedAgent:
-    """A shipped agent: the SB3 ``predict`` and the env it was trained for."""
+    """A shipped agent: the SB3 ``predict`` and the env it was trained for.  ``policy`` None: loaded from
+    ``directory`` at the first ``predict`` (``load_pretrained(..., lazy=True)``)."""
 
     name: str
     meta: dict[str, Any]
     policy: Any
+    directory: Path | None = None
 
     @property
     def env_id(self) -> str:
@@ -96,6 +98,10 @@ class PretrainedAgent:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
+        if self.policy is None:
+            if self.directory is None:
+                raise ValueError(f"agent {self.name!r} has no policy and no folder to load it from")
+            self.policy = _load_policy(self.name, self.meta, self.directory)
         return batch_invariant_predict(self.policy, observation, state, episode_start, deterministic)
 
 
@@ -144,7 +150,8 @@ def _torch_policy(policy: Any) -> Any:
 
 def _predict_torch(policy: Any, rows: np.ndarray, deterministic: bool) -> np.ndarray:
     """Stable-Baselines3's ``BasePolicy.predict`` on a batch, the same operations in the same order, without its
-    per-call ``set_training_mode`` walk over every module (a third of an agent's time in the batched main job)."""
+    per-call ``set_training_mode`` walk over every module (a third of an agent's time in the batched main job), and
+    for a deterministic action without building the action distribution (:func:`_deterministic_forward`)."""
     import torch as th
     from gymnasium import spaces
 
@@ -155,7 +162,18 @@ def _predict_torch(policy: Any, rows: np.ndarray, deterministic: bool) -> np.nda
         policy.set_training_mode(False)
     obs_tensor, _ = policy.obs_to_tensor(rows)
     with th.no_grad():
-        actions = policy._predict(obs_tensor, deterministic=deterministic)
+        fast = _deterministic_forward(policy) if deterministic else None
+        if fast is None:
+            actions = policy._predict(obs_tensor, deterministic=deterministic)
+        elif policy in _CHECKED:
+            actions = fast(obs_tensor)
+        else:  # the first batch: the shortcut must give SB3's own actions exactly, else SB3's path is kept
+            actions = policy._predict(obs_tensor, deterministic=deterministic)
+            same = fast(obs_tensor)
+            if same.shape == actions.shape and th.equal(same, actions):
+                _CHECKED[policy] = True
+            else:
+                _FAST[policy] = None
     actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
     if isinstance(policy.action_space, spaces.Box):
         if policy.squash_output:
@@ -163,6 +181,53 @@ def _predict_torch(policy: Any, rows: np.ndarray, deterministic: bool) -> np.nda
         else:
             actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
     return actions
+
+
+#: each torch policy's deterministic forward (or None: SB3's own path), and the policies whose first batch checked it
+_FAST: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_CHECKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _deterministic_forward(policy: Any) -> Any:
+    """The deterministic action of ``policy`` as the tensors SB3 computes it, without the distribution object SB3
+    builds (and validates) around the mean at every call only to return its mode: ``tanh(mu(latent_pi(features)))``
+    for the squashed actors of SAC, TQC and CrossQ (plain or gSDE), ``action_net(forward_actor(features))`` (squashed
+    if its gSDE squashes) for a PPO policy with a diagonal Gaussian; None for anything else (SB3's own ``_predict``
+    then; TD3's builds no distribution).  The first batch of
+    each policy runs both and keeps the shortcut only if the actions are equal (:func:`_predict_torch`)."""
+    if policy in _FAST:
+        return _FAST[policy]
+    import torch as th
+    from stable_baselines3.common.distributions import (
+        DiagGaussianDistribution,
+        SquashedDiagGaussianDistribution,
+        StateDependentNoiseDistribution,
+    )
+    from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+
+    fast = None
+    actor = getattr(policy, "actor", None)
+    dist = getattr(actor, "action_dist", None)
+    squashed = isinstance(dist, SquashedDiagGaussianDistribution) or (
+        isinstance(dist, StateDependentNoiseDistribution) and dist.bijector is not None
+    )
+    if squashed and all(hasattr(actor, a) for a in ("latent_pi", "mu", "extract_features", "features_extractor")):
+
+        def fast(obs: Any) -> Any:
+            return th.tanh(actor.mu(actor.latent_pi(actor.extract_features(obs, actor.features_extractor))))
+
+    elif isinstance(policy, ActorCriticPolicy) and (
+        type(policy.action_dist) is DiagGaussianDistribution or isinstance(policy.action_dist, StateDependentNoiseDistribution)
+    ):
+        squash = getattr(policy.action_dist, "bijector", None) is not None
+
+        def fast(obs: Any) -> Any:
+            features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            return th.tanh(mean) if squash else mean
+
+    _FAST[policy] = fast
+    return fast
 
 
 def _policy_class(algo: str) -> type:
@@ -189,10 +254,18 @@ def _policy_class(algo: str) -> type:
     raise ValueError(f"unknown algorithm {algo!r} in the agent's metadata")
 
 
-def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DIR) -> PretrainedAgent:
-    """Load a shipped agent by name (see ``agents.PRETRAINED``), or one in the shipped format from ``directory``."""
-    import torch
+class _NoOptimizer:
+    """Stands in for the optimizers an SB3 policy builds for training: a loaded agent only predicts, and building
+    the first ``torch.optim`` optimizer of a process imports ``torch._dynamo`` (seconds of every worker's start)."""
 
+    def __init__(self, params: Any, **kwargs: Any) -> None:
+        self.param_groups: list[dict[str, Any]] = []
+
+
+def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DIR, *, lazy: bool = False) -> PretrainedAgent:
+    """Load a shipped agent by name (see ``agents.PRETRAINED``), or one in the shipped format from ``directory``.
+    ``lazy``: read and check the metadata now, the weights at the first ``predict`` (a process that only names the
+    agents, e.g. the main process of a parallel comparison, then builds no policy and no env)."""
     directory = Path(directory)
     meta_path = directory / f"{name}.json"
     weights_path = directory / f"{name}.pt"
@@ -201,10 +274,23 @@ def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DI
         raise FileNotFoundError(f"no shipped agent {name!r} in {directory} (need {name}.json and {name}.pt); known: {known}")
     try:
         meta = json.loads(meta_path.read_text())
-        algo = meta["algo"]
-        policy_kwargs = parse_policy_kwargs(meta.get("policy_kwargs"))
+        meta["algo"]
+        parse_policy_kwargs(meta.get("policy_kwargs"))
     except (json.JSONDecodeError, KeyError, ValueError, SyntaxError) as exc:
         raise ValueError(f"agent metadata {meta_path} is corrupt: {exc}") from exc
+    agent = PretrainedAgent(name, meta, None, directory)
+    if not lazy:
+        agent.policy = _load_policy(name, meta, directory)
+    return agent
+
+
+def _load_policy(name: str, meta: dict[str, Any], directory: Path) -> Any:
+    """The torch policy of a shipped agent, rebuilt from its metadata, its weights loaded (weights only)."""
+    import torch
+
+    weights_path = directory / f"{name}.pt"
+    algo = meta["algo"]
+    policy_kwargs = parse_policy_kwargs(meta.get("policy_kwargs"))
     try:
         state = torch.load(weights_path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a damaged file
@@ -215,10 +301,10 @@ def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DI
                 f"(copy or ship the agent again) [{exc}]"
             ) from exc
         raise ValueError(f"agent weights {weights_path} are corrupt or not a weights-only file: {exc}") from exc
-    agent = PretrainedAgent(name, meta, None)
-    env = agent.make_env()
+    env = PretrainedAgent(name, meta, None).make_env()
     if algo in ("ppo", "sac", "tqc", "crossq") and meta.get("use_sde"):
         policy_kwargs["use_sde"] = True  # a model argument in SB3, but it shapes the policy network
+    policy_kwargs["optimizer_class"] = _NoOptimizer  # a loaded agent only predicts
     policy = _policy_class(algo)(env.observation_space, env.action_space, lambda _: 0.0, **policy_kwargs)
     try:
         if meta.get("weights_of") == "actor":  # an SBX agent: the actor only (all that predict uses)
@@ -229,5 +315,4 @@ def load_pretrained(name: str, directory: str | os.PathLike[str] = PRETRAINED_DI
         raise ValueError(f"agent weights {weights_path} do not fit its metadata: {exc}") from exc
     policy.set_training_mode(False)
     env.close()
-    agent.policy = policy
-    return agent
+    return policy

@@ -50,19 +50,21 @@ def base_make_env(**kwargs: Any) -> gym.Env:
 
 
 def rollout_rows(
-    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None, metrics: Any = suites.case_metrics
-) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
+    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None, metrics: Any = suites.case_metrics,
+    trace_key: Any = None,
+) -> tuple[list[dict[str, Any]], dict[Any, ev.Trajectory]]:
     """One controller on every case: ``make(case) -> (env, policy)``; its raw rows (``gc_env.suites.case_metrics``)
-    and the trajectories of the cases ``keep(case)`` selects."""
+    and the trajectories of the cases ``keep(case)`` selects, keyed ``trace_key(i, case)`` (default ``(case.name,
+    name)``)."""
     rows, kept = [], {}
-    for case in cases:
+    for i, case in enumerate(cases):
         env, policy = make(case)
         traj = ev.rollout(env, policy, seed=case.seed)
         env.close()
         rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
                      **metrics(case, traj)})  # fmt: skip
         if keep is not None and keep(case):
-            kept[(case.name, name)] = traj
+            kept[(case.name, name) if trace_key is None else trace_key(i, case)] = traj
     return rows, kept
 
 
@@ -86,12 +88,14 @@ SHORT_EPISODE = 300
 
 
 def batched_rows(
-    cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None, metrics: Any = suites.case_metrics
-) -> tuple[list[dict[str, Any]], dict[tuple[str, str], ev.Trajectory]]:
+    cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None, metrics: Any = suites.case_metrics,
+    trace_key: Any = None,
+) -> tuple[list[dict[str, Any]], dict[Any, ev.Trajectory]]:
     """:func:`rollout_rows` in two batches, the short and the long episodes, each of every gravity (each episode
     ends at its own step; a rig past its end runs on, ignored): ``make_batch(cases) -> (vector env, policy)``.  The
     rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case, trajectory)`` makes a row's
-    numbers (default ``gc_env.suites.case_metrics``)."""
+    numbers (default ``gc_env.suites.case_metrics``); ``trace_key(i, case)`` the key of case ``i``'s kept trajectory
+    (default ``(case.name, name)``; cases of several suites share names)."""
     groups: dict[bool, list[int]] = {}
     for i, case in enumerate(cases):  # short episodes (steps) apart from long ones: fewer batch steps, little padding
         groups.setdefault(case.steps <= SHORT_EPISODE, []).append(i)
@@ -107,7 +111,7 @@ def batched_rows(
             rows[i] = {"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
                        **metrics(case, traj)}  # fmt: skip
             if keep is not None and keep(case):
-                kept[(case.name, name)] = traj
+                kept[(case.name, name) if trace_key is None else trace_key(i, case)] = traj
     return [r for r in rows if r is not None], kept
 
 

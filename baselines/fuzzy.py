@@ -169,6 +169,7 @@ class FuzzyFrictionCompensator(BatchController):
             raise ValueError(f"resolution={resolution!r} must be an odd integer >= 11 (a symmetric universe with 0)")
         self.universe = self.sets.output_universe(resolution)
         self._out_mf = self.sets.output_membership(self.universe)  # (5, X)
+        self._support = _supports(self._out_mf)  # (5, 2): where each output set is above zero on the universe
         w = self.sets.velocity_width
         self._velocity_bp = np.array([(-np.inf, -np.inf, -w, 0.0), (-w, 0.0, 0.0, w), (0.0, w, np.inf, np.inf)])
         self._torque_bp = np.array(self.sets.torque_breakpoints())
@@ -194,7 +195,7 @@ class FuzzyFrictionCompensator(BatchController):
         t = np.broadcast_to(torque, shape).reshape(-1)
         act = self.rule_strengths(v, t)  # (n, 5)
         out = np.empty(act.shape[0])
-        _centroid(act, self._out_mf, self.universe, self.zero_tolerance, out)
+        _centroid(act, self._out_mf, self.universe, self.zero_tolerance, self._support, out)
         return out.reshape(shape)
 
     def surface(self, velocity: np.ndarray, torque: np.ndarray) -> np.ndarray:
@@ -208,18 +209,58 @@ class FuzzyFrictionCompensator(BatchController):
         return self.params.imbalance_torque + self.compensate(obs[:, 3], applied)
 
 
+def _supports(out_mf: np.ndarray) -> np.ndarray:
+    """(k, 2) int64: the first and one past the last sample of the universe where each output set is above zero
+    (``[0, 0]`` for a set that is zero everywhere)."""
+    out = np.zeros((out_mf.shape[0], 2), dtype=np.int64)
+    for k, row in enumerate(out_mf):
+        above = np.flatnonzero(row > 0.0)
+        if above.size:
+            out[k] = above[0], above[-1] + 1
+    return out
+
+
 @njit()
-def _centroid(act: np.ndarray, out_mf: np.ndarray, universe: np.ndarray, zero_tolerance: float, out: np.ndarray) -> None:
+def _centroid(
+    act: np.ndarray, out_mf: np.ndarray, universe: np.ndarray, zero_tolerance: float, support: np.ndarray, out: np.ndarray
+) -> None:
     """Mamdani's clip-and-max aggregation and the centroid over the sampled universe, row by row into ``out``: each
     output set ``k`` (membership ``out_mf[k]`` on ``universe``) clipped at its activation ``act[:, k]``, the sets'
     maximum, then its centre of area (0 where it is empty, and where its magnitude is below ``zero_tolerance``).
-    Compiled: the (n, 5, X) arrays of the numpy form cost most of the paper controller's time in a large batch."""
+
+    Only the samples inside the ``support`` of a firing set (activation above zero) are visited, and only the firing
+    sets: everywhere else the aggregate is 0, whose terms add exactly nothing to the area and the moment (a sum that
+    starts at +0.0 never becomes -0.0), so the result is that of the whole universe bit for bit, at a fifth of the
+    work or less.  A row with a NaN activation visits everything (NaN fires no set by that test)."""
+    nk = out_mf.shape[0]
+    nx = universe.shape[0]
+    firing = np.empty(nk, dtype=np.int64)
     for b in range(act.shape[0]):
+        count = 0
+        lo = nx
+        hi = 0
+        full = False
+        for k in range(nk):
+            a = act[b, k]
+            if a != a:
+                full = True
+            elif a > 0.0 and support[k, 1] > support[k, 0]:
+                firing[count] = k
+                count += 1
+                lo = min(lo, support[k, 0])
+                hi = max(hi, support[k, 1])
+        if full:
+            count = nk
+            for k in range(nk):
+                firing[k] = k
+            lo = 0
+            hi = nx
         area = 0.0
         moment = 0.0
-        for x in range(universe.shape[0]):
+        for x in range(lo, hi):
             agg = 0.0
-            for k in range(out_mf.shape[0]):
+            for j in range(count):
+                k = firing[j]
                 m = min(act[b, k], out_mf[k, x])
                 if m > agg:
                     agg = m

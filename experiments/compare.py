@@ -11,9 +11,9 @@ and any in ``--agents-dir``, and the two oracles (the paper's ideal torque with 
 only by the sampling delay; the second also damps the cable modes with the true stretch rate: bounds that know the
 true state, not controllers).
 
-Each controller runs on all the cases of a suite at once, one native vector env per episode length and gravity
-(``agents.scoring.batched_rows``: the rows are those of a case-by-case run, bit for bit), the controllers spread
-over ``--jobs`` worker processes.
+Each controller runs on all the cases of both suites at once, one native vector env per episode length holding
+every suite and gravity (``agents.scoring.batched_rows``: the rows are those of a case-by-case run, bit for bit),
+the controllers spread over ``--jobs`` worker processes.
 
 Suites (``gc_env.suites``): validation and test have the same design and disjoint rigs, motions and seeds.  Every
 case counts: a ramp on which a controller jolts the payload, or that it cannot score, is its worst outcome (no
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gc
 import math
 import sys
 import time
@@ -98,6 +99,20 @@ def _base_env(case: Case) -> gym.Env:
     return scoring.case_env(scoring.base_make_env, case)
 
 
+_AGENTS: dict[tuple[str, Path], Any] = {}
+
+
+def _agent(name: str, directory: Path) -> Any:
+    """A shipped agent, loaded lazily (its policy at its first rollout: a parallel run's main process, which only
+    names the agents, builds none) and once per process (a worker serving both suites loads it once)."""
+    import agents
+
+    key = (name, Path(directory).resolve())
+    if key not in _AGENTS:
+        _AGENTS[key] = agents.load_pretrained(name, directory, lazy=True)
+    return _AGENTS[key]
+
+
 def controllers(
     include_agents: bool = True,
     names: list[str] | None = None,
@@ -135,7 +150,7 @@ def controllers(
         if unknown:
             raise ValueError(f"no agent(s) {unknown} among the agents compared; available: {sorted(sources)}")
         for name in sorted(sources) if names is None else names:
-            agent = agents.load_pretrained(name, sources[name])
+            agent = _agent(name, sources[name])
             kind = "residual agent" if "Residual" in agent.env_id else "agent (from scratch)"
             entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta, scoring.agent_batch_maker(agent)))
 
@@ -159,11 +174,15 @@ TRACED = ("step +1.03 N", "step +0.286 N")
 
 
 def _rollouts(cases: list[Case], entry: Entry, metrics: Callable = suites.case_metrics) -> tuple[list[dict[str, Any]], dict]:
-    """One controller on every case (batched where it can be): its raw rows and the step traces the figures overlay."""
+    """One controller on every case (batched where it can be): its raw rows and the step traces the figures overlay,
+    keyed ``(index of the case, case name, controller)`` (the cases of several suites share names)."""
     keep = lambda c: c.plant == "nominal" and c.name in TRACED  # noqa: E731
+    key = lambda i, c: (i, c.name, entry.name)  # noqa: E731
+    if "agent" in entry.kind:
+        _worker_start()  # torch on one thread here too (a parallel run's main process never imports it)
     if entry.make_batch is not None:
-        return scoring.batched_rows(cases, entry.name, entry.kind, entry.make_batch, keep, metrics)
-    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, keep, metrics)
+        return scoring.batched_rows(cases, entry.name, entry.kind, entry.make_batch, keep, metrics, trace_key=key)
+    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, keep, metrics, trace_key=key)
 
 
 @dataclass(frozen=True)
@@ -185,20 +204,36 @@ class SuiteSpec:
         return cases, controllers(self.include_agents, names, self.directory, self.shipped)
 
 
+@dataclass(frozen=True)
+class SuitesSpec:
+    """Several suites rolled out as one (the main job's validation and test suites): each controller runs on all
+    their cases at once, in one batch per episode length instead of one per suite and length (half the batch steps;
+    every rig is the same alone or in a batch, so the rows are each suite's own, bit for bit).  Their controllers
+    must be the same (specs that differ in the suite, its seed, its rigs)."""
+
+    specs: tuple[SuiteSpec, ...]
+
+    def build(self) -> tuple[list[Case], list[Entry]]:
+        built = [spec.build() for spec in self.specs]
+        return [c for cases, _ in built for c in cases], built[0][1]
+
+
 _WORKER: dict[str, Any] = {}
 
 
 def _worker_start() -> None:
     import torch
 
-    torch.set_num_threads(1)  # one core per worker (and the same numbers as a serial run, which sets the same)
+    # one core per worker, and the same numbers in every process that runs an agent: small MLPs are fastest on one
+    torch.set_num_threads(1)
 
 
 def _worker_run(spec: Any, metrics: Callable, index: int) -> tuple[int, list[dict[str, Any]], dict]:
     """Controller ``index`` of ``spec`` on its cases, in a worker: the cases and controllers built once per spec and
-    worker (one pool serves both suites of the main job, its workers started once)."""
+    worker (the main job's :class:`SuitesSpec` holds both suites: its workers start once and roll both out at once)."""
     if spec not in _WORKER:
         _WORKER[spec] = spec.build()
+        gc.freeze()  # the imports, cases and controllers: long-lived, kept out of every later garbage collection
     cases, entries = _WORKER[spec]
     rows, traces = _rollouts(cases, entries[index], metrics)
     return index, rows, traces
@@ -226,12 +261,27 @@ def evaluate(
     (``gc_env.suites.score_rows``), and the step traces.  ``jobs > 1`` spreads the controllers over that many
     worker processes, which rebuild ``cases`` and ``entries`` from ``spec`` (anything with ``build() -> (cases,
     entries)``, e.g. a :class:`SuiteSpec`; ``metrics``, a module-level function, makes each row's numbers; the
-    rollouts are seeded by their
-    case, so the numbers do not depend on ``jobs``).  ``pool``: a :func:`worker_pool` to use (else one is started and
-    stopped here).  The workers are spawned: a script that calls this with ``jobs > 1`` needs
-    ``if __name__ == "__main__":``."""
+    rollouts are seeded by their case, so the numbers do not depend on ``jobs``).  ``pool``: a :func:`worker_pool`
+    to use (else one is started and stopped here).  The workers are spawned: a script that calls this with
+    ``jobs > 1`` needs ``if __name__ == "__main__":``."""
+    return evaluate_suites([cases], entries, progress, jobs, spec, metrics, pool)[0]
+
+
+def evaluate_suites(
+    groups: list[list[Case]],
+    entries: list[Entry],
+    progress: bool = True,
+    jobs: int = 1,
+    spec: Any = None,
+    metrics: Callable = suites.case_metrics,
+    pool: Any = None,
+) -> list[tuple[list[dict[str, Any]], dict]]:
+    """:func:`evaluate` of several suites' cases (``groups``) at once: every controller on all of them in one batch
+    per episode length (``spec``, for ``jobs > 1``: a :class:`SuitesSpec` of theirs, whose cases are the groups'
+    in order); the scored rows and traces of each group, each scored on its own."""
     from tqdm.auto import tqdm
 
+    cases = [c for group in groups for c in group]
     per_entry: list[tuple[list[dict[str, Any]], dict]] = [([], {})] * len(entries)
     bar = tqdm(total=len(cases) * len(entries), desc="compare", disable=not progress, unit="episode")
     if (jobs > 1 or pool is not None) and len(entries) > 1:
@@ -247,6 +297,8 @@ def evaluate(
             futures = [pool.submit(_worker_run, spec, metrics, i) for i in order]
             for future in as_completed(futures):
                 i, rows, traces = future.result()
+                if len(rows) != len(cases):
+                    raise ValueError(f"a worker rebuilt {len(rows)} cases from spec, not these {len(cases)}")
                 per_entry[i] = (rows, traces)
                 bar.update(len(cases))
         finally:
@@ -257,9 +309,15 @@ def evaluate(
             per_entry[i] = _rollouts(cases, entry, metrics)
             bar.update(len(cases))
     bar.close()
-    rows = [per_entry[e][0][c] for c in range(len(cases)) for e in range(len(entries))]  # case by case
-    traces = {k: v for _, t in per_entry for k, v in t.items()}
-    return suites.score_rows(rows, scoring.PASSIVE), traces
+    out = []
+    start = 0
+    for group in groups:
+        end = start + len(group)
+        rows = [per_entry[e][0][c] for c in range(start, end) for e in range(len(entries))]  # case by case
+        traces = {(name, ctrl): v for _, t in per_entry for (i, name, ctrl), v in t.items() if start <= i < end}
+        out.append((suites.score_rows(rows, scoring.PASSIVE), traces))
+        start = end
+    return out
 
 
 #: (column, label, rows it is taken over, scale, digits, unit)
@@ -647,22 +705,23 @@ def main(argv: list[str] | None = None) -> int:
         outs = {plan[0]: args.out}
     else:
         outs = {s: args.out / s for s in plan}
-    import torch
-
-    torch.set_num_threads(1)  # small MLPs: one thread is fastest, and the workers of --jobs use one each
     names = None if args.agents is None else tuple(args.agents)
     specs = {s: SuiteSpec(s, not args.no_agents, names, args.agents_dir, args.suite_seed, not args.no_shipped, args.rigs,
                           nominal) for s in plan}  # fmt: skip
     built = {s: spec.build() for s, spec in specs.items()}  # raises on unknown agents before anything is written
     chosen_on: dict[str, dict[str, Any]] | None = None
     takeaways = []
-    pool = worker_pool(args.jobs) if args.jobs > 1 else None
     for suite in plan:
+        outs[suite].mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    # every suite's cases at once: one batch per controller and episode length (the rows are each suite's own)
+    results = evaluate_suites([built[s][0] for s in plan], built[plan[0]][1], progress=not args.no_progress,
+                              jobs=args.jobs, spec=SuitesSpec(tuple(specs[s] for s in plan)))  # fmt: skip
+    elapsed = time.perf_counter() - start
+    for suite, (rows, traces) in zip(plan, results, strict=True):
         cases, entries = built[suite]
         out = outs[suite]
-        out.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
-        rows, traces = evaluate(cases, entries, progress=not args.no_progress, jobs=args.jobs, spec=specs[suite], pool=pool)
         overall = summarise(rows)
         if suite == "validation":
             chosen_on = overall
@@ -670,12 +729,11 @@ def main(argv: list[str] | None = None) -> int:
             and suite != "validation" else _story_ranking(suite, out)  # fmt: skip
         text = suite_report(suite, args.suite_seed, cases, entries, rows, traces, out, ranking, chosen, not args.no_plots,
                             None if args.params is None else str(args.params))  # fmt: skip
-        text.append(f"wall time {time.perf_counter() - start:.1f} s")
+        text.append(f"wall time {elapsed + time.perf_counter() - start:.1f} s (the rollouts of all {len(plan)} suite(s) "
+                    f"together: {elapsed:.1f} s)")
         (out / "summary.md").write_text("\n".join(text) + "\n")
         write_csv(rows, out / "results.csv")
         takeaways.append(takeaway(suite, rows, entries, ranking, out))
-    if pool is not None:
-        pool.shutdown()
     print("\n\n".join(takeaways))
     return 0
 

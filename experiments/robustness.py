@@ -228,9 +228,6 @@ def main(argv: list[str] | None = None) -> int:
     spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers)
     build_cases(axes, rigs)  # an invalid value fails here, before anything runs or is written
     spec.build()  # unknown agents too
-    import torch
-
-    torch.set_num_threads(1)
     start = time.perf_counter()
     rows = sweep(spec, jobs=args.jobs, progress=not args.no_progress)
     points = point_table(rows, axes)
