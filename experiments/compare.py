@@ -135,7 +135,6 @@ def controllers(
         classical(STATE, baselines.StateFeedbackController),
     ]
     if include_agents:
-        import agents
         from agents.pretrained import PRETRAINED_DIR, available
 
         sources: dict[str, Path] = {}

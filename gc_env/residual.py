@@ -559,7 +559,8 @@ class ResidualGravityCompensationVectorEnv(JsonSpec, VectorEnv):
     :class:`ResidualCore` as the single env, so rig ``i`` of ``reset(seed=s)`` reproduces a single residual env
     seeded ``s + i`` step for step.  Same arguments as :class:`ResidualGravityCompensationEnv`, plus ``num_envs`` and
     ``max_episode_steps``; ``target_gravity`` may be one per rig, as in the plain vector env.  Autoreset
-    ``NEXT_STEP``; ``reset(options={"reset_mask": m})`` starts new episodes of the rigs in ``m`` only.  ``info`` holds the base env's arrays plus ``base_torque`` and ``residual_torque``.
+    ``NEXT_STEP``; ``reset(options={"reset_mask": m})`` starts new episodes of the rigs in ``m`` only.  ``info``
+    holds the base env's arrays plus ``base_torque`` and ``residual_torque``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}

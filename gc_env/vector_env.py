@@ -30,8 +30,9 @@ class GravityCompensationVectorEnv(JsonSpec, VectorEnv):
 
     Same arguments as :class:`gc_env.GravityCompensationEnv`, plus ``num_envs`` and ``max_episode_steps``
     (truncation, 1150 = 5 s by default from the registration); ``true_params`` may also be a list of one plant per
-    rig, ``target_gravity`` a list of one per rig (then ``env.target_gravity`` is that array), and ``reset(options={"scenarios": [...]})`` gives each rig its own scenario (an evaluation batch of different
-    cases, ``gc_env.evaluation.rollout_batch``).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
+    rig, ``target_gravity`` a list of one per rig (then ``env.target_gravity`` is that array), and
+    ``reset(options={"scenarios": [...]})`` gives each rig its own scenario (an evaluation batch of different cases,
+    ``gc_env.evaluation.rollout_batch``).  ``reset(seed=s)`` seeds rig ``i`` with ``s + i``,
     as ``SyncVectorEnv`` does, so rig ``i`` reproduces a single env seeded ``s + i`` step for step.
     Autoreset: ``NEXT_STEP`` (the step after an episode ends returns the new episode's first observation, with
     reward 0).  ``info`` holds an array per key of the single env's info, ``termination_reason`` (object array)
