@@ -31,7 +31,6 @@ import numpy as np
 
 from gc_env import PlantParams
 
-from .damping_design import DampingGains
 from .design import PIGains, _butterworth, plant_models
 
 __all__ = [
@@ -145,7 +144,7 @@ def _integrator(dt: float, leak: float) -> tuple[np.ndarray, np.ndarray]:
 def controller_polynomials(
     p: PlantParams,
     pi: PIGains,
-    damping: DampingGains | None = None,
+    damping: Any = None,  # a DampingGains (damping_design builds on this module: no import back)
     state: tuple[float, float] | None = None,
     leaks: tuple[float, float] = (30.0, 30.0),
 ) -> tuple[np.ndarray, np.ndarray]:

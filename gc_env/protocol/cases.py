@@ -10,11 +10,16 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 
-from gc_env.constants import BASE_ENV_ID, EPISODE_STEPS
+from gc_env.constants import BASE_ENV_ID, EPISODE_STEPS, steps
 from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams
 
-__all__ = ["Case", "base_env"]
+__all__ = ["RAMP_STEPS", "REST_STEPS", "STEP_STEPS", "Case", "base_env"]
+
+#: the suites' episode lengths by case kind, in control steps at the nominal rate
+STEP_STEPS = steps(1.2)  # 1.2 s: 0.1 s at rest, the step, its 1 s window and a margin
+RAMP_STEPS = steps(6.5)  # 6.5 s (1.5 N): the passive payload breaks away near 3.3 s, at 1.6x friction near 5 s
+REST_STEPS = steps(3.0)
 
 
 @dataclass(frozen=True)

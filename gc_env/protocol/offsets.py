@@ -30,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from gc_env.constants import steps
 from gc_env.protocol import evaluation as ev
-from gc_env.protocol.cases import Case
+from gc_env.protocol.cases import REST_STEPS, Case
 from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams
 
@@ -59,7 +60,7 @@ EVENT_TIME = 1.0
 PUSH = 0.5
 PUSH_TIME = 0.2
 #: 6 s episodes at 230 Hz
-OFFSET_STEPS = 6 * 230
+OFFSET_STEPS = steps(6.0)
 #: the targets: at rest again within 2 s of the event's end, then drifting less than 5 mm
 SETTLE_TARGET = 2.0
 DRIFT_TARGET = 5e-3
@@ -173,8 +174,6 @@ def low_friction_rigs(n: int, seed: int, nominal: PlantParams | None = None) -> 
 def low_friction_cases(first_seed: int, rigs: int = LOW_FRICTION_RIGS, nominal: PlantParams | None = None) -> list[Case]:
     """The low-friction rest group: one rest (3 s, group ``"low_friction"``, rigs ``"low-friction #k"``) on each of
     :func:`low_friction_rigs` (drawn with ``first_seed``), episode seeds from ``first_seed + 1``."""
-    from .suites import REST_STEPS
-
     plants = low_friction_rigs(rigs, first_seed, nominal)
     name = "rest, offset inside friction"
     return [

@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from gc_env.protocol import evaluation as ev
-from gc_env.protocol.cases import Case
-from gc_env.protocol.offsets import offset_cases, offset_metrics
+from gc_env.protocol.cases import RAMP_STEPS, REST_STEPS, STEP_STEPS, Case
+from gc_env.protocol.offsets import low_friction_cases, offset_cases, offset_metrics
 from gc_env.protocol.stats import MIN_INTERVAL_CASES, Stat, iqm, mean_ci
 from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams, Randomization
@@ -66,9 +66,6 @@ STEP_START = 0.1
 STEP_WINDOW = 1.0  # s: metrics of a step test are taken over 1 s after the step
 RAMP_RATE = 0.25  # N/s
 RAMP_START = 0.5  # s of rest before the ramp: a controller that jolts a resting payload shows it here
-STEP_STEPS = int(1.2 * 230)  # 1.2 s: 0.1 s at rest, the step, its 1 s window and a margin
-RAMP_STEPS = int(6.5 * 230)  # 6.5 s (1.5 N): the passive payload breaks away near 3.3 s, at 1.6x friction near 5 s
-REST_STEPS = 3 * 230
 #: groups whose cases score the acceleration error (ramps score friction, rests stillness)
 ACC_GROUPS = ("step", "random", "lunar", "truss")
 #: groups whose cases count jolts: the ramps, the rests and the low-friction rests (gc_env.protocol.offsets.low_friction_cases)
@@ -201,8 +198,6 @@ def build_suite(
         shared = [p for _, p in plants[:OFFSET_RIGS]]
         cases += [replace(c, model=model) for c in offset_cases(shared, first_seed=int(seed) + OFFSET_SEED)]
         if low_friction:  # last, so that every other case keeps its seed and its row
-            from .offsets import low_friction_cases
-
             lf = low_friction_cases(int(seed) + LOW_FRICTION_SEED, nominal=nominal)
             cases += [replace(c, model=model) for c in lf]
     return cases
