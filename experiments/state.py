@@ -35,6 +35,7 @@ from gc_env.cli import run_cli
 from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import offsets, stats, suites
+from gc_env.protocol.cases import REST_STEPS
 from gc_env.sim import scenarios as sc
 from gc_env.sim.params import PlantParams, Randomization
 
@@ -353,7 +354,7 @@ def _rest_speed(env: gym.Env, act: Callable[[int, np.random.Generator], float] |
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     speed = 0.0
-    for k in range(3 * 230):
+    for k in range(REST_STEPS):
         a = np.array([act(k, rng)], dtype=np.float32) if act is not None else None
         _obs, _, terminated, truncated, info = env.step(a)
         speed = max(speed, abs(info["payload_vel"]))

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from gc_env.constants import steps
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol.cases import RAMP_STEPS, REST_STEPS, STEP_STEPS, Case
 from gc_env.protocol.offsets import low_friction_cases, offset_cases, offset_metrics
@@ -107,7 +108,7 @@ QUICK_RIGS = 2
 #: smoke run stays short (a smoke figure: it does not compare with the suites' 0.25 N/s ramps)
 QUICK_RAMP_RATE = 1.0
 #: the quick suite's ramps, rests and random motions: 2.5 s (0.5 s at rest, then 2 s), the longest episode it has
-QUICK_LONG_STEPS = int(2.5 * 230)
+QUICK_LONG_STEPS = steps(2.5)
 #: the held-out rigs (after the nominal one) that also get the lunar-gravity and truss-share cases
 GRAVITY_RIGS = 2
 
