@@ -684,8 +684,9 @@ def main_job_names() -> list[str]:
     loading an agent: what a run's folder holds unless it is told otherwise (:func:`output_folders`)."""
     from agents.pretrained import PRETRAINED_DIR, available
 
-    classical = [scoring.PASSIVE, "PI", scoring.PAPER, KICK, DAMPED, STATE]
-    return classical + list(available(PRETRAINED_DIR)) + ["oracle", DAMPED_ORACLE]
+    entries = controllers(include_agents=False)  # the one list of the classical controllers and the oracles
+    classical = [e.name for e in entries if e.kind == "classical"]
+    return classical + list(available(PRETRAINED_DIR)) + [e.name for e in entries if e.kind != "classical"]
 
 
 def selection_tag(

@@ -68,3 +68,13 @@ def test_the_offset_table_says_never_at_rest_not_a_drift_of_zero() -> None:
     table = compare.offsets_table(rows)
     assert "| stuck | 0 of 1 on 1 rigs | never | never | none: never back at rest |" in table
     assert "| ok | 1 of 2 on 2 rigs | never | never | 2.0 (over the 1 of 2 cases back at rest) |" in table
+
+
+def test_the_main_job_is_recognised_as_the_main_job() -> None:
+    """``main_job_names`` (what the main job's folder holds, named without loading an agent) is the main job's
+    own list of controllers, so that ``python -m experiments.compare`` writes to results/compare/<suite>."""
+    from experiments import compare
+
+    names = [e.name for e in compare.controllers()]
+    assert compare.main_job_names() == names
+    assert compare.selection_tag(names) is None and compare.selection_tag(names[:-1]) == "selection"
