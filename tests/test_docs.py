@@ -91,8 +91,10 @@ def test_step_hierarchy_puts_each_rigs_optimum_after_the_controllers(tmp_path: P
     assert docs.plot_step_levels(levels, tmp_path / "h.png").stat().st_size > 1000
 
 
-def test_docs_fills_the_fault_and_install_blocks_without_a_comparison(tmp_path: Path) -> None:
+def test_docs_fills_the_fault_and_install_blocks_without_a_comparison(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from experiments import docs
+
+    monkeypatch.chdir(tmp_path)  # the defaults (results/robustness, results/compare_bench) are a checkout's, not this test's
 
     (tmp_path / "faults").mkdir()
     (tmp_path / "faults" / "summary.md").write_text("# Fault behaviour\n\nintro\n\n| case | x |\n|---|---|\n| none | 1.5 |\n")

@@ -58,7 +58,7 @@ SWEEP_SEEDS: dict[str, int] = {"validation": 300_000, "test": SEED}
 #: the joint-departure draws' first seeds (``build_joint_cases``): rigs and departures of their own
 JOINT_SEEDS: dict[str, int] = {"validation": 350_000, "test": 450_000}
 #: rigs per point by default (the intervals resample them; at least stats.MIN_INTERVAL_RIGS for an interval)
-RIGS = 12  # the full sweep in about 5 min on 2 cores (python -m experiments.compare_bench)
+RIGS = 6
 QUICK_RIGS = 2
 #: a point keeps this share of the controller's nominal acceleration error reduction to count as robust
 KEEP_SHARE = 0.5
