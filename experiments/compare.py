@@ -675,7 +675,7 @@ def _story_ranking(suite: str, out: Path) -> tuple[dict[str, dict[str, Any]] | N
     return None, f"best on this {suite} suite (no {val} to choose on: run --suite validation first)"
 
 
-#: the agent ``python -m agents.train`` makes (the recommended configuration): always a row of the terminal's table
+#: the recommended agent (the robust study's pick; its command in its metadata): always a row of the terminal's table
 RECOMMENDED = "sac_recommended"
 
 

@@ -30,8 +30,8 @@ read_rows = compare.read_rows  # the scored rows a comparison wrote (results.csv
 
 def story_names(rows: list[dict[str, Any]], chosen_on: list[dict[str, Any]] | None = None) -> list[str]:
     """The controllers a short table shows, as compare's figures do (:func:`experiments.compare.story`): passive, the
-    paper's, the best other classical one, the best agent of each algorithm, the recommended agent (what
-    ``python -m agents.train`` makes), the oracles; "best" on the rows of ``chosen_on`` (the validation suite's)
+    paper's, the best other classical one, the best agent of each algorithm, the recommended agent
+    (``sac_recommended``), the oracles; "best" on the rows of ``chosen_on`` (the validation suite's)
     where they score the controller, else on ``rows``."""
     from agents.pretrained import available, load_pretrained
 
@@ -40,7 +40,7 @@ def story_names(rows: list[dict[str, Any]], chosen_on: list[dict[str, Any]] | No
     algos = {n: str(load_pretrained(n).meta.get("algo", "agent")) if n in shipped else n for n in kinds}
     ranking = compare.summarise(chosen_on) if chosen_on else None
     names = [n for n in compare.story_names(compare.summarise(rows), kinds, algos, ranking) if n in kinds]
-    if compare.RECOMMENDED in kinds and compare.RECOMMENDED not in names:  # what agents.train makes: always shown
+    if compare.RECOMMENDED in kinds and compare.RECOMMENDED not in names:  # the recommended agent: always shown
         at = next((i for i, n in enumerate(names) if n.startswith("oracle")), len(names))
         names.insert(at, compare.RECOMMENDED)
     return names
@@ -105,8 +105,8 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
         "rigs); every interval is a 95% cluster bootstrap that resamples rigs. It shows "
         f"{shown} of the {len(everyone)} controllers compared, by one rule: passive, the paper's controller, the best "
         "other classical controller, the best agent of each algorithm (best: the mean RMS acceleration error "
-        "reduction on the validation suite), the recommended agent (`sac_recommended`, what `python -m agents.train` "
-        "makes) and the two oracles; every controller is in "
+        "reduction on the validation suite), the recommended agent (`sac_recommended`: its training command and seed "
+        "are in agents/pretrained/sac_recommended.json) and the two oracles; every controller is in "
         "[docs/results.md](docs/results.md).",
         "",
         "**Better than the paper** (the rig-level intervals of the paired change of the RMS acceleration error and of "

@@ -145,7 +145,7 @@ def plot_paired(rows: list[dict[str, Any]], names: Sequence[str], path: Path, re
         ax.grid(axis="x", alpha=0.3)
         ax.tick_params(axis="x", labelsize=8)
     axes[0].set_yticks(range(len(shown)), shown, fontsize=8)
-    for label in axes[0].get_yticklabels():  # the agent agents.train makes: the one a newcomer is told to use
+    for label in axes[0].get_yticklabels():  # the recommended agent: the one a newcomer is told to use
         if label.get_text() == "sac_recommended":
             label.set_fontweight("bold")
     axes[0].invert_yaxis()
