@@ -20,6 +20,9 @@ from gc_env.cli import run_cli
 
 __all__ = ["COMMANDS", "VOCABULARY", "command_parsers", "commands_page", "flag_rows", "main"]
 
+#: the checkout's top folder: defaults inside it are shown relative to it
+ROOT = Path(__file__).resolve().parent.parent
+
 #: every command a user runs, as ``python -m`` module names
 COMMANDS = (
     "experiments.compare",
@@ -133,6 +136,8 @@ def flag_rows(parser: argparse.ArgumentParser) -> list[tuple[str, str, str, str]
             value = f"{value} ..." if action.nargs in ("+", "*") else value
         default = "" if action.default in (None, False, argparse.SUPPRESS) or action.nargs == 0 else str(action.default)
         text = fmt._expand_help(action) if action.help else ""
+        here = f"{ROOT}/"  # a default inside the checkout (the shipped agents' folder): relative, as on any machine
+        default, text = default.replace(here, ""), text.replace(here, "")
         if action.dest == "jobs":  # the machine's cores: the page says so rather than this machine's count
             default, text = "one per core", text.replace(f"{action.default}", "one per core")
         rows.append((flag, str(value), default, " ".join(text.split())))
