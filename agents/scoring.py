@@ -34,16 +34,8 @@ PAPER = "PI + fuzzy (paper)"
 
 
 def case_env(make_env: Any, case: suites.Case) -> gym.Env:
-    """``make_env(**overrides)`` for one case: its true plant, scenario, gravity and length."""
-    model = {} if case.model is None else {"params": case.model}
-    return make_env(
-        randomize=False,
-        true_params=case.true_params,
-        scenario=case.scenario,
-        target_gravity=case.target_gravity,
-        max_episode_steps=case.steps,
-        **model,
-    )
+    """``make_env(**overrides)`` for one case: its true plant, scenario, gravity and length (``Case.env_kwargs``)."""
+    return make_env(**case.env_kwargs())
 
 
 def base_make_env(**kwargs: Any) -> gym.Env:

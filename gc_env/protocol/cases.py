@@ -44,13 +44,17 @@ class Case:
         push must overcome with no compensation and an exactly trimmed counterweight (0.70 N nominal)."""
         return self.true_params.static_friction / self.true_params.pulley_radius
 
+    def env_kwargs(self) -> dict[str, object]:
+        """The keyword arguments of this case's env (plain or residual): its true plant, scenario, gravity and
+        length, and the controllers' model (``params``) when the case has one."""
+        model = {} if self.model is None else {"params": self.model}
+        return dict(randomize=False, true_params=self.true_params, scenario=self.scenario,
+                    target_gravity=self.target_gravity, max_episode_steps=self.steps, **model)  # fmt: skip
+
 
 def base_env(case: Case, **overrides: object) -> gym.Env:
     """The plain env (``gc_env/GravityCompensation-v0``) of ``case``: its true plant, scenario, gravity and length,
     the controllers' model the case's ``model`` (the paper's rig when None)."""
     import gc_env  # noqa: F401  (registers the env)
 
-    model = {} if case.model is None else {"params": case.model}
-    kwargs = dict(randomize=False, true_params=case.true_params, scenario=case.scenario,
-                  target_gravity=case.target_gravity, max_episode_steps=case.steps, **model)  # fmt: skip
-    return gym.make(BASE_ENV_ID, **{**kwargs, **overrides})
+    return gym.make(BASE_ENV_ID, **{**case.env_kwargs(), **overrides})
