@@ -114,3 +114,24 @@ def test_the_robust_design_keeps_its_margin_on_the_nominal_rig_and_gives_up_gain
             assert np.max(np.abs(state_closed_loop_poles(P, d.pi_gains, d.damping, g.scaled(d.gain_margin), z))) < 1.0
     assert d.damping.kd < n.damping.kd and d.gains.omega <= n.gains.omega
     assert d.acc_rms <= d.acc_bound and d.peak_position < 0.7 * d.paper_peak_position
+
+
+def test_the_reference_feedforward_takes_rises_only() -> None:
+    """A rise of the tension reference goes into the offset buffer as R dT at once; a fall is left to the PI (the
+    buffer moves as without the feedforward)."""
+    env = _env()
+    obs, _ = env.reset(seed=0)
+    on = StateFeedbackController(env)
+    off = StateFeedbackController(env, reference_feedforward=False)
+    start = np.ones(1, dtype=bool)
+    gaps = []
+    for k in range(30):
+        o = obs.copy()
+        o[1] += 0.5 if 10 <= k < 20 else 0.0  # the reference rises by 0.5 N at k = 10 and falls back at k = 20
+        on.predict(o, episode_start=start)
+        off.predict(o, episode_start=start)
+        start = np.zeros(1, dtype=bool)
+        gaps.append(float(on.adapter.buffer[0] - off.adapter.buffer[0]))
+    assert gaps[9] == 0.0
+    assert gaps[10] == pytest.approx(P.pulley_radius * 0.5, rel=1e-12)
+    assert gaps[25] == pytest.approx(gaps[10], rel=1e-12)  # the fall took nothing back
