@@ -193,6 +193,11 @@ def entry_scores(spec: StudySpec, final: dict[str, Any]) -> tuple[dict[str, Entr
     return out, paper
 
 
+def rigs_of(cases: list[str]) -> list[str]:
+    """The rig of each case of a trial's scores (``"<rig> | <case>"``): the clusters of the rig bootstrap."""
+    return [c.split(" | ", 1)[0] for c in cases]
+
+
 def _fmt(est: tuple[float, float, float], scale: float = 100.0, unit: str = "%", digits: int = 1) -> str:
     point, lo, hi = est
     return f"{scale * point:.{digits}f}{unit} [{scale * lo:.{digits}f}, {scale * hi:.{digits}f}]"
@@ -232,7 +237,7 @@ def _figures(scores: dict[str, EntryScores], paper: dict[str, np.ndarray], suite
     fig, axes = plt.subplots(1, 3, figsize=(11, 0.6 * len(names) + 1.6), sharey=True)
     for ax, (title, fn) in zip(axes, stats, strict=True):
         for k, n in enumerate(names):
-            point, lo, hi = stratified_bootstrap_ci(scores[n].tasks[key], fn)
+            point, lo, hi = stratified_bootstrap_ci(scores[n].tasks[key], fn, clusters=rigs_of(scores[n].cases[key]))
             ax.barh(k, 100 * (hi - lo), left=100 * lo, height=0.6, color=colors[n], alpha=0.75)
             ax.plot([100 * point] * 2, [k - 0.3, k + 0.3], color="k", lw=1.5)
         if key in paper:
@@ -243,7 +248,7 @@ def _figures(scores: dict[str, EntryScores], paper: dict[str, np.ndarray], suite
     axes[0].set_yticks(range(len(names)), [_label(scores[n]) for n in names])
     if key in paper:
         axes[0].legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"{suite} suite, runs x cases: point estimate and 95% stratified-bootstrap interval")
+    fig.suptitle(f"{suite} suite, runs x cases: point estimate and 95% bootstrap interval (rigs and runs resampled)")
     fig.tight_layout()
     paths.append(out / "aggregates.png")
     fig.savefig(paths[-1], dpi=120)
@@ -310,12 +315,13 @@ def _aggregate_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray
     for es in scores.values():
         cells = [es.name, es.algo, f"{es.complete}/{len(es.slots)}"]
         if key in es.tasks:
-            est = interval_estimates(es.tasks[key])
+            est = interval_estimates(es.tasks[key], clusters=rigs_of(es.cases[key]))
             cells += [_fmt(est[s]) for s in ("iqm", "median", "mean")]
         else:
             cells += ["-"] * 3
         for k, _ in TASKS:
-            cells.append(_fmt(probability_of_improvement_ci(es.tasks[k], paper[k]), 1.0, "", 2) if k in paper else "-")
+            cells.append(_fmt(probability_of_improvement_ci(es.tasks[k], paper[k], clusters=rigs_of(es.cases[k])), 1.0, "", 2)
+                         if k in paper else "-")  # fmt: skip
         paired = [m["acc_vs_paper"] for m in es.metrics if "acc_vs_paper" in m]
         cells.append(f"{100 * np.mean(paired):+.1f}%" if paired else "-")
         beats = [m["beats_paper"] for m in es.metrics if "beats_paper" in m]
@@ -337,7 +343,7 @@ GROUPS = (
 
 
 def _group_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray]) -> list[str]:
-    """Per entry, the IQM [95% stratified-bootstrap interval] over runs x the cases of each group of :data:`GROUPS`,
+    """Per entry, the IQM [95% interval, rigs and runs resampled] over runs x the cases of each group of :data:`GROUPS`,
     and the peak velocity and position errors (each run's largest over its cases; the median and range over runs)."""
     head = ["entry", "runs", *(g[0] for g in GROUPS), "peak velocity error (mm/s)", "peak position error (mm)", "jolts"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
@@ -363,7 +369,8 @@ def _group_table(scores: dict[str, EntryScores], paper: dict[str, np.ndarray]) -
             if key not in es.tasks or not cols:
                 cells.append("-")
                 continue
-            point, lo, hi = stratified_bootstrap_ci(es.tasks[key][:, cols], aggregate_iqm)
+            rigs = [rigs_of(es.cases[key])[i] for i in cols]
+            point, lo, hi = stratified_bootstrap_ci(es.tasks[key][:, cols], aggregate_iqm, clusters=rigs)
             cells.append(_fmt((1 - point, 1 - hi, 1 - lo), 1.0, "", 3) if ratio else _fmt((point, lo, hi)))
         for metric in ("peak_vel_error", "peak_pos_error"):
             v = [1000 * m[metric] for m in es.metrics if metric in m]
@@ -501,15 +508,15 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
         n_cases = {k: m.shape[1] for es in scores.values() for k, m in es.tasks.items()}
         lines += [
             f"RMS acceleration error reduction vs passive over runs x cases ({n_cases.get(key, 0)} acceleration cases "
-            f"per run), rliable's estimators (`gc_env.protocol.stats`): point estimate [95% stratified-bootstrap interval: "
-            f"runs resampled within each case]. P(... better than paper): the probability that a run beats the paper's "
+            f"per run), rliable's estimators (`gc_env.protocol.stats`): point estimate [95% bootstrap interval: "
+            f"rigs and runs resampled, the rig the unit]. P(... better than paper): the probability that a run beats the paper's "
             f"controller on a case (Mann-Whitney U over runs, averaged over the cases; friction over the "
             f"{n_cases.get('friction_reduction', 0)} ramps). runs: complete of planned; a run that did not complete "
             "counts as no reduction on every case (or the study's worst, where worse).",
             "",
             *_aggregate_table(scores, paper),
             "",
-            "By case group: the IQM [95% stratified-bootstrap interval] over runs x the group's cases (random motion as "
+            "By case group: the IQM [95% interval, rigs and runs resampled] over runs x the group's cases (random motion as "
             "the error relative to passive: lower is better); peak errors: the median (range) over runs of each run's "
             "largest over its acceleration cases; jolts: summed over runs.",
             "",

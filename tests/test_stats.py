@@ -95,3 +95,20 @@ def test_performance_profile_counts_scores_strictly_above_tau() -> None:
 def test_non_finite_scores_are_refused() -> None:
     with pytest.raises(ValueError, match="finite"):
         stratified_bootstrap_ci([1.0, np.nan], aggregate_iqm)
+
+
+def test_the_rig_bootstrap_sees_the_spread_between_rigs_that_the_stratified_one_cannot() -> None:
+    """Three runs that agree on every case, on six rigs that differ: resampling runs within cases finds no
+    uncertainty; resampling rigs finds the rigs' spread, centred on the point estimate.  Rigs that agree too: none."""
+    rigs = [r for r in range(6) for _ in range(4)]  # 4 cases a rig
+    per_case = np.array([float(r) for r in rigs])
+    scores = np.tile(per_case, (3, 1))
+    assert stratified_bootstrap_ci(scores, aggregate_mean, reps=1000) == (2.5, 2.5, 2.5)
+    point, lo, hi = stratified_bootstrap_ci(scores, aggregate_mean, reps=1000, clusters=rigs)
+    assert point == 2.5 and lo < 2.0 and hi > 3.0
+    flat = np.ones_like(scores)
+    assert stratified_bootstrap_ci(flat, aggregate_iqm, reps=200, clusters=rigs) == (1.0, 1.0, 1.0)
+    p, plo, phi = probability_of_improvement_ci(scores, scores - 1.0, reps=500, clusters=rigs)
+    assert (p, plo, phi) == (1.0, 1.0, 1.0)  # better on every case of every rig, whichever rigs are drawn
+    with pytest.raises(ValueError, match="one label"):
+        stratified_bootstrap_ci(scores, aggregate_mean, clusters=rigs[:-1])

@@ -21,6 +21,12 @@ a group of its cases).  The estimators, as rliable defines them:
 Intervals come from the **stratified bootstrap**: each task's runs are resampled with replacement, independently of
 the other tasks (so every resample keeps every task), and the interval is the percentile interval of the statistic
 over the resamples (rliable's default method).  For P(X > Y), X's runs and Y's runs are resampled independently.
+
+Where the tasks are the cases of a suite, they are not independent: cases of one rig share its friction, trim and
+cable.  Given ``clusters`` (one rig label per task), the intervals resample **rigs and runs** instead: each resample
+draws the rigs with replacement (all the cases of each rig drawn) and the runs with replacement (a run keeps its
+scores on every case), so the interval says how the figure would move on other rigs and other seeds, not on other
+runs of the same cases.
 """
 
 from __future__ import annotations
@@ -178,6 +184,24 @@ def _resample(a: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
     return np.take_along_axis(np.broadcast_to(a, (reps, runs, tasks)), idx, axis=1)
 
 
+def _cluster_columns(clusters: Sequence[Any], tasks: int) -> list[np.ndarray]:
+    """The task columns of each cluster (rig), in order of first appearance."""
+    labels = [str(c) for c in clusters]
+    if len(labels) != tasks:
+        raise ValueError(f"got {tasks} tasks and {len(labels)} cluster labels: one label (rig) per task")
+    order = list(dict.fromkeys(labels))
+    return [np.flatnonzero(np.asarray(labels, dtype=object) == c) for c in order]
+
+
+def _cluster_draws(columns: list[np.ndarray], runs: int, reps: int, rng: np.random.Generator):
+    """``reps`` pairs (rows, cols): the runs drawn with replacement and the columns of the rigs drawn with
+    replacement (:func:`stratified_bootstrap_ci`'s ``clusters``)."""
+    k = len(columns)
+    for _ in range(reps):
+        rigs = rng.integers(0, k, size=k)
+        yield rng.integers(0, runs, size=runs), np.concatenate([columns[j] for j in rigs])
+
+
 def stratified_bootstrap_ci(
     scores: Sequence[float] | np.ndarray,
     statistic: Statistic,
@@ -185,22 +209,34 @@ def stratified_bootstrap_ci(
     reps: int = 20_000,
     confidence: float = 0.95,
     seed: int = 0,
+    clusters: Sequence[Any] | None = None,
 ) -> tuple[float, float, float]:
-    """``(point, lo, hi)``: the statistic of the scores and its stratified-bootstrap percentile interval."""
+    """``(point, lo, hi)``: the statistic of the scores and its stratified-bootstrap percentile interval; with
+    ``clusters`` (a rig label per task), the interval of the bootstrap that resamples rigs and runs (module
+    docstring; at most 5 000 resamples)."""
     a = _as_matrix(scores)
     rng = np.random.default_rng(seed)
-    boot = statistic(_resample(a, reps, rng))
+    if clusters is None:
+        boot = statistic(_resample(a, reps, rng))
+    else:
+        draws = _cluster_draws(_cluster_columns(clusters, a.shape[1]), a.shape[0], min(reps, 5_000), rng)
+        boot = np.array([float(statistic(a[np.ix_(rows, cols)])) for rows, cols in draws])
     tail = 100 * (1 - confidence) / 2
     lo, hi = np.percentile(boot, [tail, 100 - tail])
     return float(statistic(a)), float(lo), float(hi)
 
 
 def interval_estimates(
-    scores: Sequence[float] | np.ndarray, *, reps: int = 20_000, confidence: float = 0.95, seed: int = 0
+    scores: Sequence[float] | np.ndarray,
+    *,
+    reps: int = 20_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+    clusters: Sequence[Any] | None = None,
 ) -> dict[str, tuple[float, float, float]]:
-    """IQM, mean and median, each ``(point, lo, hi)``."""
+    """IQM, mean and median, each ``(point, lo, hi)`` (``clusters``: as :func:`stratified_bootstrap_ci`'s)."""
     return {
-        name: stratified_bootstrap_ci(scores, fn, reps=reps, confidence=confidence, seed=seed)
+        name: stratified_bootstrap_ci(scores, fn, reps=reps, confidence=confidence, seed=seed, clusters=clusters)
         for name, fn in (("iqm", aggregate_iqm), ("mean", aggregate_mean), ("median", aggregate_median))
     }
 
@@ -227,12 +263,21 @@ def probability_of_improvement_ci(
     reps: int = 5_000,
     confidence: float = 0.95,
     seed: int = 0,
+    clusters: Sequence[Any] | None = None,
 ) -> tuple[float, float, float]:
-    """``(P(X > Y), lo, hi)``, X's and Y's runs resampled independently within each task."""
+    """``(P(X > Y), lo, hi)``, X's and Y's runs resampled independently within each task; with ``clusters`` (a rig
+    label per task), the rigs resampled too, the same rigs for X and Y."""
     x, y = _as_matrix(scores_x), _as_matrix(scores_y)
     point = probability_of_improvement(x, y)
     rng = np.random.default_rng(seed)
-    boot = _improvement(_resample(x, reps, rng), _resample(y, reps, rng))
+    if clusters is None:
+        boot = _improvement(_resample(x, reps, rng), _resample(y, reps, rng))
+    else:
+        columns = _cluster_columns(clusters, x.shape[1])
+        boot = np.array([
+            float(_improvement(x[np.ix_(rows, cols)], y[np.ix_(rng.integers(0, y.shape[0], size=y.shape[0]), cols)]))
+            for rows, cols in _cluster_draws(columns, x.shape[0], reps, rng)
+        ])
     tail = 100 * (1 - confidence) / 2
     lo, hi = np.percentile(boot, [tail, 100 - tail])
     return point, float(lo), float(hi)
