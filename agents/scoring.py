@@ -211,7 +211,8 @@ class Score:
     error; ``beats_paper``: :func:`gc_env.protocol.suites.better_than` (the rig-level intervals of the acceleration error and
     the static friction below zero, the position error's not above it, no jolt or rest motion on any rig where the
     paper's controller holds the payload still, and on every other rig no more jolt cases than the paper's:
-    ``added_jolts``, :func:`gc_env.protocol.suites.added_jolts`; ``jolts`` stays the absolute count).  Every interval
+    ``added_jolts``, :func:`gc_env.protocol.suites.added_jolts`; ``jolts`` stays the absolute count; and no case
+    ended early where the paper's controller runs to the end: ``added_failures``).  Every interval
     resamples rigs."""
 
     name: str
@@ -232,10 +233,16 @@ class Score:
         return suites.added_jolts(self.rows, self.name, PAPER)
 
     @property
+    def added_failures(self) -> int:
+        """The cases it ended early where the paper's controller ran to the end (:func:`gc_env.protocol.suites.added_failures`)."""
+        return suites.added_failures(self.rows, self.name, PAPER)
+
+    @property
     def beats_paper(self) -> bool:
         return suites.better_than(
             {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper},
             self.added_jolts,
+            self.added_failures,
         )
 
     @property
@@ -245,7 +252,7 @@ class Score:
         from gc_env.protocol import verdicts
 
         paired = {"acc": self.acc_vs_paper, "friction": self.friction_vs_paper, "position": self.position_vs_paper}
-        return verdicts.verdict(paired, self.added_jolts)
+        return verdicts.verdict(paired, self.added_jolts, added_failures=self.added_failures)
 
     @property
     def metrics(self) -> dict[str, float]:
@@ -266,6 +273,7 @@ class Score:
         out["rest_max_speed"] = float(np.nanmax([r["max_speed"] for r in own if r["group"] == "rest"] or [math.nan]))
         out["jolts"], out["failures"], out["beats_paper"] = float(self.jolts), float(self.failures), float(self.beats_paper)
         out["added_jolts"] = float(self.added_jolts)
+        out["added_failures"] = float(self.added_failures)
         return out
 
 

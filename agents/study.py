@@ -580,7 +580,7 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
 
 
 #: the choosing suite's scores a shipped agent's metadata records
-PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", "beats_paper")
+PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", "added_jolts", "added_failures", "beats_paper")
 
 
 def sweep_scores(agent: Any) -> dict[str, float]:
@@ -599,8 +599,8 @@ def joint_scores(agent: Any, rigs: int) -> dict[str, float]:
 
 def pick(trials: list[Any], entry: str) -> Any | None:
     """The trial of ``entry`` the spec's (choosing) suite picks: among its complete runs, those that beat the paper's
-    controller with no jolt first, then those with no jolt, then the highest mean RMS acceleration error reduction
-    (the objective)."""
+    controller first, then those that add no jolt and no early end (slack cable, end stop) to the paper's
+    controller's, then the highest mean RMS acceleration error reduction (the objective)."""
     from agents.study_report import final_by_slot
 
     done = [t for t in final_by_slot(trials).values() if t.user_attrs.get("entry") == entry and t.state.name == "COMPLETE"]
@@ -608,7 +608,9 @@ def pick(trials: list[Any], entry: str) -> Any | None:
         return None
 
     def rank(t: Any) -> tuple[bool, bool, float]:
-        still = not t.user_attrs.get("jolts")
+        # no jolt and no early end that the paper's controller does not have (the corrected rule; a trial scored
+        # before the rule counted them: its absolute jolts)
+        still = not t.user_attrs.get("added_jolts", t.user_attrs.get("jolts")) and not t.user_attrs.get("added_failures")
         return (t.user_attrs.get("beats_paper", 0.0) > 0 and still, still, t.value)
 
     return max(done, key=rank)
@@ -649,8 +651,8 @@ def ship(
             "trial": trial.number,
             "seed": trial.user_attrs["seed"],
             "picked": f"on the {spec.suite} suite: of the entry's {len(spec.seeds)} seeds, one that beats the paper's "
-            "controller with no jolt if any, else one with no jolt if any, then the highest mean RMS acceleration "
-            "error reduction",
+            "controller if any, else one that adds no jolt and no early end to the paper's controller's if any, then "
+            "the highest mean RMS acceleration error reduction",
             "scores": {k: trial.user_attrs[k] for k in PICKED_SCORES if k in trial.user_attrs},
         }
         save_pretrained(source, shipped, meta, directory, force=force)

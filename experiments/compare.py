@@ -481,7 +481,7 @@ def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) 
         j, n = summary[name]["jolts"]
         lines.append(f"| {name} | {acc.format(100, 1, '%', True)} | {fric.format(1, 4, '', True)} | "
                      f"{pos.format(100, 1, '%', True)} | {j} of {n} ({len(summary[name]['jolt_rigs'])}) | "
-                     f"{verdicts.verdict(d, suites.added_jolts(rows, name, reference)).text()} |")  # fmt: skip
+                     f"{suites.judge(rows, d, name, reference).text()} |")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -749,7 +749,7 @@ class SuiteResult:
 
     def verdict(self, name: str) -> Any:
         """:func:`gc_env.protocol.verdicts.verdict` of controller ``name`` (better than the paper, and why not)."""
-        return verdicts.verdict(self.paired[name], suites.added_jolts(self.rows, name, PAIRED_REFERENCE))
+        return suites.judge(self.rows, self.paired[name], name, PAIRED_REFERENCE)
 
 
 def run(
@@ -1032,7 +1032,7 @@ def headline_names(
     named or brought (``extra``), and every controller better than the paper (a verdict never names a controller
     that is not shown), in table order, the oracles last."""
     paired = paired_differences(rows)
-    better = [n for n, d in paired.items() if verdicts.verdict(d, suites.added_jolts(rows, n, PAIRED_REFERENCE)).better]
+    better = [n for n, d in paired.items() if suites.judge(rows, d, n, PAIRED_REFERENCE).better]
     wanted = set(story(summary, entries, ranking)) | {RECOMMENDED, *extra, *better}
     names = [e.name for e in entries if e.name in wanted and e.name in summary]
     return [n for n in names if not n.startswith("oracle")] + [n for n in names if n.startswith("oracle")]
@@ -1063,14 +1063,15 @@ def takeaway(result: SuiteResult, own_folder: bool = False) -> str:
             cut = verdicts.reduction(cols["acc_reduction"])
         if name in paired:
             vs = verdicts.signed(paired[name]["acc"])
-            v = verdicts.verdict(paired[name], suites.added_jolts(rows, name, PAIRED_REFERENCE))
+            v = suites.judge(rows, paired[name], name, PAIRED_REFERENCE)
             said = "yes" if v.better else f"no: {v.reasons[0]}" + (f" (+{len(v.reasons) - 1} more)" if len(v.reasons) > 1 else "")
         else:
             vs, said = "(reference)", ""
         lines.append(f"  {name:<{width}}  {cut:<25}  {vs:<26}  {f'{j}/{n}':<5}  {said}".rstrip())
-    better = [n for n, d in paired.items() if verdicts.verdict(d, suites.added_jolts(rows, n, PAIRED_REFERENCE)).better]
+    better = [n for n, d in paired.items() if suites.judge(rows, d, n, PAIRED_REFERENCE).better]
     lines.append(f"  better than the paper (acc. and friction intervals below zero, position's not above, no jolt the "
-                 f"paper's controller does not make on the same rig): "
+                 f"paper's controller does not make on the same rig, no case ended early where the paper's runs to "
+                 f"the end): "
                  f"{', '.join(better) or 'none'} of {len(paired)}")  # fmt: skip
     left = [n for n in overall if n not in names]
     if left:

@@ -75,7 +75,7 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
         if name in paired:
             d = paired[name]
             pa, pf, pp = verdicts.signed(d["acc"]), verdicts.signed(d["friction"], 1, 4, " N"), verdicts.signed(d["position"])
-            b = verdicts.verdict(d, suites.added_jolts(rows, name, compare.PAIRED_REFERENCE)).text()
+            b = suites.judge(rows, d, name, compare.PAIRED_REFERENCE).text()
         else:
             pa = pf = pp = "(reference)"
             b = ""
@@ -92,8 +92,7 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
     def verdict(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, dict[str, Any]], int, int]:
         summary = compare.summarise(rows)
         paired = suites.paired_differences(rows, compare.PAIRED_REFERENCE)
-        added = {n: suites.added_jolts(rows, n, compare.PAIRED_REFERENCE) for n in paired}
-        better = [n for n, d in paired.items() if verdicts.verdict(d, added[n]).better]
+        better = [n for n, d in paired.items() if suites.judge(rows, d, n, compare.PAIRED_REFERENCE).better]
         cases = len({(r["case"], r["plant"]) for r in rows})
         return better, summary, cases, len({r["plant"] for r in rows})
 

@@ -621,6 +621,16 @@ def test_pick_prefers_a_win_with_no_jolt_then_no_jolt_then_the_objective() -> No
     assert seed([run(0, 0.61, 0.0, 15.0), run(1, 0.60, 0.0, 0.0)]) == 1
     assert seed([run(0, 0.61, 1.0, 2.0), run(1, 0.50, 0.0, 3.0)]) == 0
 
+    def scored(seed: int, value: float, added_jolts: float, added_failures: float) -> optuna.trial.FrozenTrial:
+        attrs = {"slot": f"a/s{seed}", "entry": "a", "seed": seed, "beats_paper": 0.0, "jolts": 3.0,
+                 "added_jolts": added_jolts, "added_failures": added_failures}  # fmt: skip
+        return optuna.trial.create_trial(value=value, user_attrs=attrs)
+
+    # the corrected rule: jolts the paper's controller shares do not count, an early end it does not have does
+    assert seed([scored(0, 0.61, 1.0, 0.0), scored(1, 0.50, 0.0, 0.0)]) == 1
+    assert seed([scored(0, 0.61, 0.0, 1.0), scored(1, 0.50, 0.0, 0.0)]) == 1
+    assert seed([scored(0, 0.61, 0.0, 0.0), scored(1, 0.65, 0.0, 2.0)]) == 0
+
 
 def test_a_study_under_way_reports_its_pending_trials_apart(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 's.db'}"

@@ -75,3 +75,23 @@ def test_a_score_carries_its_verdict() -> None:
 
     s = Score("x", "test", KINDS["below"], KINDS["below"], KINDS["above"], KINDS["below"], KINDS["below"], 0, 10, 0, [])
     assert not s.beats_paper and s.verdict.text() == "no: peak position +30.0% [+28.0, +32.0] is wholly above zero"
+
+
+def test_an_early_end_the_paper_does_not_have_fails_the_rule() -> None:
+    """The safety rule: a case ended early (slack cable, end stop) where the paper's controller runs to the end is a
+    "no", whatever the figures; an early end the paper's controller shares is not counted."""
+    rows = [
+        {"controller": "paper", "case": "a", "plant": "r1", "terminated": 0},
+        {"controller": "paper", "case": "b", "plant": "r1", "terminated": 1},
+        {"controller": "x", "case": "a", "plant": "r1", "terminated": 0},
+        {"controller": "x", "case": "b", "plant": "r1", "terminated": 1},
+        {"controller": "y", "case": "a", "plant": "r1", "terminated": "1"},  # as read back from results.csv
+        {"controller": "y", "case": "b", "plant": "r1", "terminated": "0"},
+    ]
+    assert suites.added_failures(rows, "x", "paper") == 0
+    assert suites.added_failures(rows, "y", "paper") == 1
+    good = Stat(-0.1, -0.2, -0.05, 40, 8)
+    paired = {"acc": good, "friction": good, "position": good}
+    assert suites.better_than(paired, 0, 0) and not suites.better_than(paired, 0, 1)
+    v = verdicts.verdict(paired, 0, added_failures=1)
+    assert not v.better and v.reasons == ("1 case ended early (slack cable or end stop) where the paper's controller runs to the end",)

@@ -335,6 +335,15 @@ def paired_differences(
     return out
 
 
+def judge(rows: list[dict[str, Any]], paired: dict[str, Stat], controller: str, reference: str) -> Any:
+    """:func:`gc_env.protocol.verdicts.verdict` of ``controller`` against ``reference`` on ``rows``: its paired
+    changes, the jolts (:func:`added_jolts`) and the early ends (:func:`added_failures`) it adds."""
+    from gc_env.protocol import verdicts
+
+    return verdicts.verdict(paired, added_jolts(rows, controller, reference),
+                            added_failures=added_failures(rows, controller, reference))  # fmt: skip
+
+
 def rig_mean(rows: list[dict[str, Any]], key: str, where: Callable[[dict[str, Any]], bool] = lambda r: True) -> Stat:
     """:func:`mean_ci` of ``key`` over the ``rows`` that ``where`` selects, resampling their rigs."""
     chosen = [r for r in rows if where(r)]
@@ -357,15 +366,29 @@ def added_jolts(rows: list[dict[str, Any]], controller: str, reference: str) -> 
     return sum(n if rig not in ref else max(0, n - ref[rig]) for rig, n in own.items())
 
 
-def better_than(paired: dict[str, Stat], jolts: int) -> bool:
+def _failed(row: dict[str, Any]) -> bool:
+    return bool(row["terminated"]) and row["terminated"] not in ("False", "0")
+
+
+def added_failures(rows: list[dict[str, Any]], controller: str, reference: str) -> int:
+    """The cases on which ``controller``'s episode ended early (a slack cable or an end stop) and ``reference``'s
+    (the paper's controller's) ran to its end: the safety rule's count (no controller may slacken a cable the
+    paper's controller keeps taut)."""
+    ended = {(r["case"], r["plant"]) for r in rows if r["controller"] == reference and _failed(r)}
+    return sum(1 for r in rows if r["controller"] == controller and _failed(r) and (r["case"], r["plant"]) not in ended)
+
+
+def better_than(paired: dict[str, Stat], jolts: int, failures: int = 0) -> bool:
     """ "Better than the paper": the rig-level intervals of the paired change of the RMS acceleration error and of the
-    apparent static friction both below zero, the peak position error's not above zero (no worse on position), and
-    no jolt the paper's controller does not make (``jolts``: :func:`added_jolts`, no jolt and no motion at rest on
+    apparent static friction both below zero, the peak position error's not above zero (no worse on position), no
+    jolt the paper's controller does not make (``jolts``: :func:`added_jolts`, no jolt and no motion at rest on
     any rig where the paper's controller holds the payload still, and on every other rig no more jolt cases than
-    the paper's)."""
+    the paper's), and no episode ended early (a slack cable, an end stop) where the paper's ran to its end
+    (``failures``: :func:`added_failures`)."""
     acc, fric, pos = paired["acc"], paired["friction"], paired.get("position")
     return (
         jolts == 0
+        and failures == 0
         and acc.has_interval
         and fric.has_interval
         and acc.hi < 0

@@ -1,11 +1,11 @@
 """Why a controller is, or is not, "better than the paper": the rule's criteria, each with the figure it judged.
 
-    v = verdict(paired, added)                 # paired: gc_env.protocol.suites.paired_differences(...)[name]
+    v = verdict(paired, added, added_failures=ended)  # paired: gc_env.protocol.suites.paired_differences(...)[name]
     v.better, v.reasons                        # False, ["peak position +29.9% [+28.2, +31.5] is above zero"]
     v.text()                                   # "no: peak position +29.9% [+28.2, +31.5] is above zero"
 
 The rule (:func:`gc_env.protocol.suites.better_than`) is a conjunction of criteria on the rig-level intervals of the paired
-changes against the paper's controller and on the jolts.  :data:`CRITERIA` spells each out with its label, its
+changes against the paper's controller, on the jolts and on the early ends.  :data:`CRITERIA` spells each out with its label, its
 test and how its figure prints, so that a "no" can name the one that failed instead of leaving the reader to find it
 in a table.  Every function here takes the criteria as an argument: a changed rule is a changed tuple, and the test
 holds :func:`verdict` to :func:`gc_env.protocol.suites.better_than` on the same inputs.
@@ -75,11 +75,14 @@ class Verdict:
         return "yes" if self.better else "no: " + "; ".join(self.reasons)
 
 
-def verdict(paired: dict[str, Stat], added_jolts: int, criteria: Sequence[Criterion] = CRITERIA) -> Verdict:
-    """The verdict of ``criteria`` on one controller's paired changes (``paired``: key -> :class:`Stat`) and the
+def verdict(
+    paired: dict[str, Stat], added_jolts: int, criteria: Sequence[Criterion] = CRITERIA, *, added_failures: int = 0
+) -> Verdict:
+    """The verdict of ``criteria`` on one controller's paired changes (``paired``: key -> :class:`Stat`), the
     jolts it adds to the paper's controller's (:func:`gc_env.protocol.suites.added_jolts`: a jolt or a rest motion
     on a rig where the paper's controller holds the payload still, or jolt cases beyond the paper's on any other
-    rig): any is a failure."""
+    rig) and the episodes it ends early where the paper's controller does not (``added_failures``,
+    :func:`gc_env.protocol.suites.added_failures`: a slack cable or an end stop): any is a failure."""
     unmeasured = [c.label for c in criteria if not c.missing_passes and not _has_interval(paired.get(c.key))]
     reasons = [r for c in criteria if c.label not in unmeasured and (r := c.judge(paired.get(c.key))) is not None]
     if unmeasured:  # one reason for all: the suite has too few rigs for an interval, whatever the figures
@@ -88,6 +91,10 @@ def verdict(paired: dict[str, Stat], added_jolts: int, criteria: Sequence[Criter
     if added_jolts:
         s = "s" if added_jolts != 1 else ""
         reasons.append(f"{added_jolts} jolt{s} the paper's controller does not make on the same rig{s}")
+    if added_failures:
+        s = "s" if added_failures != 1 else ""
+        reasons.insert(0, f"{added_failures} case{s} ended early (slack cable or end stop) where the paper's "
+                          f"controller runs to the end")  # fmt: skip
     return Verdict(not reasons, tuple(reasons))
 
 
