@@ -975,7 +975,8 @@ def suite_report(
         "the same case (RMS acceleration error and peak position error relative, static friction in N; negative is "
         "better). **Better than the paper**: the acceleration and friction intervals below zero, the position "
         "interval not above zero, no jolt or rest motion on any rig where the paper's controller holds the payload "
-        "still, and on every other rig no more jolt cases than the paper's (the jolt column keeps the absolute counts).",
+        "still, on every other rig no more jolt cases than the paper's (the jolt column keeps the absolute counts), and "
+        "no case ended early (slack cable, end stop) where the paper's controller runs to the end.",
         "",
         paired_table(rows),
         "",

@@ -110,8 +110,9 @@ def story_block(test_rows: list[dict[str, Any]], val_rows: list[dict[str, Any]] 
         "",
         "**Better than the paper** (the rig-level intervals of the paired change of the RMS acceleration error and of "
         "the static friction below zero, the peak position error's not above zero, no jolt or motion at rest on any "
-        "rig where the paper's controller holds the payload still, and on every other rig no more jolt cases than the "
-        "paper's), on the test suite: " + (", ".join(better) if better else "no controller") + ".",
+        "rig where the paper's controller holds the payload still, on every other rig no more jolt cases than the "
+        "paper's, and no case ended early, by a slack cable or an end stop, where the paper's controller runs to the "
+        "end), on the test suite: " + (", ".join(better) if better else "no controller") + ".",
     ]
     if val_rows is not None:
         val_better = verdict(val_rows)[0]
