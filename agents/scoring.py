@@ -312,13 +312,18 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
 
 
 def agent_scores(
-    agent: Any, axes: tuple[robustness.Axis, ...] = robustness.AXES, rigs: int = robustness.RIGS, name: str = "agent"
+    agent: Any,
+    axes: tuple[robustness.Axis, ...] = robustness.AXES,
+    rigs: int = robustness.RIGS,
+    name: str = "agent",
+    suite: str = "test",
 ) -> list[dict[str, Any]]:
     """The sweep of one agent (``make_env`` and ``predict``, e.g. a study trial's), beside the passive system its
-    reductions are against, run in this process: its :func:`gc_env.protocol.robustness.score_axis` row for every axis."""
+    reductions are against, run in this process: its :func:`gc_env.protocol.robustness.score_axis` row for every axis,
+    on the sweep's ``suite`` draw (``"validation"`` to choose, ``"test"`` to report)."""
     import baselines
 
-    cases = robustness.build_cases(axes, rigs)
+    cases = robustness.build_cases(axes, rigs, robustness.sweep_seed(suite))
     rows = batched_rows(cases, PASSIVE, "classical", classical_batch_maker(baselines.PassiveController),
                                 metrics=robustness.case_metrics)[0]  # fmt: skip
     rows += batched_rows(cases, name, "agent", agent_batch_maker(agent), metrics=robustness.case_metrics)[0]

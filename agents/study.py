@@ -382,7 +382,8 @@ def work(
             if PRIMARY not in evaluation.metrics:
                 raise ValueError(f"the evaluation returned no {PRIMARY!r} (keys: {sorted(evaluation.metrics)})")
             reported = evaluate(trained.agent, spec.report_suite) if spec.report_suite else None
-            swept = sweep_scores(trained.agent) if spec.robustness else None
+            # both draws of the sweep: the validation one may choose, the test one reports
+            swept = {d: sweep_scores(trained.agent, d) for d in ("validation", "test")} if spec.robustness else None
             joint = joint_scores(trained.agent, spec.joint) if spec.joint else None
         except KeyboardInterrupt:  # Optuna records the trial FAIL: put the same trial back in the queue first
             _requeue(study, trial, slot, entry.name, seed)
@@ -405,9 +406,10 @@ def work(
             trial.set_user_attr(prefix + "paper_cases", reported.paper_cases)
         if joint is not None:  # the joint-departure draw (agents.scoring.agent_joint), nothing chooses on it
             trial.set_user_attr("joint", joint)
-        if swept is not None:  # the robustness score of every axis (gc_env.protocol.robustness), nothing chooses on it
-            trial.set_user_attr("robustness", swept)
-            trial.set_user_attr("robustness_mean", sum(swept.values()) / len(swept))
+        if swept is not None:  # the robustness score of every axis (gc_env.protocol.robustness) on each draw
+            for attr, scores in (("robustness", swept["test"]), ("robustness_validation", swept["validation"])):
+                trial.set_user_attr(attr, scores)
+                trial.set_user_attr(f"{attr}_mean", sum(scores.values()) / len(scores))
         value = float(evaluation.metrics[PRIMARY])
         log(f"trial {trial.number} {slot}: {PRIMARY} {value:.4f} (train {t1 - t0:.0f} s, evaluate {t2 - t1:.0f} s)")
         return value
@@ -583,11 +585,12 @@ def status(name: str, storage_url: str | None = None, *, machines: tuple[int, ..
 PICKED_SCORES = ("acc_reduction", "acc_vs_paper", "friction_vs_paper", "jolts", "added_jolts", "added_failures", "beats_paper")
 
 
-def sweep_scores(agent: Any) -> dict[str, float]:
-    """A trial's agent swept over every robustness axis (``agents.scoring.agent_scores``): axis -> score."""
+def sweep_scores(agent: Any, suite: str = "test") -> dict[str, float]:
+    """A trial's agent swept over every robustness axis on the sweep's ``suite`` draw
+    (``agents.scoring.agent_scores``): axis -> score."""
     from agents.scoring import agent_scores
 
-    return {s["axis"]: float(s["score"]) for s in agent_scores(agent)}
+    return {s["axis"]: float(s["score"]) for s in agent_scores(agent, suite=suite)}
 
 
 def joint_scores(agent: Any, rigs: int) -> dict[str, float]:

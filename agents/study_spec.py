@@ -77,7 +77,9 @@ class StudySpec:
     configuration's own choice (``best-acc``) for an entry with only a name"""
     robustness: bool = False
     """also sweep every trial's agent over the robustness axes (``agents.scoring.agent_scores``, run by the
-    workers like the training); ``report`` then gives each entry's scores over its seeds"""
+    workers like the training) on both draws of the sweep: the validation draw (user attribute
+    ``robustness_validation``) for choosing, the test draw (``robustness``) for ``report``, which gives each entry's
+    scores over its seeds"""
     joint: int = 0
     """> 0: also score every trial's agent on that many rigs of the joint-departure draw (test;
     ``agents.scoring.agent_joint``: every axis at once, beside the paper's controller on the same rigs)"""

@@ -861,8 +861,15 @@ def test_a_trials_agent_is_swept_by_the_workers_function() -> None:
     from gc_env.protocol import robustness
 
     agent = LiveAgent(baselines.PaperController(PlantParams()), "gc_env/GravityCompensation-v0", {})
-    scores = agent_scores(agent, axes=robustness.parse_axes(["sensing_delay=0,3"]), rigs=1)
+    axes = robustness.parse_axes(["sensing_delay=0,3"])
+    scores = agent_scores(agent, axes=axes, rigs=1)
     assert [s["axis"] for s in scores] == ["sensing_delay"] and 0.0 <= scores[0]["score"] <= 1.0
+    # the validation draw (for choosing) is other rigs than the test draw (for reporting)
+    drawn = {d: robustness.build_cases(axes, 1, robustness.sweep_seed(d))[0].true_params for d in ("validation", "test")}
+    assert drawn["validation"] != drawn["test"]
+    assert drawn["test"] == robustness.build_cases(axes, 1)[0].true_params  # the sweep's default draw: test
+    with pytest.raises(ValueError, match="validation"):
+        agent_scores(agent, axes=axes, rigs=1, suite="quick")
 
 
 def test_the_robust_ladder_adds_one_technique_a_rung_at_one_budget() -> None:
