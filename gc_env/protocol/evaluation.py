@@ -1,5 +1,8 @@
 """Rollouts return data; metrics are pure functions of it; plots read it (and live elsewhere, in ``experiments``).
 
+One loop runs every episode: :func:`rollout_batch` on a native vector env (many rigs at once), and :func:`rollout`
+on a single env, which is that loop with a batch of one.
+
 traj = rollout(env, controller, seed=0)
 rms_acceleration_error(traj, start=0.1, duration=1.0)
 """
@@ -94,61 +97,30 @@ def rollout(
     options: dict[str, Any] | None = None,
     max_steps: int | None = None,
 ) -> Trajectory:
-    """Run one episode of ``policy`` (a ``predict`` object, or a function obs -> action) on ``env``."""
-    predict = getattr(policy, "predict", None)
-    reset = getattr(policy, "reset", None)
-    if callable(reset):
-        reset()
-    obs, info0 = env.reset(seed=seed, options=options)
-    sample_rate = env.unwrapped.params.sample_rate
-    observations, actions, rewards = [obs], [], []
-    infos: dict[str, list[float]] = {k: [] for k in INFO_KEYS}
-    reason = None
-    episode_start = np.ones(1, dtype=bool)
-    state = None
-    k = 0
-    while max_steps is None or k < max_steps:
-        if predict is not None:
-            action, state = predict(obs, state=state, episode_start=episode_start, deterministic=True)
-        else:
-            action = policy(obs)  # type: ignore[operator]
-        episode_start = np.zeros(1, dtype=bool)
-        obs, reward, terminated, truncated, info = env.step(action)
-        observations.append(obs)
-        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
-        rewards.append(float(reward))
-        for key in INFO_KEYS:
-            infos[key].append(info[key])
-        k += 1
-        if terminated or truncated:
-            reason = info.get("termination_reason") if terminated else "truncated"
-            break
-    n = len(rewards)
-    return Trajectory(
-        time=(np.arange(n) + 1) / sample_rate,
-        observation=np.asarray(observations[:-1] if n else observations),
-        action=np.asarray(actions).reshape(n, -1) if n else np.zeros((0, 1)),
-        reward=np.asarray(rewards),
-        info={k: np.asarray(v) for k, v in infos.items()},
-        termination_reason=reason,
-        extras={"initial_info": info0},
-    )
+    """Run one episode of ``policy`` (a ``predict`` object, or a function obs -> action) on the single ``env``: a
+    batch of one through :func:`rollout_batch`, cut at ``max_steps`` or at the env's time limit, whichever comes
+    first (one of them must be set), or at its termination.  ``policy`` sees the single env's observations (5,)."""
+    limits = [s for s in (max_steps, _time_limit(env)) if s is not None]
+    if not limits:
+        raise ValueError(f"{env!r} has no time limit (gym.make's max_episode_steps): give max_steps")
+    return rollout_batch(_OneRig(env), _OnePolicy(policy), seeds=[seed], steps=[min(limits)], options=options)[0]
 
 
 def rollout_batch(
     env: gym.vector.VectorEnv,
     policy: Policy,
     *,
-    seeds: list[int],
+    seeds: list[int] | list[int | None],
     steps: list[int] | np.ndarray,
     options: dict[str, Any] | None = None,
 ) -> list[Trajectory]:
-    """:func:`rollout` of many episodes at once: one episode per rig of the native vector ``env`` (built with
-    ``max_episode_steps=None``), rig ``i`` seeded ``seeds[i]`` and cut at ``steps[i]`` steps or at its termination,
-    whichever comes first, as a single env with that time limit would end it.  ``policy`` gets the whole batch at
-    every step (its ``predict`` on (num_envs, obs) arrays).  Rig ``i``'s trajectory is the one :func:`rollout`
-    gives on a single env of the same plant and scenario seeded ``seeds[i]``.  The rigs run until the longest
-    episode ends (a rig past its end keeps running, ignored): batch episodes of similar lengths together."""
+    """Run many episodes at once, the one rollout loop (:func:`rollout` runs a single env through it as a batch of
+    one): one episode per rig of the native vector ``env`` (built with ``max_episode_steps=None``), rig ``i``
+    seeded ``seeds[i]`` and cut at ``steps[i]`` steps or at its termination, whichever comes first, as a single env
+    with that time limit would end it.  ``policy`` gets the whole batch at every step (its ``predict`` on
+    (num_envs, obs) arrays).  Rig ``i``'s trajectory is the one :func:`rollout` gives on a single env of the same
+    plant and scenario seeded ``seeds[i]``.  The rigs run until the longest episode ends (a rig past its end keeps
+    running, ignored): batch episodes of similar lengths together."""
     n = env.num_envs
     steps = np.asarray(steps, dtype=np.int64).reshape(-1)
     if len(seeds) != n or steps.shape != (n,) or (steps < 1).any():
@@ -158,7 +130,7 @@ def rollout_batch(
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset()
-    obs, info0 = env.reset(seed=[int(s) for s in seeds], options=options)
+    obs, info0 = env.reset(seed=[None if s is None else int(s) for s in seeds], options=options)
     sample_rate = env.unwrapped.params.sample_rate if hasattr(env, "unwrapped") else env.params.sample_rate
     horizon = int(steps.max())
     observations = np.empty((horizon, *obs.shape), dtype=obs.dtype)
@@ -206,6 +178,64 @@ def rollout_batch(
             )
         )
     return out
+
+
+class _OneRig:
+    """A single env seen as a vector env of one rig, so that :func:`rollout` runs through :func:`rollout_batch`: its
+    time limit is left to the loop (``steps``), its per-step values become arrays of one."""
+
+    num_envs = 1
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+        self.unwrapped = env.unwrapped
+
+    def reset(self, *, seed: list[int | None], options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        obs, info = self.env.reset(seed=seed[0], options=options)
+        return np.asarray(obs)[None], {key: _one(v) for key, v in info.items()}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action[0])
+        arrays = {key: _one(v) for key, v in info.items()}
+        return np.asarray(obs)[None], np.array([float(reward)]), np.array([terminated]), np.array([truncated]), arrays
+
+
+class _OnePolicy:
+    """A policy of the single env (``predict`` on one observation, or a function obs -> action) seen as a policy of
+    a batch of one: it gets rig 0's observation, as it would from the single env."""
+
+    def __init__(self, policy: Policy | Callable[[np.ndarray], np.ndarray]) -> None:
+        self.policy = policy
+
+    def reset(self) -> None:
+        reset = getattr(self.policy, "reset", None)
+        if callable(reset):
+            reset()
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:  # fmt: skip
+        predict = getattr(self.policy, "predict", None)
+        if predict is not None:
+            action, state = predict(observation[0], state=state, episode_start=episode_start, deterministic=True)
+        else:
+            action = self.policy(observation[0])  # type: ignore[operator]
+        return np.asarray(action)[None], state
+
+
+def _one(value: Any) -> np.ndarray:
+    """``value`` as a per-rig array of one (any object kept as it is)."""
+    out = np.empty(1, dtype=object)
+    out[0] = value
+    return out
+
+
+def _time_limit(env: gym.Env) -> int | None:
+    """The ``max_episode_steps`` of the first ``TimeLimit`` wrapping ``env`` (``gym.make``'s), or None."""
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.wrappers.TimeLimit):
+            return int(env._max_episode_steps)
+        env = env.env
+    return None
 
 
 def _item(value: Any, i: int) -> Any:
