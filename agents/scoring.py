@@ -25,8 +25,8 @@ from gc_env.protocol import evaluation as ev
 from gc_env.protocol import robustness, stats, suites
 
 __all__ = [
-    "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_batch_maker", "agent_maker", "batched_rows", "case_env",
-    "case_vec_env", "classical_batch_maker", "classical_maker", "classical_rows", "peak_errors", "rollout_rows", "score",
+    "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_maker", "case_env", "case_rows", "case_vec_env", "classical_maker",
+    "classical_rows", "peak_errors", "score",
 ]  # fmt: skip
 
 PASSIVE = "passive"
@@ -44,29 +44,10 @@ def base_make_env(**kwargs: Any) -> gym.Env:
     return gym.make(BASE_ENV_ID, **kwargs)
 
 
-def rollout_rows(
-    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None, metrics: Any = suites.case_metrics,
-    trace_key: Any = None,
-) -> tuple[list[dict[str, Any]], dict[Any, ev.Trajectory]]:
-    """One controller on every case: ``make(case) -> (env, policy)``; its raw rows (``gc_env.protocol.suites.case_metrics``)
-    and the trajectories of the cases ``keep(case)`` selects, keyed ``trace_key(i, case)`` (default ``(case.name,
-    name)``)."""
-    rows, kept = [], {}
-    for i, case in enumerate(cases):
-        env, policy = make(case)
-        traj = ev.rollout(env, policy, seed=case.seed)
-        env.close()
-        rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
-                     **metrics(case, traj)})  # fmt: skip
-        if keep is not None and keep(case):
-            kept[(case.name, name) if trace_key is None else trace_key(i, case)] = traj
-    return rows, kept
-
-
 def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Case]) -> gym.vector.VectorEnv:
     """One native vector env of ``env_id`` (with the agent's or controller's ``env_kwargs``) holding ``cases``, one
     rig each: their true plants and their target gravities (one per rig).  Scenarios and seeds are given at reset
-    (:func:`gc_env.protocol.evaluation.rollout_batch`)."""
+    (:func:`case_rows`)."""
     import gc_env  # noqa: F401  (registers the envs)
 
     models = {c.model for c in cases}
@@ -82,15 +63,17 @@ def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Cas
 SHORT_EPISODE = 300
 
 
-def batched_rows(
-    cases: list[suites.Case], name: str, kind: str, make_batch: Any, keep: Any = None, metrics: Any = suites.case_metrics,
+def case_rows(
+    cases: list[suites.Case], name: str, kind: str, make: Any, keep: Any = None, metrics: Any = suites.case_metrics,
     trace_key: Any = None,
 ) -> tuple[list[dict[str, Any]], dict[Any, ev.Trajectory]]:
-    """:func:`rollout_rows` in two batches, the short and the long episodes, each of every gravity (each episode
-    ends at its own step; a rig past its end runs on, ignored): ``make_batch(cases) -> (vector env, policy)``.  The
-    rows are the same, bit for bit, and in the order of ``cases``; ``metrics(case, trajectory)`` makes a row's
-    numbers (default ``gc_env.protocol.suites.case_metrics``); ``trace_key(i, case)`` the key of case ``i``'s kept trajectory
-    (default ``(case.name, name)``; cases of several suites share names)."""
+    """One controller on every case, the one runner of the evaluation: its raw rows, in the order of ``cases``, and
+    the trajectories of the cases ``keep(case)`` selects.  ``make(cases) -> (vector env, policy)``
+    (:func:`classical_maker`, :func:`agent_maker`); the cases run in two batches, the short and the long episodes,
+    each of every gravity (each episode ends at its own step; a rig past its end runs on, ignored).  A case's row is
+    the same, bit for bit, alone (a batch of one) or in any batch.  ``metrics(case, trajectory)`` makes a row's
+    numbers (default ``gc_env.protocol.suites.case_metrics``); ``trace_key(i, case)`` the key of case ``i``'s kept
+    trajectory (default ``(case.name, name)``; cases of several suites share names)."""
     groups: dict[bool, list[int]] = {}
     for i, case in enumerate(cases):  # short episodes (steps) apart from long ones: fewer batch steps, little padding
         groups.setdefault(case.steps <= SHORT_EPISODE, []).append(i)
@@ -98,7 +81,7 @@ def batched_rows(
     kept = {}
     for index in groups.values():
         batch = [cases[i] for i in index]
-        env, policy = make_batch(batch)
+        env, policy = make(batch)
         trajs = ev.rollout_batch(env, policy, seeds=[c.seed for c in batch], steps=[c.steps for c in batch],
                                  options={"scenarios": [c.scenario for c in batch]})  # fmt: skip
         env.close()
@@ -110,8 +93,9 @@ def batched_rows(
     return [r for r in rows if r is not None], kept
 
 
-def classical_batch_maker(cls: type, **kwargs: Any) -> Any:
-    """``make_batch(cases) -> (vector env, cls(env, **kwargs))`` of a classical controller (or an oracle)."""
+def classical_maker(cls: type, **kwargs: Any) -> Any:
+    """``make(cases) -> (vector env, cls(env, **kwargs))`` of a classical controller (or an oracle), for
+    :func:`case_rows`."""
 
     def make(cases: list[suites.Case]) -> tuple[gym.vector.VectorEnv, Any]:
         env = case_vec_env(BASE_ENV_ID, {}, cases)
@@ -120,29 +104,13 @@ def classical_batch_maker(cls: type, **kwargs: Any) -> Any:
     return make
 
 
-def agent_batch_maker(agent: Any) -> Any:
-    """``make_batch(cases) -> (vector env, agent)`` of an agent: its own env (``env_id`` and kwargs), batched."""
+def agent_maker(agent: Any) -> Any:
+    """``make(cases) -> (vector env, agent)`` of an agent: its own env (``env_id`` and kwargs), batched, for
+    :func:`case_rows`."""
 
     def make(cases: list[suites.Case]) -> tuple[gym.vector.VectorEnv, Any]:
         kwargs = agent.meta.get("env_kwargs", {}) if hasattr(agent, "meta") else agent.env_kwargs
         return case_vec_env(agent.env_id, dict(kwargs), cases), agent
-
-    return make
-
-
-def classical_maker(cls: type) -> Any:
-    def make(case: suites.Case) -> tuple[gym.Env, Any]:
-        env = case_env(base_make_env, case)
-        return env, cls(env)
-
-    return make
-
-
-def agent_maker(agent: Any) -> Any:
-    """``make(case) -> (env, policy)`` of an agent (``make_env(**overrides)`` and ``predict``): its own env, per case."""
-
-    def make(case: suites.Case) -> tuple[gym.Env, Any]:
-        return case_env(agent.make_env, case), agent
 
     return make
 
@@ -174,7 +142,7 @@ def classical_rows(suite: str, seed: int | None = None) -> list[dict[str, Any]]:
         cases = suites.build_suite(suite, seed)
         rows: list[dict[str, Any]] = []
         for name, cls in ((PASSIVE, baselines.PassiveController), (PAPER, baselines.PaperController)):
-            rows += batched_rows(cases, name, "classical", classical_batch_maker(cls))[0]
+            rows += case_rows(cases, name, "classical", classical_maker(cls))[0]
         _CLASSICAL[key] = rows
     return [dict(r) for r in _CLASSICAL[key]]
 
@@ -284,7 +252,7 @@ def score(agent: Any, suite: str = "validation", *, seed: int | None = None, nam
         raise ValueError(f"name={name!r} is taken by a reference controller")
     cases = suites.build_suite(suite, seed)
     with one_torch_thread():
-        own, _ = batched_rows(cases, name, "agent", agent_batch_maker(agent))
+        own, _ = case_rows(cases, name, "agent", agent_maker(agent))
         rows = suites.score_rows(classical_rows(suite, seed) + own)
     mine = [r for r in rows if r["controller"] == name]
     paired = suites.paired_differences(rows, PAPER, [name])[name]
@@ -311,9 +279,9 @@ def agent_scores(
     import baselines
 
     cases = robustness.build_cases(axes, rigs)
-    rows = batched_rows(cases, PASSIVE, "classical", classical_batch_maker(baselines.PassiveController),
+    rows = case_rows(cases, PASSIVE, "classical", classical_maker(baselines.PassiveController),
                                 metrics=robustness.case_metrics)[0]  # fmt: skip
-    rows += batched_rows(cases, name, "agent", agent_batch_maker(agent), metrics=robustness.case_metrics)[0]
+    rows += case_rows(cases, name, "agent", agent_maker(agent), metrics=robustness.case_metrics)[0]
     suites.score_rows(rows)
     robustness.label_rows(rows, axes)
     points = robustness.point_table(rows, axes)
@@ -329,8 +297,8 @@ def agent_joint(agent: Any, rigs: int, suite: str = "test", name: str = "agent")
     cases = robustness.build_joint_cases(rigs, suite)
     rows = []
     for label, cls in ((PASSIVE, baselines.PassiveController), (PAPER, baselines.PaperController)):
-        rows += batched_rows(cases, label, "classical", classical_batch_maker(cls), metrics=robustness.case_metrics)[0]
-    rows += batched_rows(cases, name, "agent", agent_batch_maker(agent), metrics=robustness.case_metrics)[0]
+        rows += case_rows(cases, label, "classical", classical_maker(cls), metrics=robustness.case_metrics)[0]
+    rows += case_rows(cases, name, "agent", agent_maker(agent), metrics=robustness.case_metrics)[0]
     suites.score_rows(rows)
     table = {r["controller"]: r for r in robustness.joint_table(rows)}
     mine, paper = table[name], table[PAPER]

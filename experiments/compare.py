@@ -12,7 +12,7 @@ only by the sampling delay; the second also damps the cable modes with the true 
 true state, not controllers).
 
 Each controller runs on all the cases of both suites at once, one native vector env per episode length holding
-every suite and gravity (``agents.scoring.batched_rows``: the rows are those of a case-by-case run, bit for bit),
+every suite and gravity (``agents.scoring.case_rows``: a case's row is the same alone or in any batch, bit for bit),
 the controllers spread over ``--jobs`` worker processes.
 
 Suites (``gc_env.protocol.suites``): validation and test have the same design and disjoint rigs, motions and seeds.  Every
@@ -36,7 +36,6 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
@@ -46,7 +45,6 @@ from gc_env import PlantParams
 from gc_env.cli import existing_file, usable_cores
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import stats, suites, verdicts
-from gc_env.protocol.cases import base_env
 from gc_env.protocol.stats import Stat
 from gc_env.protocol.suites import (
     ACC_GROUPS,
@@ -95,14 +93,13 @@ STATE_NOMINAL = "PI + fuzzy + state feedback (nominal design)"
 
 @dataclass
 class Entry:
-    """A controller under test: how to build its env and its policy for a case."""
+    """A controller under test: how to build its env and its policy for a batch of cases."""
 
     name: str
     kind: str  # "classical", "residual agent", "agent", "oracle"
-    make: Callable[[Case], tuple[gym.Env, Any]]
+    #: ``make(cases) -> (vector env, policy)``: every case of a batch at once (``agents.scoring.case_rows``)
+    make: Callable[[list[Case]], tuple[Any, Any]]
     meta: dict[str, Any] = field(default_factory=dict)
-    #: ``make_batch(cases) -> (vector env, policy)``: every case of a batch at once (``agents.scoring.batched_rows``)
-    make_batch: Callable[[list[Case]], tuple[Any, Any]] | None = None
 
 
 _AGENTS: dict[tuple[str, Path], Any] = {}
@@ -130,7 +127,7 @@ def controllers(
     import baselines
 
     def classical(name: str, cls: type) -> Entry:
-        return Entry(name, "classical", scoring.classical_maker(cls), make_batch=scoring.classical_batch_maker(cls))
+        return Entry(name, "classical", scoring.classical_maker(cls))
 
     entries = [
         classical(scoring.PASSIVE, baselines.PassiveController),
@@ -159,20 +156,12 @@ def controllers(
         for name in sorted(sources) if names is None else names:
             agent = _agent(name, sources[name])
             kind = "residual agent" if "Residual" in agent.env_id else "agent (from scratch)"
-            entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta, scoring.agent_batch_maker(agent)))
-
-    def oracle(**kw: Any) -> Callable[[Case], tuple[gym.Env, Any]]:
-        def make(case: Case) -> tuple[gym.Env, Any]:
-            env = base_env(case)
-            return env, baselines.OracleController(env, **kw)
-
-        return make
+            entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta))
 
     bound = "oracle (bound: knows the true state)"
-    batch = scoring.classical_batch_maker
-    entries.append(Entry("oracle", bound, oracle(), make_batch=batch(baselines.OracleController)))
-    entries.append(Entry(DAMPED_ORACLE, bound, oracle(cable_damping=ORACLE_CABLE_DAMPING),
-                         make_batch=batch(baselines.OracleController, cable_damping=ORACLE_CABLE_DAMPING)))  # fmt: skip
+    entries.append(Entry("oracle", bound, scoring.classical_maker(baselines.OracleController)))
+    entries.append(Entry(DAMPED_ORACLE, bound,
+                         scoring.classical_maker(baselines.OracleController, cable_damping=ORACLE_CABLE_DAMPING)))  # fmt: skip
     return entries
 
 
@@ -181,15 +170,13 @@ TRACED = ("step +1.03 N", "step +0.286 N")
 
 
 def _rollouts(cases: list[Case], entry: Entry, metrics: Callable = suites.case_metrics) -> tuple[list[dict[str, Any]], dict]:
-    """One controller on every case (batched where it can be): its raw rows and the step traces the figures overlay,
+    """One controller on every case (``agents.scoring.case_rows``): its raw rows and the step traces the figures overlay,
     keyed ``(index of the case, case name, controller)`` (the cases of several suites share names)."""
     keep = lambda c: c.plant == "nominal" and c.name in TRACED  # noqa: E731
     key = lambda i, c: (i, c.name, entry.name)  # noqa: E731
     if "agent" in entry.kind:
         _worker_start()  # torch on one thread here too (a parallel run's main process never imports it)
-    if entry.make_batch is not None:
-        return scoring.batched_rows(cases, entry.name, entry.kind, entry.make_batch, keep, metrics, trace_key=key)
-    return scoring.rollout_rows(cases, entry.name, entry.kind, entry.make, keep, metrics, trace_key=key)
+    return scoring.case_rows(cases, entry.name, entry.kind, entry.make, keep, metrics, trace_key=key)
 
 
 @dataclass(frozen=True)

@@ -55,10 +55,13 @@ class Args:
 
 
 def _damped(kd: float) -> Any:
-    def make(case: suites.Case) -> tuple[Any, Any]:
-        env = scoring.case_env(scoring.base_make_env, case)
-        design = baselines.CableDampingController(env).damping
-        return env, baselines.CableDampingController(env, design.with_gain(kd))
+    """``make(cases)`` (``agents.scoring.case_rows``) of the cable damping controller with its design's lead at gain
+    ``kd``."""
+    base = scoring.classical_maker(baselines.CableDampingController)
+
+    def make(cases: list[suites.Case]) -> tuple[Any, Any]:
+        env, design = base(cases)
+        return env, baselines.CableDampingController(env, design.damping.with_gain(kd))
 
     return make
 
@@ -82,7 +85,7 @@ def evaluate(suite: str, extra_kd: Sequence[float] = (), agent_names: Sequence[s
     cases = suites.build_suite(suite)
     rows: list[dict[str, Any]] = []
     for name, kind, make in entries(extra_kd, agent_names):
-        rows += scoring.rollout_rows(cases, name, kind, make)[0]
+        rows += scoring.case_rows(cases, name, kind, make)[0]
     return suites.score_rows(rows)
 
 

@@ -17,9 +17,11 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from agents import scoring
 from gc_env import RewardWeights
 from gc_env.cli import invocation, run_cli
 from gc_env.protocol import evaluation as ev
@@ -61,14 +63,13 @@ def saturation_rows(
     for entry in entries:
         meta = entry.meta or {}
         weights = RewardWeights.coerce(meta.get("env_kwargs", {}).get("reward_weights")) if meta else reference
-        shares = []
-        for case in cases:
-            env, policy = entry.make(case)
-            traj = ev.rollout(env, policy, seed=case.seed)
-            env.close()
+
+        def share(case: Any, traj: ev.Trajectory, weights: RewardWeights = weights) -> dict[str, float]:
             start, duration = case.window if case.window else (0.0, None)
-            shares.append(ev.saturated_error_share(traj, weights, level, start, duration))
-        s = np.asarray(shares, dtype=float)
+            return {"share": ev.saturated_error_share(traj, weights, level, start, duration)}
+
+        found, _ = scoring.case_rows(cases, entry.name, entry.kind, entry.make, metrics=share)
+        s = np.asarray([r["share"] for r in found], dtype=float)
         rows.append({
             "controller": entry.name,
             "acceleration_scale": weights.acceleration_scale,

@@ -170,8 +170,8 @@ def suite_rows(suite: str) -> list[dict[str, Any]]:
     by then."""
     rows: list[dict[str, Any]] = []
     cases = [c for c in suites.build_suite(suite) if c.group != "offset"]  # the offsets: offsets_table
-    for name, make in CONTROLLERS.items():  # each controller on every case at once (agents.scoring.batched_rows)
-        rows += scoring.batched_rows(cases, name, "classical", scoring.classical_batch_maker(make), metrics=_suite_metrics)[0]
+    for name, make in CONTROLLERS.items():  # each controller on every case at once (agents.scoring.case_rows)
+        rows += scoring.case_rows(cases, name, "classical", scoring.classical_maker(make), metrics=_suite_metrics)[0]
     return suites.score_rows(rows)
 
 

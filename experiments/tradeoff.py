@@ -36,11 +36,9 @@ def _entries(kds: list[float]) -> list[compare.Entry]:
     keep = [e for e in classical if e.name in ("passive", "PI + fuzzy (paper)")]
     for kd in kds:
         cls = partial(baselines.CableDampingController, damping=lead.with_gain(kd))
-        keep.append(compare.Entry(f"damping kd={kd:.3g}", "classical", scoring.classical_maker(cls),
-                                  make_batch=scoring.classical_batch_maker(cls)))  # fmt: skip
+        keep.append(compare.Entry(f"damping kd={kd:.3g}", "classical", scoring.classical_maker(cls)))
     cls = partial(baselines.CableDampingController, design="nominal")
-    keep.append(compare.Entry("damping (nominal design)", "classical", scoring.classical_maker(cls),
-                              make_batch=scoring.classical_batch_maker(cls)))  # fmt: skip
+    keep.append(compare.Entry("damping (nominal design)", "classical", scoring.classical_maker(cls)))
     return keep
 
 

@@ -1,9 +1,12 @@
-"""The batched main job: every case of a suite in one native vector env, scored exactly as the sequential run."""
+"""The one runner (``agents.scoring.case_rows``): a case alone, a batch of one, gives the rows of a hand-written gym loop
+over the single env, and every case scores the same alone and in a batch of many."""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -12,6 +15,8 @@ import gc_env  # noqa: F401
 from agents import scoring
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import suites
+from gc_env.protocol.cases import base_env
+from gc_env.sim.dynamics import INFO_KEYS
 
 
 def _sample() -> list[suites.Case]:
@@ -30,33 +35,100 @@ def _sample() -> list[suites.Case]:
 
 
 def _same(a: dict, b: dict) -> bool:
-    return all(a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in a)
+    return a.keys() == b.keys() and all(
+        a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in a
+    )
 
 
-@pytest.mark.parametrize(
-    "name, cls", [("paper", baselines.PaperController), ("damped", baselines.CableDampingController),
-                  ("state", baselines.StateFeedbackController), ("oracle", baselines.OracleController)],
-)  # fmt: skip
-def test_batched_rows_equal_the_sequential_ones_bit_for_bit(name: str, cls: type) -> None:
+def _plain_loop(env: gym.Env, policy: Any, seed: int, max_steps: int | None = None) -> ev.Trajectory:
+    """One episode written out as the Gymnasium docs write it: reset, then predict and step until the episode ends."""
+    policy.reset()
+    obs, info0 = env.reset(seed=seed)
+    observations, actions, rewards = [], [], []
+    infos: dict[str, list[float]] = {k: [] for k in INFO_KEYS}
+    start, reason = np.ones(1, dtype=bool), "truncated"
+    while max_steps is None or len(rewards) < max_steps:
+        action, _ = policy.predict(obs, episode_start=start, deterministic=True)
+        start = np.zeros(1, dtype=bool)
+        observations.append(obs)
+        obs, reward, terminated, truncated, info = env.step(action)
+        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
+        rewards.append(float(reward))
+        for k in INFO_KEYS:
+            infos[k].append(info[k])
+        if terminated:
+            reason = info["termination_reason"]
+        if terminated or truncated:
+            break
+    n = len(rewards)
+    return ev.Trajectory(
+        time=(np.arange(n) + 1) / env.unwrapped.params.sample_rate,
+        observation=np.asarray(observations),
+        action=np.asarray(actions),
+        reward=np.asarray(rewards),
+        info={k: np.asarray(v) for k, v in infos.items()},
+        termination_reason=reason,
+        extras={"initial_info": info0},
+    )
+
+
+def _plain_rows(cases: list[suites.Case], name: str, kind: str, make: Any) -> list[dict[str, Any]]:
+    """``case_rows``' rows, each case's by :func:`_plain_loop` on its single env, ``make(case) -> (env, policy)``."""
+    rows = []
+    for case in cases:
+        env, policy = make(case)
+        traj = _plain_loop(env, policy, case.seed)
+        env.close()
+        rows.append({"case": case.name, "group": case.group, "plant": case.plant, "controller": name, "kind": kind,
+                     **suites.case_metrics(case, traj)})  # fmt: skip
+    return rows
+
+
+CLASSICAL = [("paper", baselines.PaperController), ("damped", baselines.CableDampingController),
+             ("state", baselines.StateFeedbackController), ("oracle", baselines.OracleController)]  # fmt: skip
+
+
+@pytest.mark.parametrize("name, cls", CLASSICAL)
+def test_a_case_alone_gives_the_rows_of_a_plain_gym_loop_bit_for_bit(name: str, cls: type) -> None:
     cases = _sample()
     assert len({c.steps for c in cases}) >= 3 and len({c.target_gravity for c in cases}) == 2  # lengths end their own way
-    sequential, _ = scoring.rollout_rows(cases, name, "classical", scoring.classical_maker(cls))
-    batched, _ = scoring.batched_rows(cases, name, "classical", scoring.classical_batch_maker(cls))
+    make = scoring.classical_maker(cls)
+    alone = [scoring.case_rows([c], name, "classical", make)[0][0] for c in cases]
+    plain = _plain_rows(cases, name, "classical", lambda c: (lambda env: (env, cls(env)))(base_env(c)))
+    assert len(alone) == len(cases)
+    for a, p in zip(alone, plain, strict=True):
+        assert _same(a, p), (a, p)
+
+
+@pytest.mark.parametrize("name, cls", CLASSICAL)
+def test_a_case_scores_the_same_alone_and_in_a_batch(name: str, cls: type) -> None:
+    cases = _sample()
+    make = scoring.classical_maker(cls)
+    batched, _ = scoring.case_rows(cases, name, "classical", make)
     assert len(batched) == len(cases)
-    for s, b in zip(sequential, batched, strict=True):
-        assert _same(s, b), (s, b)
+    for case, b in zip(cases, batched, strict=True):
+        assert _same(scoring.case_rows([case], name, "classical", make)[0][0], b), b
 
 
-def test_an_agent_scores_the_same_alone_and_in_a_batch() -> None:
+def test_an_agent_scores_the_same_alone_in_a_batch_and_in_a_plain_loop() -> None:
     pytest.importorskip("torch")
     import agents
 
     agent = agents.load_pretrained("sac_residual")
     cases = _sample()
-    sequential, _ = scoring.rollout_rows(cases, "a", "agent", scoring.agent_maker(agent))
-    batched, _ = scoring.batched_rows(cases, "a", "agent", scoring.agent_batch_maker(agent))
-    for s, b in zip(sequential, batched, strict=True):
-        assert _same(s, b), (s, b)
+    batched, _ = scoring.case_rows(cases, "a", "agent", scoring.agent_maker(agent))
+    alone = [scoring.case_rows([c], "a", "agent", scoring.agent_maker(agent))[0][0] for c in cases]
+    plain = _plain_rows(cases, "a", "agent", lambda c: (scoring.case_env(agent.make_env, c), agent))
+    for b, a, p in zip(batched, alone, plain, strict=True):
+        assert _same(b, a) and _same(a, p), (b, a, p)
+
+
+def test_the_plain_loop_can_tell_a_different_controller() -> None:
+    """The comparison above can fail: another controller's rows differ from the paper's."""
+    case = next(c for c in _sample() if c.group == "step")
+    paper = scoring.case_rows([case], "x", "classical", scoring.classical_maker(baselines.PaperController))[0][0]
+    plain = _plain_rows([case], "x", "classical", lambda c: (lambda env: (env, baselines.PIController(env)))(base_env(c)))
+    assert not _same(paper, plain[0])
 
 
 class _Crash:
@@ -82,15 +154,14 @@ def test_a_batch_ends_each_episode_at_its_own_length_or_termination() -> None:
         else:  # ended by the plant before its length: the trajectory stops at the terminating step
             assert len(traj) < n and traj.termination_reason
     assert any(t.termination_reason not in (None, "truncated") for t in trajs)
-    single = scoring.case_env(scoring.base_make_env, cases[2])
-    alone = ev.rollout(single, _Crash(), seed=cases[2].seed, max_steps=900)
-    assert alone.termination_reason == trajs[2].termination_reason and len(alone) == len(trajs[2])
-    np.testing.assert_array_equal(alone.acc_error, trajs[2].acc_error)
+    plain = _plain_loop(base_env(cases[2]), _Crash(), seed=cases[2].seed, max_steps=900)
+    alone = ev.rollout(base_env(cases[2]), _Crash(), seed=cases[2].seed, max_steps=900)  # the single env's batch of one
+    for single in (plain, alone):
+        assert single.termination_reason == trajs[2].termination_reason and len(single) == len(trajs[2])
+        np.testing.assert_array_equal(single.acc_error, trajs[2].acc_error)
 
 
 def test_one_plant_per_rig_and_one_scenario_per_rig_are_checked() -> None:
-    import gymnasium as gym
-
     p = suites.held_out_plants(2, 200_000)
     with pytest.raises(ValueError, match="one per env"):
         gym.make_vec("gc_env/GravityCompensation-v0", num_envs=3, vectorization_mode="vector_entry_point", true_params=p)

@@ -91,8 +91,8 @@ def test_a_loop_the_margins_call_unstable_is_unstable_in_the_simulator() -> None
     assert all(loop_margins(controller_polynomials(p, pi, robust), late, z).stable for z in design.stroke_positions(p))
     cases = [c for c in rb.build_cases(rb.parse_axes(["sensing_delay=2"]), 1) if c.plant.startswith("sensing_delay=2 ")]
     for name, dsg, unstable in (("nominal", "nominal", True), ("robust", "robust", False)):
-        maker = scoring.classical_batch_maker(partial(baselines.CableDampingController, design=dsg))
-        rows = scoring.batched_rows(cases, name, "classical", maker, metrics=rb.case_metrics)[0]
+        maker = scoring.classical_maker(partial(baselines.CableDampingController, design=dsg))
+        rows = scoring.case_rows(cases, name, "classical", maker, metrics=rb.case_metrics)[0]
         assert any(rb.is_failure(r) for r in rows) is unstable, name
 
 

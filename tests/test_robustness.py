@@ -42,12 +42,13 @@ def test_the_nominal_point_is_the_suite_on_the_same_rigs() -> None:
     spec = rb.RobustnessSpec(axes, rigs=2, include_agents=False, controllers=("PI + fuzzy (paper)",))
     rows = rb.sweep(spec, progress=False)
     paper = [r for r in rows if r["controller"] == "PI + fuzzy (paper)"]
-    # the same rigs through the suite's own, sequential machinery
+    # the same rigs through the suite's runner, each case alone (a batch of one)
     rigs = suites.held_out_plants(2, rb.SEED)
     cases = [suites.Case(t.name, t.group, f"rig #{k + 1}", p, t.scenario(k), rb.SEED + 1 + k * len(rb.CASES) + j,
                          steps=t.steps, window=t.window)
              for k, p in enumerate(rigs) for j, t in enumerate(rb.CASES)]  # fmt: skip
-    suite_rows, _ = scoring.rollout_rows(cases, "paper", "classical", scoring.classical_maker(baselines.PaperController))
+    make = scoring.classical_maker(baselines.PaperController)
+    suite_rows = [scoring.case_rows([c], "paper", "classical", make)[0][0] for c in cases]
     keys = ("rms_acc_error", "peak_vel_error", "peak_pos_error", "static_friction", "jolt", "max_speed", "drift")
     by_axis = {}
     for r in paper:

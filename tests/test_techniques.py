@@ -88,15 +88,15 @@ def test_caps_trains_and_its_options_are_checked() -> None:
 def test_an_untrained_zero_start_agent_scores_exactly_as_its_base_on_the_quick_suite() -> None:
     """Every metric of every case of the quick suite, the untrained zero-start agent's against its base controller's
     (the cable damping on the paper's controller, run as a classical controller on the plain env)."""
-    from agents.scoring import LiveAgent, agent_batch_maker, batched_rows, classical_batch_maker
+    from agents.scoring import LiveAgent, agent_maker, case_rows, classical_maker
     from baselines import CableDampingController
     from gc_env.protocol import suites
 
     model = _model("sac", zero_start=True)
     agent = LiveAgent(model, RESIDUAL_ENV_ID, dict(KW))
     cases = suites.build_suite("quick")
-    mine, _ = batched_rows(cases, "agent", "agent", agent_batch_maker(agent))
+    mine, _ = case_rows(cases, "agent", "agent", agent_maker(agent))
     # the residual base keeps the nominal design (the shipped agents were trained on it)
-    base, _ = batched_rows(cases, "base", "classical", classical_batch_maker(CableDampingController, design="nominal"))
+    base, _ = case_rows(cases, "base", "classical", classical_maker(CableDampingController, design="nominal"))
     strip = lambda r: {k: v for k, v in r.items() if k not in ("controller", "kind")}  # noqa: E731
     assert len(mine) == len(cases) and [strip(r) for r in mine] == [strip(r) for r in base]
