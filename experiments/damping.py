@@ -8,7 +8,9 @@
 Prints a markdown table (one row per controller: the step tests' RMS acceleration error reduction against passive,
 the random-motion error relative to passive, the lunar and truss cases, the apparent static friction's reduction,
 the jolts on ramps and rests, the peak velocity and position errors over the acceleration cases; each with its 95%
-bootstrap interval and the number of cases) and writes it to ``results/damping/<suite>/table.md``.
+interval and the number of cases and rigs) and writes it to ``results/damping/<suite>/table.md``.  The rows are
+scored as ``experiments.compare`` scores a suite (one runner, ``agents.scoring.case_rows``; a failed or
+unmeasurable case is the worst outcome, never left out; every interval resamples rigs).
 With ``--estimator`` it also measures, on the suite's step and random-motion cases, how well the damping term's
 tension rate tracks the true cable stretch rate (the oracle's damper input) and writes that table too.
 """
@@ -33,11 +35,11 @@ from baselines.damping_design import default_design
 from experiments import compare
 from experiments.compare import DAMPED
 from gc_env.cli import run_cli
-from gc_env.protocol import suites
-from gc_env.protocol.suites import Stat, mean_ci
+from gc_env.protocol import stats, suites
+from gc_env.protocol.stats import Stat
 from gc_env.sim import dynamics as dyn
 
-__all__ = ["Args", "estimator_table", "evaluate", "main", "table"]
+__all__ = ["Args", "estimator_table", "evaluate", "main", "relative_error", "table"]
 
 
 @dataclass
@@ -89,33 +91,38 @@ def evaluate(suite: str, extra_kd: Sequence[float] = (), agent_names: Sequence[s
     return suites.score_rows(rows)
 
 
-def _stat(rows: list[dict[str, Any]], key: str, groups: Sequence[str], transform: Any = None) -> Stat:
-    values = [r[key] for r in rows if r["group"] in groups]
-    if key.startswith("peak"):  # raw metrics of a terminated case are left out, and n says so
-        values = [v for v in values if not math.isnan(v)]
-    return mean_ci(values if transform is None else [transform(v) for v in values])
+def relative_error(rows: list[dict[str, Any]], group: str) -> Stat:
+    """The scored RMS acceleration error relative to passive (``1 - acc_reduction``) over ``group``'s cases, with
+    the rig-level interval."""
+    chosen = [r for r in rows if r["group"] == group]
+    return stats.mean_ci((1.0 - r["acc_reduction"] for r in chosen), rigs=[r["plant"] for r in chosen])
+
+
+def _reduction(rows: list[dict[str, Any]], group: str) -> Stat:
+    return suites.rig_mean(rows, "acc_reduction", lambda r: r["group"] == group)
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    """The markdown table of the module docstring."""
+    """The markdown table of the module docstring, from scored rows (``gc_env.protocol.suites.score_rows``): the
+    figures ``experiments.compare.summarise`` gives (the scored peaks, the jolts over the ramps and rests), and the
+    acceleration groups apart."""
     head = (
         "| controller | step: reduction vs passive | random: error / passive | lunar: reduction | truss: reduction | "
         "friction reduction | jolts (ramps, rests) | peak velocity error (mm/s) | peak position error (mm) |"
     )
     lines = [head, "|---|" + "---|" * 8]
-    for name in dict.fromkeys(r["controller"] for r in rows):
+    for name, cols in compare.summarise(rows).items():
         mine = [r for r in rows if r["controller"] == name]
-        tests = [r for r in mine if r["group"] in ("ramp", "rest")]
-        jolts = sum(int(r["jolt"]) for r in tests)
+        jolts, tests = cols["jolts"]
         cells = [
-            _stat(mine, "acc_reduction", ("step",)).format(100, 1, "%"),
-            _stat(mine, "acc_reduction", ("random",), lambda v: 1.0 - v).format(1, 3),
-            _stat(mine, "acc_reduction", ("lunar",)).format(100, 1, "%"),
-            _stat(mine, "acc_reduction", ("truss",)).format(100, 1, "%"),
-            _stat(mine, "friction_reduction", ("ramp",)).format(100, 1, "%"),
-            f"{jolts} of {len(tests)}" + (" **(moves the payload)**" if jolts else ""),
-            _stat(mine, "peak_vel_error", suites.ACC_GROUPS).format(1e3, 1),
-            _stat(mine, "peak_pos_error", suites.ACC_GROUPS).format(1e3, 1),
+            _reduction(mine, "step").format(100, 1, "%"),
+            relative_error(mine, "random").format(1, 3),
+            _reduction(mine, "lunar").format(100, 1, "%"),
+            _reduction(mine, "truss").format(100, 1, "%"),
+            cols["friction_reduction"].format(100, 1, "%"),
+            f"{jolts} of {tests}" + (" **(moves the payload)**" if jolts else ""),
+            cols["vel_scored"].format(1e3, 1),
+            cols["pos_scored"].format(1e3, 1),
         ]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -211,7 +218,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"({time.perf_counter() - t0:.0f} s of rollouts). "
         f"{DAMPED}: `baselines.CableDampingController` with the design's damping (kd = {d.kd:.3g} N m per N/s, lead zero "
         f"{d.lead_zero:.2f}, pole {d.lead_pole:.2f}; critical kd {design.critical_gain:.3g}, gain margin "
-        f"{design.gain_margin:g}). Intervals: 95% bootstrap over the cases, n = cases.\n\n" + table(rows) + "\n"
+        f"{design.gain_margin:g}). Scored as `experiments.compare` scores the suite: a failed or unmeasurable case is the "
+        "worst outcome, never left out; 95% cluster-bootstrap intervals over the rigs (n cases on so many rigs).\n\n"
+        + table(rows) + "\n"
     )
     if args.estimator:
         text += (

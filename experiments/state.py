@@ -32,7 +32,7 @@ import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from gc_env.cli import run_cli
-from gc_env.constants import BASE_ENV_ID, RESIDUAL_ENV_ID
+from gc_env.constants import RESIDUAL_ENV_ID
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import offsets, stats, suites
 from gc_env.protocol.cases import REST_STEPS
@@ -69,11 +69,12 @@ class Args:
     """output folder"""
 
 
-def _rollout(case: suites.Case, make: Callable[[Any], Any]) -> ev.Trajectory:
-    env = scoring.case_env(scoring.base_make_env, case)
-    traj = ev.rollout(env, make(env), seed=case.seed)
-    env.close()
-    return traj
+def _trajectories(cases: list[suites.Case], make: Callable[[Any], Any]) -> list[ev.Trajectory]:
+    """The controller ``make(env)`` on every case (``agents.scoring.case_rows``, the comparison's runner): each
+    case's trajectory, in the order of ``cases``."""
+    _, kept = scoring.case_rows(cases, "", "classical", scoring.classical_maker(make), keep=lambda c: True,
+                                metrics=lambda c, t: {}, trace_key=lambda i, c: i)  # fmt: skip
+    return [kept[i] for i in range(len(cases))]
 
 
 def _fmt(s: stats.Stat, scale: float = 1.0, digits: int = 1, unit: str = "") -> str:
@@ -103,8 +104,7 @@ def estimator_table(suite: str, figure: Path | None = FIGURE) -> str:
     cases = [c for c in suites.build_suite(suite) if c.group in ("step", "ramp", "random")]
     by_group: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     shown: dict[str, tuple[ev.Trajectory, np.ndarray, np.ndarray]] = {}
-    for case in cases:
-        traj = _rollout(case, baselines.PaperController)
+    for case, traj in zip(cases, _trajectories(cases, baselines.PaperController), strict=True):
         est, truth = _estimates(traj, PlantParams())
         by_group.setdefault(case.group, []).append((est, truth))
         if case.plant == "held-out #1" and case.group not in shown:
@@ -287,7 +287,8 @@ def offsets_table(suite: str, joint: int = 0) -> str:
     for name, make in CONTROLLERS.items():
         if name == scoring.PASSIVE:
             continue
-        rows = [(c, offsets.offset_metrics(c, _rollout(c, make))) for c in cases]
+        found, _ = scoring.case_rows(cases, name, "classical", scoring.classical_maker(make), metrics=offsets.offset_metrics)
+        rows = list(zip(cases, found, strict=True))
         met_all = sum(m["met"] for _, m in rows)
         summary.append(f"{name}: {met_all} of {len(rows)}")
         if name == STATE:
@@ -350,30 +351,37 @@ def low_friction_rigs(n: int, seed: int = 700_000) -> list[PlantParams]:
     return [Randomization(friction=(0.2, 0.6)).sample(PlantParams(), rng) for _ in range(n)]
 
 
-def _rest_speed(env: gym.Env, act: Callable[[int, np.random.Generator], float] | None, seed: int) -> float:
-    rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    speed = 0.0
-    for k in range(REST_STEPS):
-        a = np.array([act(k, rng)], dtype=np.float32) if act is not None else None
-        _obs, _, terminated, truncated, info = env.step(a)
-        speed = max(speed, abs(info["payload_vel"]))
-        if terminated or truncated:
-            break
-    return speed
+class _Residuals:
+    """A residual action sequence of :data:`ACTIONS` as a policy (obs -> action at step k), its generator seeded at
+    every reset."""
+
+    def __init__(self, act: Callable[[int, np.random.Generator], float], seed: int) -> None:
+        self.act, self.seed = act, seed
+
+    def reset(self) -> None:
+        self.k, self.rng = 0, np.random.default_rng(self.seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        a = np.array([self.act(self.k, self.rng)], dtype=np.float32)
+        self.k += 1
+        return a
+
+
+def _rest_speed(env: gym.Env, act: Callable[[int, np.random.Generator], float], seed: int) -> float:
+    """The payload's largest speed over a rest of the residual ``env`` driven by ``act`` (m/s)."""
+    return ev.max_speed(ev.rollout(env, _Residuals(act, seed), seed=seed, max_steps=REST_STEPS))
 
 
 def gate_table(rigs: int = 24) -> str:
     """On low-friction rigs the paper's controller holds still for 3 s at rest with no force: how many rigs each
     residual action moves (faster than MOVE_THRESHOLD) with the gate off and on (base ``pi_fuzzy``)."""
     start = time.perf_counter()
-    held = []
-    for i, p in enumerate(low_friction_rigs(rigs)):
-        env = gym.make(BASE_ENV_ID, true_params=p, scenario=sc.rest(0.0), max_episode_steps=690)
-        ctrl = baselines.PaperController(env)
-        traj = ev.rollout(env, ctrl, seed=i)
-        if ev.max_speed(traj) <= ev.MOVE_THRESHOLD:
-            held.append((i, p))
+    plants = low_friction_rigs(rigs)
+    cases = [suites.Case("rest", "rest", f"low-friction #{i}", p, sc.rest(0.0), i, steps=REST_STEPS)
+             for i, p in enumerate(plants)]  # fmt: skip
+    paper, _ = scoring.case_rows(cases, scoring.PAPER, "classical", scoring.classical_maker(baselines.PaperController),
+                                 metrics=lambda c, t: {"max_speed": ev.max_speed(t)})  # fmt: skip
+    held = [(i, p) for (i, p), r in zip(enumerate(plants), paper, strict=True) if r["max_speed"] <= ev.MOVE_THRESHOLD]
     lines = [
         "",
         "| residual action | rigs moved, gate off | rigs moved, gate on | largest speed, gate on (mm/s) |",
@@ -386,7 +394,7 @@ def gate_table(rigs: int = 24) -> str:
             for i, p in held:
                 env = gym.make(
                     RESIDUAL_ENV_ID, base="pi_fuzzy", true_params=p, scenario=sc.rest(0.0),
-                    max_episode_steps=690, rest_gate=gate,
+                    max_episode_steps=REST_STEPS, rest_gate=gate,
                 )  # fmt: skip
                 speed = _rest_speed(env, act, seed=i)
                 moved[gate] += speed > ev.MOVE_THRESHOLD

@@ -3,6 +3,8 @@ its poles in the implemented controller, clear argument errors, and the batch in
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -258,3 +260,36 @@ def test_the_margins_loop_is_the_implemented_controller(design: str) -> None:
     model = signal.lfilter(cn, cd, np.r_[1.0, np.zeros(len(h))])
     implemented = -np.diff(np.r_[0.0, h])  # (z - 1) z^-1 of the response (the loop's delay is the env's), negated
     np.testing.assert_allclose(model[: len(h)], implemented[: len(h)], rtol=0, atol=1e-9 * np.max(np.abs(model)))
+
+
+def _step_rows(controller: str, errors: list[float], peaks: list[float], terminated: int = -1) -> list[dict]:
+    """Raw rows of step cases, one per rig (case ``terminated`` ended early, its peaks unmeasured)."""
+    nan = math.nan
+    rows = []
+    for k, (e, v) in enumerate(zip(errors, peaks, strict=True)):
+        ended = k == terminated
+        rows.append({"case": "step", "group": "step", "plant": f"rig #{k}", "controller": controller, "kind": "classical",
+                     "rms_acc_error": e, "peak_vel_error": nan if ended else v, "peak_pos_error": nan if ended else v,
+                     "static_friction": nan, "jolt": 0, "jolt_speed": 0.0, "max_speed": nan, "drift": nan,
+                     "terminated": int(ended), "note": "terminated: end_stop" if ended else "",
+                     "breakaway_force": 0.7})  # fmt: skip
+    return rows
+
+
+def test_the_damping_table_counts_a_failed_case_as_the_worst_outcome_with_rig_level_intervals() -> None:
+    """experiments.damping scores as experiments.compare does: the case that ended early is in the peak columns
+    (as the worst of its own and passive's), never left out, and every interval says how many rigs it rests on."""
+    from experiments import damping
+    from gc_env.protocol import suites
+
+    rigs = 6
+    passive = _step_rows("passive", [1.0] * rigs, [0.5] * rigs)
+    good = _step_rows("good", [0.3] * rigs, [0.1] * rigs)
+    failed = _step_rows("failed", [0.3] * rigs, [0.1] * rigs, terminated=2)
+    rows = suites.score_rows(passive + good + failed)
+    table = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in damping.table(rows).splitlines()[2:]}
+    assert all(f"(n={rigs} on {rigs} rigs)" in table[name][7] for name in ("good", "failed"))  # not dropped
+    peak = lambda name: float(table[name][7].split()[0])  # noqa: E731  (mm/s)
+    assert peak("good") == pytest.approx(100.0) and peak("failed") == pytest.approx((5 * 100.0 + 500.0) / 6, abs=0.1)
+    step = lambda name: float(table[name][1].split()[0].rstrip("%"))  # noqa: E731  (the failed step: no reduction)
+    assert step("good") == pytest.approx(70.0) and step("failed") == pytest.approx(5 * 70.0 / 6, abs=0.1)

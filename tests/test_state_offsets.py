@@ -86,3 +86,18 @@ def test_the_papers_open_problem_and_the_state_feedback() -> None:
     assert rows[PaperController]["met"] == 0
     assert rows[StateFeedbackController]["met"] == 1
     assert rows[StateFeedbackController]["settle_time"] <= offsets.SETTLE_TARGET
+
+
+def test_the_state_command_plays_its_cases_through_the_comparisons_runner() -> None:
+    """experiments.state's estimator and offsets parts get their trajectories from agents.scoring.case_rows: the
+    same, bit for bit, as each case alone on its single env."""
+    from experiments import state
+    from gc_env.protocol.cases import base_env
+
+    cases = [c for c in suites.build_suite("quick") if c.group in ("step", "offset")][:3]
+    for case, traj in zip(cases, state._trajectories(cases, PaperController), strict=True):
+        env = base_env(case)
+        alone = rollout(env, PaperController(env), seed=case.seed)
+        assert len(traj) == len(alone) and traj.termination_reason == alone.termination_reason
+        np.testing.assert_array_equal(traj.action, alone.action)
+        np.testing.assert_array_equal(traj.acc_error, alone.acc_error)
