@@ -11,7 +11,6 @@ any case (or the study's worst where that is worse).
 from __future__ import annotations
 
 import copy
-import csv
 import dataclasses
 import json
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ import numpy as np
 
 from agents.study_spec import PRIMARY, StudySpec
 from agents.study_storage import default_storage_url, display_url, open_study, spec_of, storage_errors
+from gc_env.cli import write_csv
 from gc_env.protocol.stats import (
     aggregate_iqm,
     aggregate_mean,
@@ -81,16 +81,6 @@ def trial_rows(trials: list[Any]) -> list[dict[str, Any]]:
         row.update(t.user_attrs.get("metrics") or {})
         rows.append(row)
     return rows
-
-
-def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    columns: list[str] = []
-    for row in rows:
-        columns += [k for k in row if k not in columns]
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 @dataclass
@@ -471,7 +461,7 @@ def report(name: str, storage: Any, out: Path, suite: str | None = None) -> list
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = trial_rows(trials)
-    _write_csv(rows, out / "results.csv")
+    write_csv(rows, out / "results.csv")
     paths = [out / "results.csv", out / "report.md"]
     final = final_by_slot(trials)
     scores, paper = entry_scores(spec, final)

@@ -53,7 +53,7 @@ from scipy.optimize import lsq_linear
 import baselines
 import gc_env  # noqa: F401  (registers the env ids)
 from gc_env import PlantParams, Randomization
-from gc_env.cli import run_cli
+from gc_env.cli import run_cli, write_csv
 from gc_env.constants import BASE_ENV_ID
 from gc_env.frequency_response import identification_plant
 from gc_env.protocol import evaluation as ev
@@ -421,7 +421,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows, bounds = evaluate(quick=args.quick, progress=not args.no_progress)
     plants = QUICK_PLANTS if args.quick else ROBUST_PLANTS
     args.out.mkdir(parents=True, exist_ok=True)
-    cmp.write_csv(rows, args.out / "bound.csv")
+    write_csv(rows, args.out / "bound.csv")
     table = reduction_table(rows)
     elapsed = time.perf_counter() - t0
     text = (

@@ -42,7 +42,7 @@ import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from agents.pretrained import existing_agents_dir
 from gc_env import PlantParams
-from gc_env.cli import existing_file, usable_cores
+from gc_env.cli import existing_file, usable_cores, write_csv
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import stats, suites, verdicts
 from gc_env.protocol.stats import Stat
@@ -470,13 +470,6 @@ def paired_table(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) 
                      f"{pos.format(100, 1, '%', True)} | {j} of {n} ({len(summary[name]['jolt_rigs'])}) | "
                      f"{verdicts.verdict(d, suites.added_jolts(rows, name, reference)).text()} |")  # fmt: skip
     return "\n".join(lines)
-
-
-def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 #: the columns of results.csv that hold numbers

@@ -14,7 +14,6 @@ shared.  Writes ``timing.md`` and ``timing.csv`` to ``--out`` (default results/c
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import resource
 import statistics
@@ -24,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from gc_env.cli import usable_cores
+from gc_env.cli import usable_cores, write_csv
 
 __all__ = ["main", "time_command"]
 
@@ -92,10 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                          "load_before": round(load, 2)})  # fmt: skip
             print(f"{shown}: {wall:.1f} s wall, {cpu:.1f} s CPU (load before {load:.2f})", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    with open(args.out / "timing.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv(rows, args.out / "timing.csv")
     lines = [
         f"Measured by `python -m experiments.compare_bench` on {usable_cores()} cores (each command as a whole process, "
         f"imports and writing included; median of {args.repeats} run(s); CPU: the process and its workers, user + "

@@ -185,11 +185,13 @@ def plot_step_levels(levels: list[tuple[str, str, stats.Stat]], path: Path) -> P
     return path
 
 
-def replace_block(text: str, name: str, body: str) -> str:
-    """Replace what lies between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``."""
-    pattern = re.compile(rf"(<!-- results:{name} -->\n)(?:.*?\n)?(<!-- /results:{name} -->)", re.S)
+def replace_block(text: str, name: str, body: str, tag: str = "results") -> str:
+    """Replace what lies between ``<!-- TAG:NAME -->`` and ``<!-- /TAG:NAME -->`` (each on a line of its own) with
+    ``body``: every generated block of the README and ``docs/`` is filled by this."""
+    start, end = f"<!-- {tag}:{name} -->", f"<!-- /{tag}:{name} -->"
+    pattern = re.compile(rf"({re.escape(start)}\n)(?:.*?\n)?({re.escape(end)})", re.S)
     if not pattern.search(text):
-        raise ValueError(f"no <!-- results:{name} --> ... <!-- /results:{name} --> block to fill")
+        raise ValueError(f"no {start} ... {end} block to fill")
     return pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), text)
 
 

@@ -13,11 +13,11 @@ jolt cases than the paper's).  Writes ``fresh_draws.md`` and ``fresh_draws.csv``
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 from typing import Any
 
+from gc_env.cli import write_csv
 from gc_env.protocol import stats, suites
 
 __all__ = ["main"]
@@ -70,10 +70,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name} on draw {seed}: beats the paper {s.verdict.text()} "
                   f"(acc {s.acc_vs_paper.format(100, 1, '%', True)}, jolts {s.jolts})", flush=True)  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
-    with open(args.out / "fresh_draws.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv(rows, args.out / "fresh_draws.csv")
     seeds = args.suite_seeds
     lines = [
         f"Written by `python -m experiments.fresh_draws --agents-dir {args.agents_dir} --suite-seeds "

@@ -19,9 +19,7 @@ page between ``<!-- identify_bench:NAME -->`` markers (the summary, and the work
 from __future__ import annotations
 
 import argparse
-import csv
 import math
-import re
 import sys
 import time
 from dataclasses import dataclass
@@ -33,7 +31,7 @@ import numpy as np
 
 import gc_env  # noqa: F401  (registers the envs)
 from gc_env import identify as idf
-from gc_env.cli import invocation, run_cli
+from gc_env.cli import invocation, run_cli, write_csv
 from gc_env.constants import BASE_ENV_ID
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import suites
@@ -65,6 +63,8 @@ BENCH_SEED = 900_000
 
 #: the page the benchmark's sections are written into (``--docs``)
 DOCS = Path("docs/identification.md")
+#: the marker tag of the page's generated blocks (``<!-- identify_bench:NAME -->``), filled by ``experiments.docs.replace_block``
+DOCS_TAG = "identify_bench"
 
 
 @dataclass
@@ -222,23 +222,6 @@ def summary_markdown(rows: list[dict[str, Any]], ctrl: list[dict[str, Any]], pla
     return "\n".join(lines)
 
 
-def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
-def replace_section(page: str, name: str, body: str) -> str:
-    """``page`` with the text between ``<!-- identify_bench:NAME -->`` and ``<!-- /identify_bench:NAME -->``
-    replaced by ``body``."""
-    start, end = f"<!-- identify_bench:{name} -->", f"<!-- /identify_bench:{name} -->"
-    pattern = re.compile(re.escape(start) + ".*?" + re.escape(end), re.S)
-    if not pattern.search(page):
-        raise ValueError(f"the page has no {start} ... {end} section")
-    return pattern.sub(lambda _: f"{start}\n{body.rstrip()}\n{end}", page)
-
-
 def worked_example(images: Path, seed: int) -> str:
     """The command-line pipeline on one drawn plant, its report's figure into ``images``; the doc's section."""
     import json
@@ -315,16 +298,19 @@ def main(argv: list[str] | None = None) -> int:
     rows, fitted = fit_rows(plants, args.seed)
     ctrl = controller_rows(plants[: args.controllers], fitted[: args.controllers], args.seed) if args.controllers else []
     args.out.mkdir(parents=True, exist_ok=True)
-    _write_csv(rows, args.out / "plants.csv")
+    write_csv(rows, args.out / "plants.csv")
     if ctrl:
-        _write_csv(ctrl, args.out / "controllers.csv")
+        write_csv(ctrl, args.out / "controllers.csv")
     text = summary_markdown(rows, ctrl, idf.make_plan(PlantParams()).duration, command)
     (args.out / "summary.md").write_text(text)
     print(text)
     if args.docs:
-        page = replace_section(DOCS.read_text(), "summary", text)
+        from experiments.docs import replace_block
+
+        page = replace_block(DOCS.read_text(), "summary", text.rstrip(), tag=DOCS_TAG)
         if args.example:
-            page = replace_section(page, "example", worked_example(DOCS.parent / "images", args.seed))
+            example = worked_example(DOCS.parent / "images", args.seed)
+            page = replace_block(page, "example", example.rstrip(), tag=DOCS_TAG)
         DOCS.write_text(page)
         print(f"wrote {DOCS}")
     return 0

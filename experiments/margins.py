@@ -18,7 +18,6 @@ Nothing here is chosen: it reads the designs.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 import warnings
@@ -28,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from gc_env import PlantParams
+from gc_env.cli import write_csv
 
 __all__ = ["controllers", "main", "margins_table"]
 
@@ -205,10 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     summary, rows = margins_table(p, args.sample, args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     for name, data in (("margins.csv", summary), ("margins_points.csv", rows)):
-        with open(args.out / name, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(dict.fromkeys(k for r in data for k in r)))
-            writer.writeheader()
-            writer.writerows(data)
+        write_csv(data, args.out / name)
     command = "python -m experiments.margins " + " ".join(argv if argv is not None else sys.argv[1:])
     text = markdown(summary, command.strip(), args.sample)
     (args.out / "margins.md").write_text(text + "\n")

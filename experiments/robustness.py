@@ -28,7 +28,6 @@ case), one figure per axis group and the score heatmap to ``results/robustness/`
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 import time
@@ -41,7 +40,7 @@ import numpy as np
 
 from agents.pretrained import existing_agents_dir
 from experiments import compare, figures
-from gc_env.cli import usable_cores
+from gc_env.cli import usable_cores, write_csv
 from gc_env.protocol import suites
 from gc_env.protocol.robustness import (
     AXES,
@@ -105,14 +104,6 @@ def sweep(spec: RobustnessSpec, jobs: int = 1, progress: bool = True) -> list[di
     if not spec.joint:
         label_rows(rows, spec.axes)
     return rows
-
-
-def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def figure_controllers(points: list[dict[str, Any]], limit: int = figures.MAX_LINES, keep: Sequence[str] = ()) -> list[str]:
@@ -345,9 +336,9 @@ def main(argv: list[str] | None = None) -> int:
     scores = [score_axis(points, a, n) for a in axes for n in names_run]
     elapsed = time.perf_counter() - start
     args.out.mkdir(parents=True, exist_ok=True)
-    write_rows(rows, args.out / "cases.csv")
-    write_rows(points, args.out / "robustness.csv")
-    write_rows(scores, args.out / "scores.csv")
+    write_csv(rows, args.out / "cases.csv")
+    write_csv(points, args.out / "robustness.csv")
+    write_csv(scores, args.out / "scores.csv")
     cases = len({(r["case"], r["plant"]) for r in rows})
     meta = {
         "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -355,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
         "cases_per_controller": cases, "controllers": len(names_run), "wall_time_s": round(elapsed, 1),
         "jobs": args.jobs, "suite": args.suite, "quick": int(args.quick),
     }  # fmt: skip
-    write_rows([meta], args.out / "run.csv")
+    write_csv([meta], args.out / "run.csv")
     if not args.no_plots:
         plot_axes(points, axes, args.out, quick=args.quick, keep=names or ())
         plot_heatmap(scores, args.out, quick=args.quick)
@@ -373,17 +364,17 @@ def joint_main(spec: RobustnessSpec, args: argparse.Namespace, argv: list[str] |
     table = joint_table(rows)
     elapsed = time.perf_counter() - start
     args.out.mkdir(parents=True, exist_ok=True)
-    write_rows(rows, args.out / "joint_cases.csv")
-    write_rows(table, args.out / "joint.csv")
+    write_csv(rows, args.out / "joint_cases.csv")
+    write_csv(table, args.out / "joint.csv")
     rigs = joint_draw(spec.joint, sweep_seed(spec.suite, joint=True), spec.wide)
-    write_rows([{"rig": k + 1, **v} for k, (_, v) in enumerate(rigs)], args.out / "joint_rigs.csv")
+    write_csv([{"rig": k + 1, **v} for k, (_, v) in enumerate(rigs)], args.out / "joint_rigs.csv")
     ranges = "wide" if spec.wide else "default"
     meta = {
         "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
         "suite": spec.suite, "rigs": spec.joint, "ranges": ranges, "cases_per_controller": len(rows) // max(len(table), 1),
         "controllers": len(table), "wall_time_s": round(elapsed, 1), "jobs": args.jobs,
     }  # fmt: skip
-    write_rows([meta], args.out / "joint_run.csv")
+    write_csv([meta], args.out / "joint_run.csv")
     print(joint_takeaway(table, spec))
     print(f"wrote {args.out}/joint.csv, joint_cases.csv, joint_rigs.csv ({elapsed:.0f} s)")
     return 0

@@ -19,11 +19,14 @@ Usage errors (argparse), ``ValueError`` (bad values, corrupt files: ``json.JSOND
 ``<prog>: error: <message>`` on one line and exit with :data:`USAGE_ERROR` (2), and so does a missing module of an
 optional extra (:data:`EXTRAS`: the line names the extra to install); Ctrl-C exits with 130.  Anything
 else is a bug and keeps its traceback.  Set ``GC_ENV_TRACEBACK=1`` to see the traceback of a handled error too.
+
+What the commands write as tables of rows, they write with :func:`write_csv`.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import os
 import shlex
 import sys
@@ -31,11 +34,11 @@ import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, NoReturn
+from typing import IO, Any, NoReturn
 
 __all__ = [
     "EXTRAS", "HANDLED_ERRORS", "INTERRUPTED", "USAGE_ERROR", "UsageError", "existing_file", "invocation", "missing_extra",
-    "one_line", "run_cli", "usable_cores",
+    "one_line", "run_cli", "usable_cores", "write_csv",
 ]  # fmt: skip
 
 #: exit code of a handled error (argparse's own code for a usage error)
@@ -75,6 +78,16 @@ class UsageError(Exception):
 
 #: exceptions that mean bad input rather than a bug
 HANDLED_ERRORS: tuple[type[BaseException], ...] = (UsageError, ValueError, OSError, zipfile.BadZipFile, EOFError)
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """``rows`` as a CSV file with a header: every key of any row, in the order first seen (a row without a key
+    leaves its cell empty)."""
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def usable_cores() -> int:

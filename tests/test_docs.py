@@ -64,6 +64,20 @@ def test_docs_refuses_a_readme_without_the_block(tmp_path: Path) -> None:
     empty = "a\n<!-- results:x -->\n<!-- /results:x -->\nb"  # a block not yet filled
     assert docs.replace_block(empty, "x", "new") == "a\n<!-- results:x -->\nnew\n<!-- /results:x -->\nb"
     assert docs.replace_block(docs.replace_block(empty, "x", "new"), "x", "newer").count("new") == 1
+    page = "<!-- identify_bench:summary -->\nold\n<!-- /identify_bench:summary -->"  # another page's marker tag
+    assert docs.replace_block(page, "summary", "new", tag="identify_bench") == page.replace("old", "new")
+    with pytest.raises(ValueError, match="results:summary"):
+        docs.replace_block(page, "summary", "new")
+
+
+def test_every_command_writes_its_rows_with_one_csv_writer(tmp_path: Path) -> None:
+    import csv
+
+    from gc_env.cli import write_csv
+
+    write_csv([{"a": 1, "b": 0.5}, {"a": 2, "c": "x"}], tmp_path / "rows.csv")
+    with open(tmp_path / "rows.csv", newline="") as fh:
+        assert list(csv.reader(fh)) == [["a", "b", "c"], ["1", "0.5", ""], ["2", "", "x"]]
 
 
 def _step_rows(controller: str, kind: str, reductions: list[float]) -> list[dict]:
