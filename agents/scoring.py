@@ -5,8 +5,9 @@
     s.beats_paper, s.acc_vs_paper, s.friction_vs_paper, s.jolts
 
 Choose on ``suite="validation"``; report on ``"test"`` (``gc_env.protocol.suites``).  The agent is anything with the SB3
-``predict`` and ``make_env(**overrides)`` (:class:`agents.PretrainedAgent`, or :class:`LiveAgent` around a model
-being trained).  The passive system's and the paper's rows of a suite are computed once per process.
+``predict`` and the id and kwargs of its env (``env_id`` and ``meta["env_kwargs"]``: :class:`agents.PretrainedAgent`;
+or ``env_kwargs``: :class:`LiveAgent` around a model being trained).  Every row comes from one runner,
+:func:`case_rows`.  The passive system's and the paper's rows of a suite are computed once per process.
 """
 
 from __future__ import annotations
@@ -20,28 +21,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from baselines.labels import PAPER, PASSIVE
 from gc_env.constants import BASE_ENV_ID
 from gc_env.protocol import evaluation as ev
 from gc_env.protocol import robustness, stats, suites
 
 __all__ = [
-    "PAPER", "PASSIVE", "LiveAgent", "Score", "agent_maker", "case_env", "case_rows", "case_vec_env", "classical_maker",
+    "LiveAgent", "Score", "agent_maker", "case_rows", "case_vec_env", "classical_maker",
     "classical_rows", "peak_errors", "score",
 ]  # fmt: skip
-
-PASSIVE = "passive"
-PAPER = "PI + fuzzy (paper)"
-
-
-def case_env(make_env: Any, case: suites.Case) -> gym.Env:
-    """``make_env(**overrides)`` for one case: its true plant, scenario, gravity and length (``Case.env_kwargs``)."""
-    return make_env(**case.env_kwargs())
-
-
-def base_make_env(**kwargs: Any) -> gym.Env:
-    import gc_env  # noqa: F401  (registers the envs)
-
-    return gym.make(BASE_ENV_ID, **kwargs)
 
 
 def case_vec_env(env_id: str, env_kwargs: dict[str, Any], cases: list[suites.Case]) -> gym.vector.VectorEnv:

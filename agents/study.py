@@ -222,7 +222,8 @@ def _case_scores(rows: list[dict[str, Any]], controller: str) -> dict[str, dict[
 def score_agent(agent: Any, suite: str) -> Evaluation:
     """``agents.scoring.score``: its flat ``metrics`` (every one becomes a user attribute of the trial) and the
     per-case reductions of the agent and of the paper's controller."""
-    from agents.scoring import PAPER, peak_errors, score
+    from agents.scoring import peak_errors, score
+    from baselines.labels import PAPER
 
     result = score(agent, suite=suite, name="agent")
     # the paper's largest peaks over the same cases, for the report's row

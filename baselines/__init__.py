@@ -17,6 +17,7 @@ on one observation (5,) or a batch (n, 5).
   deviation (its design: :func:`design_state_feedback`).
 * :class:`OracleController`: the ideal torque of section III with the true force, parameters and friction.
 * :mod:`baselines.design`: the root-locus gain design.
+* :mod:`baselines.labels`: the display label of every controller the evaluation compares (one table).
 """
 
 from __future__ import annotations

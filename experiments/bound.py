@@ -52,6 +52,7 @@ from scipy.optimize import lsq_linear
 
 import baselines
 import gc_env  # noqa: F401  (registers the env ids)
+from baselines import labels
 from gc_env import PlantParams, Randomization
 from gc_env.cli import run_cli, write_csv
 from gc_env.constants import BASE_ENV_ID
@@ -318,10 +319,10 @@ def robust_rms(case: cmp.Case, change: np.ndarray) -> tuple[float, bool]:
 
 def _controllers() -> dict[str, Callable[[gym.Env], Any]]:
     return {
-        "passive": baselines.PassiveController,
-        "PI + fuzzy (paper)": baselines.PaperController,
-        "oracle": baselines.OracleController,
-        cmp.DAMPED_ORACLE: lambda e: baselines.OracleController(e, cable_damping=cmp.ORACLE_CABLE_DAMPING),
+        labels.PASSIVE: baselines.PassiveController,
+        labels.PAPER: baselines.PaperController,
+        labels.ORACLE: baselines.OracleController,
+        labels.DAMPED_ORACLE: lambda e: baselines.OracleController(e, cable_damping=cmp.ORACLE_CABLE_DAMPING),
     }
 
 
@@ -364,7 +365,7 @@ def evaluate(quick: bool = False, progress: bool = True) -> tuple[list[dict[str,
 def reduction_table(rows: list[dict[str, Any]]) -> str:
     """Markdown: per case, each controller's RMS acceleration error reduction against passive on the real rig (the
     bound's too, though it is computed on the rig without friction: the same yardstick for every column)."""
-    names = [n for n in _controllers() if n != "passive"]
+    names = [n for n in _controllers() if n != labels.PASSIVE]
     head = "| case | plant | " + " | ".join(names) + " | unknown plant | bound |\n|---|---|" + "---|" * (len(names) + 2)
     lines = [head]
     for r in rows:
@@ -373,7 +374,7 @@ def reduction_table(rows: list[dict[str, Any]]) -> str:
             taut = " (taut cables)" if r[f"{col} slack-limited"] else ""
             cells.append(f"{100 * (1 - r[col] / r['passive']):.1f}%{taut}")
         lines.append(f"| {r['case']} | {r['plant']} | " + " | ".join(cells) + " |")
-    means = [np.mean([1 - r[n] / r["passive"] for r in rows]) for n in [*names, "unknown plant", "bound"]]
+    means = [np.mean([1 - r[n] / r[labels.PASSIVE] for r in rows]) for n in [*names, "unknown plant", "bound"]]
     lines.append("| **mean** | | " + " | ".join(f"**{100 * m:.1f}%**" for m in means) + " |")
     return "\n".join(lines)
 
@@ -388,7 +389,7 @@ def plot_case(case: cmp.Case, bound: StepBound, out: Path) -> Path:
     fig, (ax_e, ax_u) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     start = case.window[0]
     for name, make in _controllers().items():
-        if name == "passive":
+        if name == labels.PASSIVE:
             continue
         env = base_env(case)
         traj = ev.rollout(env, make(env), seed=case.seed)

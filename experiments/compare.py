@@ -41,6 +41,7 @@ import numpy as np
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
 from agents.pretrained import existing_agents_dir
+from baselines import labels
 from gc_env import PlantParams
 from gc_env.cli import existing_file, usable_cores, write_csv
 from gc_env.protocol import evaluation as ev
@@ -71,24 +72,12 @@ def build_suite(
 #: the second oracle: the paper's ideal torque plus a damper on the true cable stretch rate (N s/m), see
 #: :class:`baselines.OracleController`
 ORACLE_CABLE_DAMPING = 20.0
-DAMPED_ORACLE = "oracle + cable damping"
-#: the paper's controller with the breakaway kick (baselines.kick): not the paper's, a hand rule for static friction
-KICK = "PI + fuzzy + breakaway kick"
 #: learning curves are the study's (one reward, seeds as bands), not the shipped agents' mixed rewards
 STUDY_CURVES = (
     "Learning curves, one reward and five seeds per algorithm as bands, against env steps and wall time: the agent "
     "study's report (`python -m agents.study report algorithms`): learning_curves.png in the folder "
     "docs/studies/algorithms/ of gc-env's source repository (a checkout, not the installed package)."
 )
-#: the paper's controller with the cable damping from the sensors (baselines.cable_damping): its closing suggestion
-DAMPED = "PI + fuzzy + cable damping"
-#: that with the feedback of the estimated velocity and position deviation (baselines.state_feedback): the paper's
-#: objective is the whole state deviation
-STATE = "PI + fuzzy + state feedback"
-#: the same two designed on the nominal linear model alone (their former default; the default designs are robust:
-#: kept stable over baselines.margins.DEFAULT_DEPARTURES)
-DAMPED_NOMINAL = "PI + fuzzy + cable damping (nominal design)"
-STATE_NOMINAL = "PI + fuzzy + state feedback (nominal design)"
 
 
 @dataclass
@@ -130,14 +119,14 @@ def controllers(
         return Entry(name, "classical", scoring.classical_maker(cls))
 
     entries = [
-        classical(scoring.PASSIVE, baselines.PassiveController),
-        classical("PI", baselines.PIController),
-        classical(scoring.PAPER, baselines.PaperController),
-        classical(KICK, baselines.BreakawayKickController),
-        classical(DAMPED, baselines.CableDampingController),
-        classical(STATE, baselines.StateFeedbackController),
-        classical(DAMPED_NOMINAL, partial(baselines.CableDampingController, design="nominal")),
-        classical(STATE_NOMINAL, partial(baselines.StateFeedbackController, design="nominal")),
+        classical(labels.PASSIVE, baselines.PassiveController),
+        classical(labels.PI, baselines.PIController),
+        classical(labels.PAPER, baselines.PaperController),
+        classical(labels.KICK, baselines.BreakawayKickController),
+        classical(labels.DAMPED, baselines.CableDampingController),
+        classical(labels.STATE, baselines.StateFeedbackController),
+        classical(labels.DAMPED_NOMINAL, partial(baselines.CableDampingController, design="nominal")),
+        classical(labels.STATE_NOMINAL, partial(baselines.StateFeedbackController, design="nominal")),
     ]
     if include_agents:
         from agents.pretrained import PRETRAINED_DIR, available
@@ -159,8 +148,8 @@ def controllers(
             entries.append(Entry(name, kind, scoring.agent_maker(agent), agent.meta))
 
     bound = "oracle (bound: knows the true state)"
-    entries.append(Entry("oracle", bound, scoring.classical_maker(baselines.OracleController)))
-    entries.append(Entry(DAMPED_ORACLE, bound,
+    entries.append(Entry(labels.ORACLE, bound, scoring.classical_maker(baselines.OracleController)))
+    entries.append(Entry(labels.DAMPED_ORACLE, bound,
                          scoring.classical_maker(baselines.OracleController, cable_damping=ORACLE_CABLE_DAMPING)))  # fmt: skip
     return entries
 
@@ -309,7 +298,7 @@ def evaluate_suites(
         end = start + len(group)
         rows = [per_entry[e][0][c] for c in range(start, end) for e in range(len(entries))]  # case by case
         traces = {(name, ctrl): v for _, t in per_entry for (i, name, ctrl), v in t.items() if start <= i < end}
-        out.append((suites.score_rows(rows, scoring.PASSIVE), traces))
+        out.append((suites.score_rows(rows, labels.PASSIVE), traces))
         start = end
     return out
 
@@ -442,7 +431,7 @@ def protocol_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-PAIRED_REFERENCE = scoring.PAPER
+PAIRED_REFERENCE = labels.PAPER
 
 
 def paired_differences(rows: list[dict[str, Any]], reference: str = PAIRED_REFERENCE) -> dict[str, dict[str, Stat]]:
@@ -524,9 +513,9 @@ def story_names(
             m = score(name)
             if algo not in best or m > best[algo][0]:
                 best[algo] = (m, name)
-    classical = [n for n, k in kinds.items() if k == "classical" and n not in (scoring.PASSIVE, scoring.PAPER)]
+    classical = [n for n, k in kinds.items() if k == "classical" and n not in (labels.PASSIVE, labels.PAPER)]
     top = max(classical, key=score, default=None)
-    names = [scoring.PASSIVE, scoring.PAPER] + ([top] if top else []) + [n for _, n in sorted(best.values(), reverse=True)]
+    names = [labels.PASSIVE, labels.PAPER] + ([top] if top else []) + [n for _, n in sorted(best.values(), reverse=True)]
     return names + [n for n, k in kinds.items() if k.startswith("oracle")]
 
 
@@ -535,7 +524,7 @@ def figure_lines(names: list[str], keep: tuple[str, ...] = ()) -> list[str]:
     controller, the recommended agent, ``keep`` and the first oracle always, then the others in their order."""
     from experiments import figures
 
-    must = [scoring.PASSIVE, scoring.PAPER, RECOMMENDED, *keep, "oracle"]
+    must = [labels.PASSIVE, labels.PAPER, RECOMMENDED, *keep, labels.ORACLE]
     chosen = [n for n in must if n in names]
     chosen += [n for n in names if n not in chosen][: max(0, figures.MAX_LINES - len(chosen))]
     return [n for n in names if n in chosen]
@@ -606,7 +595,7 @@ def plot_bars(summary: dict[str, dict[str, Any]], out: Path) -> Path:
         lo_lim, hi_lim = min(lo_lim, 0.0), max(hi_lim, 0.0)
         for i, name in enumerate(names):
             st: Stat = summary[name][key]
-            color = "0.3" if name == "passive" else "0.65" if name.startswith("oracle") else "tab:blue"
+            color = "0.3" if name == labels.PASSIVE else "0.65" if name.startswith("oracle") else "tab:blue"
             if st.n == 0 or math.isnan(st.mean):
                 ax.text(0, i, " n/a", va="center", fontsize=8)
                 continue
@@ -1037,7 +1026,7 @@ def takeaway(result: SuiteResult, own_folder: bool = False) -> str:
     for name in names:
         cols = overall[name]
         j, n = cols["jolts"]
-        if name == scoring.PASSIVE:
+        if name == labels.PASSIVE:
             cut = "(reference)"
         else:
             cut = verdicts.reduction(cols["acc_reduction"])

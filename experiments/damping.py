@@ -31,11 +31,12 @@ import numpy as np
 import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
+from baselines import labels
 from baselines.damping_design import default_design
 from experiments import compare
-from experiments.compare import DAMPED
 from gc_env.cli import run_cli
 from gc_env.protocol import stats, suites
+from gc_env.protocol.cases import base_env
 from gc_env.protocol.stats import Stat
 from gc_env.sim import dynamics as dyn
 
@@ -74,11 +75,11 @@ def entries(extra_kd: Sequence[float] = (), agent_names: Sequence[str] = ()) -> 
     the oracles), the cable damping at the ``extra_kd`` gains after the design's."""
     rows = []
     for e in compare.controllers(include_agents=bool(agent_names), names=list(agent_names) or None):
-        if e.name in ("PI", compare.KICK):
+        if e.name in (labels.PI, labels.KICK):
             continue
         rows.append((e.name, e.kind, e.make))
-        if e.name == DAMPED:
-            rows += [(f"{DAMPED}, kd={kd:.3g}", "classical", _damped(kd)) for kd in extra_kd]
+        if e.name == labels.DAMPED:
+            rows += [(f"{labels.DAMPED}, kd={kd:.3g}", "classical", _damped(kd)) for kd in extra_kd]
     return rows
 
 
@@ -133,7 +134,7 @@ def estimator_error(case: suites.Case) -> dict[str, float]:
     divided by the nominal payload-cable stiffness at the payload's height (its estimate of the cable stretch rate,
     m/s) and the external force implied by the tension and the encoder (``m1 * s'' - (T - m1 g)``, differenced
     encoder) with the true stretch rate ``R theta' - z'`` and the true force."""
-    env = scoring.case_env(scoring.base_make_env, case)
+    env = base_env(case)
     ctrl = baselines.CableDampingController(env)
     p = ctrl.params
     plant = env.unwrapped.plant
@@ -216,7 +217,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"`python -m experiments.damping {'--quick' if ns.quick else '--suite ' + args.suite}"
         f"{chosen}{' --estimator' if args.estimator else ''}` "
         f"({time.perf_counter() - t0:.0f} s of rollouts). "
-        f"{DAMPED}: `baselines.CableDampingController` with the design's damping (kd = {d.kd:.3g} N m per N/s, lead zero "
+        f"{labels.DAMPED}: `baselines.CableDampingController` with the design's damping (kd = {d.kd:.3g} N m per N/s, lead zero "
         f"{d.lead_zero:.2f}, pole {d.lead_pole:.2f}; critical kd {design.critical_gain:.3g}, gain margin "
         f"{design.gain_margin:g}). Scored as `experiments.compare` scores the suite: a failed or unmeasurable case is the "
         "worst outcome, never left out; 95% cluster-bootstrap intervals over the rigs (n cases on so many rigs).\n\n"

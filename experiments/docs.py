@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from baselines import labels
 from experiments import compare, figures
 from gc_env.protocol import stats, suites, verdicts
 
@@ -79,8 +80,8 @@ def headline_table(rows: list[dict[str, Any]], names: list[str] | None = None) -
         else:
             pa = pf = pp = "(reference)"
             b = ""
-        acc = "(reference)" if name == "passive" else verdicts.reduction(cols["acc_reduction"])
-        fric = "(reference)" if name == "passive" else verdicts.reduction(cols["friction_reduction"])
+        acc = "(reference)" if name == labels.PASSIVE else verdicts.reduction(cols["acc_reduction"])
+        fric = "(reference)" if name == labels.PASSIVE else verdicts.reduction(cols["friction_reduction"])
         lines.append(f"| {name} | {acc} | {fric} | {pa} | {pf} | {pp} | {b} |")
     return "\n".join(lines)
 
@@ -167,13 +168,13 @@ def plot_step_levels(levels: list[tuple[str, str, stats.Stat]], path: Path) -> P
     for i, (name, kind, st) in enumerate(levels):
         bound = "bound" in kind or kind.startswith("oracle")
         err = None if not st.has_interval else [[100 * (st.mean - st.lo)], [100 * (st.hi - st.mean)]]
-        color = "0.3" if name == "passive" else "0.7" if bound else "tab:green" if "agent" in kind else "tab:blue"
+        color = "0.3" if name == labels.PASSIVE else "0.7" if bound else "tab:green" if "agent" in kind else "tab:blue"
         ax.barh(i, 100 * st.mean, xerr=err, capsize=3, color=color, hatch="//" if bound else None, edgecolor="0.2")
         ax.text(1, i, f"{100 * st.mean:.1f}% (n={st.n})", va="center", fontsize=7,
                 bbox={"facecolor": "w", "edgecolor": "none", "pad": 1})  # fmt: skip
-    labels = ["per-rig optimum" if n == OPTIMUM else n for n, _, _ in levels]
+    ticks = ["per-rig optimum" if n == OPTIMUM else n for n, _, _ in levels]
     kinds = ["bound" if ("bound" in k or k.startswith("oracle")) else k for _, k, _ in levels]
-    ax.set_yticks(range(len(levels)), [f"{n}\n({k})" for n, k in zip(labels, kinds, strict=True)], fontsize=7)
+    ax.set_yticks(range(len(levels)), [f"{n}\n({k})" for n, k in zip(ticks, kinds, strict=True)], fontsize=7)
     ax.invert_yaxis()
     ax.set_xlim(0, 100)
     ax.set_xlabel("RMS acceleration error reduction vs passive on the step tests (%), mean [95% interval]")
@@ -447,7 +448,7 @@ def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) ->
         text = "; ".join(f"{s['axis']} {s['passing']}/{s['values']} (fails at {s['failing_values']})" for s in low
                          if float(s["score"]) < 1) or "none: every value of every axis passes"  # fmt: skip
         least.append(f"| {n} | {text} |")
-    paper = "PI + fuzzy (paper)"
+    paper = labels.PAPER
     residuals = [n for n in names if cell[(n, axes[0])]["kind"] == "residual agent"]
     parting = ["| axis | the paper's controller | residual agents that fail where it passes | residual agents that "
                "pass where it fails |", "|---|---|---|---|"]  # fmt: skip

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines import labels
+
 __all__ = ["MAX_LINES", "clipped_limits", "line_styles", "plot_paired"]
 
 #: lines a panel can hold and still be told apart (the story's controllers: more go to the tables)
@@ -35,9 +37,9 @@ def line_styles(names: Sequence[str]) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     k = 0
     for name in names:
-        if name == "passive":
+        if name == labels.PASSIVE:
             out[name] = {"color": "black", "ls": "-", "marker": "x", "lw": 1.2}
-        elif name.startswith("PI + fuzzy (paper)"):
+        elif name.startswith(labels.PAPER):
             out[name] = {"color": "#0072B2", "ls": "-", "marker": "o", "lw": 2.2}
         elif name.startswith("oracle"):
             dark = "cable" in name
@@ -50,7 +52,7 @@ def line_styles(names: Sequence[str]) -> dict[str, dict[str, Any]]:
 
 
 def clipped_limits(
-    values: dict[str, Sequence[float]], margin: float = 0.08, reach: float = 1.5, never: Sequence[str] = ("passive",)
+    values: dict[str, Sequence[float]], margin: float = 0.08, reach: float = 1.5, never: Sequence[str] = (labels.PASSIVE,)
 ) -> tuple[float, float, list[str]]:
     """The axis limits ``(lo, hi)`` that show every controller whose values stay near the others', and the names of
     those that do not (drawn clipped at the edge).  A controller falls outside when its values lie more than
@@ -86,7 +88,7 @@ PAIRED_PANELS = (
 )
 
 
-def plot_paired(rows: list[dict[str, Any]], names: Sequence[str], path: Path, reference: str = "PI + fuzzy (paper)") -> Path:
+def plot_paired(rows: list[dict[str, Any]], names: Sequence[str], path: Path, reference: str = labels.PAPER) -> Path:
     """The front page's figure: for each controller of ``names`` (the story's; the reference left out), its paired
     change against ``reference`` on the same cases, as a point with its 95% interval over rigs, one panel per
     criterion of "better than the paper" (RMS acceleration error, apparent static friction, peak position error).
@@ -119,7 +121,7 @@ def plot_paired(rows: list[dict[str, Any]], names: Sequence[str], path: Path, re
                 "0.5"
                 if name.startswith("oracle")
                 else "black"
-                if name == "passive"
+                if name == labels.PASSIVE
                 else "#D55E00"
                 if "agent" in kinds.get(name, "")
                 else "#0072B2"

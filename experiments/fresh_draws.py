@@ -25,7 +25,7 @@ __all__ = ["main"]
 
 def _paired_group(rows: list[dict[str, Any]], name: str, group: str) -> stats.Stat:
     """The paired relative change of the RMS acceleration error against the paper's, over one group's cases."""
-    from agents.scoring import PAPER
+    from baselines.labels import PAPER
 
     ref = {(r["case"], r["plant"]): r for r in rows if r["controller"] == PAPER}
     mine = [r for r in rows if r["controller"] == name and r["group"] == group]
@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import agents
     from agents.pretrained import available
-    from agents.scoring import PAPER, score
+    from agents.scoring import score
+    from baselines.labels import PAPER
 
     torch.set_num_threads(1)
     names = args.agents or available(args.agents_dir)

@@ -135,12 +135,14 @@ def controller_rows(plants: list[tuple[str, PlantParams]], fitted: list[PlantPar
     """Per plant and case: the passive system, the paper's controller built on the true rig and on the fitted one,
     all on the true rig; scored by :func:`gc_env.protocol.suites.score_rows`."""
     import baselines
+    from baselines import labels
 
     rows: list[dict[str, Any]] = []
     for k, ((label, p), q) in enumerate(zip(plants, fitted, strict=True)):
         cases = bench_cases(p, seed + 100 * k)
         plant_rows: list[dict[str, Any]] = []
-        for name, design, cls in (("passive", p, baselines.PassiveController), ("paper, true rig", p, baselines.PaperController),
+        for name, design, cls in ((labels.PASSIVE, p, baselines.PassiveController),
+                                  ("paper, true rig", p, baselines.PaperController),
                                   ("paper, fitted rig", q, baselines.PaperController)):  # fmt: skip
             for case in cases:
                 env = gym.make(BASE_ENV_ID, params=design, true_params=p, scenario=case.scenario, max_episode_steps=case.steps)

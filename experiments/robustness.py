@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from agents.pretrained import existing_agents_dir
+from baselines import labels
 from experiments import compare, figures
 from gc_env.cli import usable_cores, write_csv
 from gc_env.protocol import suites
@@ -90,7 +91,7 @@ class RobustnessSpec:
     def build(self) -> tuple[list[suites.Case], list[compare.Entry]]:
         entries = compare.controllers(self.include_agents, None if self.names is None else list(self.names), self.directory)
         if self.controllers is not None:
-            entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == "passive"]
+            entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == labels.PASSIVE]
         if self.joint:
             return build_joint_cases(self.joint, self.suite, self.wide), entries
         return build_cases(self.axes, self.rigs, self.seed), entries
@@ -114,7 +115,7 @@ def figure_controllers(points: list[dict[str, Any]], limit: int = figures.MAX_LI
     rank: dict[str, list[float]] = {}
     for p in points:
         rank.setdefault(p["controller"], []).append(float(p["acc_reduction"]))
-    must = ["passive", "PI + fuzzy (paper)", compare.RECOMMENDED, *keep, "oracle"]
+    must = [labels.PASSIVE, labels.PAPER, compare.RECOMMENDED, *keep, labels.ORACLE]
     chosen = [n for n in must if n in names]
     others = sorted((n for n in names if n not in chosen and not n.startswith("oracle")),
                     key=lambda n: -float(np.nanmean(rank[n])))  # fmt: skip
@@ -253,20 +254,13 @@ def plot_heatmap(scores: list[dict[str, Any]], out: Path, quick: bool = False) -
     return path
 
 
-CLASSICAL_ALIASES = {
-    "passive": "passive", "pi": "PI", "paper": "PI + fuzzy (paper)", "kick": compare.KICK, "damped": compare.DAMPED,
-    "state": compare.STATE, "damped_nominal": compare.DAMPED_NOMINAL, "state_nominal": compare.STATE_NOMINAL,
-    "oracle": "oracle", "oracle_damped": compare.DAMPED_ORACLE,
-}  # fmt: skip
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m experiments.robustness",
         description="Sweep the rig's truth one axis at a time, each controller kept at its nominal design.",
     )
     parser.add_argument("--controllers", nargs="+", metavar="NAME",
-                        help=f"classical controllers and oracles ({', '.join(CLASSICAL_ALIASES)}; default all; "
+                        help=f"classical controllers and oracles ({', '.join(labels.LABELS)}; default all; "
                              "passive is always run: the reductions are against it)")  # fmt: skip
     parser.add_argument("--agents", nargs="+", metavar="NAME", default=None, help="only these shipped agents (default: all)")
     parser.add_argument("--no-agents", action="store_true", help="no shipped agents (the classical controllers only)")
@@ -311,10 +305,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--jobs {args.jobs} must be at least 1")
     controllers = None
     if args.controllers:
-        unknown = [c for c in args.controllers if c not in CLASSICAL_ALIASES and c not in CLASSICAL_ALIASES.values()]
+        unknown = [c for c in args.controllers if c not in labels.LABELS and c not in labels.LABELS.values()]
         if unknown:
-            parser.error(f"unknown controller(s) {unknown}; known: {', '.join(CLASSICAL_ALIASES)}")
-        controllers = tuple(CLASSICAL_ALIASES.get(c, c) for c in args.controllers)
+            parser.error(f"unknown controller(s) {unknown}; known: {', '.join(labels.LABELS)}")
+        controllers = tuple(labels.LABELS.get(c, c) for c in args.controllers)
     include_agents = not args.no_agents or args.agents_dir is not None
     names = tuple(args.agents) if args.agents else None
     spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers, sweep_seed(args.suite),

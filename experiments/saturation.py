@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from agents import scoring
+from baselines import labels
 from gc_env import RewardWeights
 from gc_env.cli import invocation, run_cli
 from gc_env.protocol import evaluation as ev
@@ -51,7 +52,7 @@ def saturation_rows(
     entries = [
         e
         for e in cmp.controllers(names=names, directory=directory)
-        if e.kind == "residual agent" or e.name == "PI + fuzzy (paper)"
+        if e.kind == "residual agent" or e.name == labels.PAPER
     ]
     if names is not None and not any(e.kind == "residual agent" for e in entries):
         raise ValueError(f"none of {names} is a residual agent")

@@ -31,6 +31,7 @@ import numpy as np
 import baselines
 import gc_env  # noqa: F401  (registers the envs)
 from agents import scoring
+from baselines import labels
 from gc_env.cli import run_cli
 from gc_env.constants import RESIDUAL_ENV_ID
 from gc_env.protocol import evaluation as ev
@@ -45,15 +46,14 @@ PROG = "python -m experiments.state"
 DOCS = Path("docs/controllers.md")
 FIGURE = Path("docs/images/state/estimator.png")
 
-STATE = "PI + fuzzy + damping + state feedback"
-#: the controllers compared, in table order
+#: the controllers compared, in table order (their labels: ``baselines.labels``, as in every other table)
 CONTROLLERS: dict[str, Callable[[Any], Any]] = {
-    scoring.PASSIVE: baselines.PassiveController,
-    scoring.PAPER: baselines.PaperController,
-    "PI + fuzzy + kick": baselines.BreakawayKickController,
-    "PI + fuzzy + cable damping": baselines.CableDampingController,
-    STATE: baselines.StateFeedbackController,
-    STATE + " (nominal design)": partial(baselines.StateFeedbackController, design="nominal"),
+    labels.PASSIVE: baselines.PassiveController,
+    labels.PAPER: baselines.PaperController,
+    labels.KICK: baselines.BreakawayKickController,
+    labels.DAMPED: baselines.CableDampingController,
+    labels.STATE: baselines.StateFeedbackController,
+    labels.STATE_NOMINAL: partial(baselines.StateFeedbackController, design="nominal"),
 }
 
 
@@ -201,11 +201,11 @@ def suite_table(suite: str) -> str:
         ramp_jolts = sum(x["jolt"] for x in r if x["group"] == "ramp")
         moved = sum(x["jolt"] for x in r if x["group"] == "rest")
         term = sum(x["terminated"] for x in r)
-        if name == scoring.PAPER:
+        if name == labels.PAPER:
             paper = {"step": step.mean, "fric": fric.mean, "pp": pp.mean, "worst": worst_pp}
-        if name == STATE:
+        if name == labels.STATE:
             late = [x for x in r if x["group"] == "step" and x["ended_after_window"]]
-            ref = {(x["case"], x["plant"]): x for x in rows if x["controller"] == scoring.PASSIVE}
+            ref = {(x["case"], x["plant"]): x for x in rows if x["controller"] == labels.PASSIVE}
             del ref
             names = ", ".join(f"{x['case']} on {x['plant']}" for x in late)
             late_note = (
@@ -233,7 +233,7 @@ def suite_table(suite: str) -> str:
             f"| {name} | {_fmt(step, 100, 1, '%')} | {rand.format(1, 3)} | {_fmt(fric, 100, 1, '%')} | "
             f"{_fmt(pv, 1e3, 1)} | {_fmt(pp, 1e3, 1)} | {1e3 * worst:.1f} | {jolts} | {moved} of {n_rest} | {term} |"
         )
-    state = next(x for x in lines if x[0] == STATE)
+    state = next(x for x in lines if x[0] == labels.STATE)
     if paper:
         checks = [
             ("steps at least the paper's reduction", state[1].mean >= paper["step"],
@@ -285,13 +285,13 @@ def offsets_table(suite: str, joint: int = 0) -> str:
     summary = []
     misses: list[str] = []
     for name, make in CONTROLLERS.items():
-        if name == scoring.PASSIVE:
+        if name == labels.PASSIVE:
             continue
         found, _ = scoring.case_rows(cases, name, "classical", scoring.classical_maker(make), metrics=offsets.offset_metrics)
         rows = list(zip(cases, found, strict=True))
         met_all = sum(m["met"] for _, m in rows)
         summary.append(f"{name}: {met_all} of {len(rows)}")
-        if name == STATE:
+        if name == labels.STATE:
             misses = [
                 f"{c.name} ({c.plant}: {m['settle_time']:.2f} s to rest"
                 + (f", then {1e3 * m['rest_drift']:.1f} mm" if math.isfinite(m["settle_time"]) else "")
@@ -329,7 +329,7 @@ def offsets_table(suite: str, joint: int = 0) -> str:
         "",
         "Cases meeting the target: " + "; ".join(summary) + ".",
     ]
-    tail = ["", f"The cases {STATE} misses: " + ("; ".join(misses) if misses else "none") + "."]
+    tail = ["", f"The cases {labels.STATE} misses: " + ("; ".join(misses) if misses else "none") + "."]
     return "\n".join(head + out + tail)
 
 
@@ -379,7 +379,7 @@ def gate_table(rigs: int = 24) -> str:
     plants = low_friction_rigs(rigs)
     cases = [suites.Case("rest", "rest", f"low-friction #{i}", p, sc.rest(0.0), i, steps=REST_STEPS)
              for i, p in enumerate(plants)]  # fmt: skip
-    paper, _ = scoring.case_rows(cases, scoring.PAPER, "classical", scoring.classical_maker(baselines.PaperController),
+    paper, _ = scoring.case_rows(cases, labels.PAPER, "classical", scoring.classical_maker(baselines.PaperController),
                                  metrics=lambda c, t: {"max_speed": ev.max_speed(t)})  # fmt: skip
     held = [(i, p) for (i, p), r in zip(enumerate(plants), paper, strict=True) if r["max_speed"] <= ev.MOVE_THRESHOLD]
     lines = [

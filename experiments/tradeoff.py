@@ -17,6 +17,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from baselines import labels
 from experiments import compare
 from gc_env.protocol import robustness as rb
 
@@ -33,7 +34,7 @@ def _entries(kds: list[float]) -> list[compare.Entry]:
 
     lead = robust_default_damping()
     classical = compare.controllers(include_agents=False)
-    keep = [e for e in classical if e.name in ("passive", "PI + fuzzy (paper)")]
+    keep = [e for e in classical if e.name in (labels.PASSIVE, labels.PAPER)]
     for kd in kds:
         cls = partial(baselines.CableDampingController, damping=lead.with_gain(kd))
         keep.append(compare.Entry(f"damping kd={kd:.3g}", "classical", scoring.classical_maker(cls)))
@@ -68,7 +69,7 @@ def tradeoff(kds: list[float], suite: str) -> list[dict[str, Any]]:
             warnings.simplefilter("ignore")
             dm = min(loop_margins(controller_polynomials(p, pi, d), p, z).delay_margin for z in design.stroke_positions(p))
         scores = {a.name: rb.score_axis(points, a, e.name) for a in axes}
-        paper = {a.name: rb.score_axis(points, a, "PI + fuzzy (paper)") for a in axes}
+        paper = {a.name: rb.score_axis(points, a, labels.PAPER) for a in axes}
         out.append({
             "design": e.name, "kd": d.kd, "lead_zero": d.lead_zero, "lead_pole": d.lead_pole,
             "acc_vs_paper": paired[e.name]["acc"].mean, "acc_lo": paired[e.name]["acc"].lo,

@@ -15,6 +15,7 @@ pytest.importorskip("torch")
 import agents
 from agents.config import load_hyperparams, parse_policy_kwargs
 from agents.pretrained import PRETRAINED_DIR, load_pretrained, save_pretrained
+from baselines import labels
 from gc_env import PlantParams
 from gc_env.sim import scenarios as sc
 
@@ -190,8 +191,8 @@ def test_compare_evaluates_every_shipped_agent_by_default() -> None:
 
     names = [e.name for e in compare.controllers()]
     assert set(agents.PRETRAINED) <= set(names) and len(agents.PRETRAINED) >= 5
-    assert names[:5] == ["passive", "PI", "PI + fuzzy (paper)", compare.KICK, compare.DAMPED]
-    assert names[-2:] == ["oracle", compare.DAMPED_ORACLE]
+    assert names[:5] == ["passive", "PI", "PI + fuzzy (paper)", labels.KICK, labels.DAMPED]
+    assert names[-2:] == ["oracle", labels.DAMPED_ORACLE]
 
 
 def test_compare_suite_seed_draws_a_fresh_suite_of_the_same_design() -> None:

@@ -118,7 +118,7 @@ def test_an_agent_scores_the_same_alone_in_a_batch_and_in_a_plain_loop() -> None
     cases = _sample()
     batched, _ = scoring.case_rows(cases, "a", "agent", scoring.agent_maker(agent))
     alone = [scoring.case_rows([c], "a", "agent", scoring.agent_maker(agent))[0][0] for c in cases]
-    plain = _plain_rows(cases, "a", "agent", lambda c: (scoring.case_env(agent.make_env, c), agent))
+    plain = _plain_rows(cases, "a", "agent", lambda c: (agent.make_env(**c.env_kwargs()), agent))
     for b, a, p in zip(batched, alone, plain, strict=True):
         assert _same(b, a) and _same(a, p), (b, a, p)
 

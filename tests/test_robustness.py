@@ -10,6 +10,7 @@ import pytest
 pytest.importorskip("torch")
 
 from agents import scoring
+from baselines import labels
 from experiments import robustness as rb
 from gc_env import PlantParams
 from gc_env.cli import USAGE_ERROR, run_cli
@@ -69,7 +70,7 @@ def test_passive_against_itself_scores_zero_reduction_everywhere() -> None:
 
 def test_an_unstable_setting_is_reported_as_a_failure() -> None:
     axes = _axes("sensing_delay")  # three samples of extra delay destabilise the nominal cable damping's loop
-    name = rb.compare.DAMPED_NOMINAL
+    name = labels.DAMPED_NOMINAL
     spec = rb.RobustnessSpec(axes, rigs=2, include_agents=False, controllers=(name,))
     rows = rb.sweep(spec, progress=False)
     points = rb.point_table(rows, axes)
