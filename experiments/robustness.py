@@ -28,7 +28,6 @@ case), one figure per axis group and the score heatmap to ``results/robustness/`
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 import time
@@ -40,8 +39,9 @@ from typing import Any
 import numpy as np
 
 from agents.pretrained import existing_agents_dir
+from baselines import labels
 from experiments import compare, figures
-from gc_env.cli import usable_cores
+from gc_env.cli import usable_cores, write_csv
 from gc_env.protocol import suites
 from gc_env.protocol.robustness import (
     AXES,
@@ -91,7 +91,7 @@ class RobustnessSpec:
     def build(self) -> tuple[list[suites.Case], list[compare.Entry]]:
         entries = compare.controllers(self.include_agents, None if self.names is None else list(self.names), self.directory)
         if self.controllers is not None:
-            entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == "passive"]
+            entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == labels.PASSIVE]
         if self.joint:
             return build_joint_cases(self.joint, self.suite, self.wide), entries
         return build_cases(self.axes, self.rigs, self.seed), entries
@@ -107,14 +107,6 @@ def sweep(spec: RobustnessSpec, jobs: int = 1, progress: bool = True) -> list[di
     return rows
 
 
-def write_rows(rows: list[dict[str, Any]], path: Path) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def figure_controllers(points: list[dict[str, Any]], limit: int = figures.MAX_LINES, keep: Sequence[str] = ()) -> list[str]:
     """The controllers the sweep's panels show (at most ``limit`` lines): passive, the paper's controller, the
     recommended agent, those named in ``keep`` and the oracle, then the others by their mean score over the axes
@@ -123,7 +115,7 @@ def figure_controllers(points: list[dict[str, Any]], limit: int = figures.MAX_LI
     rank: dict[str, list[float]] = {}
     for p in points:
         rank.setdefault(p["controller"], []).append(float(p["acc_reduction"]))
-    must = ["passive", "PI + fuzzy (paper)", compare.RECOMMENDED, *keep, "oracle"]
+    must = [labels.PASSIVE, labels.PAPER, compare.RECOMMENDED, *keep, labels.ORACLE]
     chosen = [n for n in must if n in names]
     others = sorted((n for n in names if n not in chosen and not n.startswith("oracle")),
                     key=lambda n: -float(np.nanmean(rank[n])))  # fmt: skip
@@ -262,20 +254,13 @@ def plot_heatmap(scores: list[dict[str, Any]], out: Path, quick: bool = False) -
     return path
 
 
-CLASSICAL_ALIASES = {
-    "passive": "passive", "pi": "PI", "paper": "PI + fuzzy (paper)", "kick": compare.KICK, "damped": compare.DAMPED,
-    "state": compare.STATE, "damped_nominal": compare.DAMPED_NOMINAL, "state_nominal": compare.STATE_NOMINAL,
-    "oracle": "oracle", "oracle_damped": compare.DAMPED_ORACLE,
-}  # fmt: skip
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m experiments.robustness",
         description="Sweep the rig's truth one axis at a time, each controller kept at its nominal design.",
     )
     parser.add_argument("--controllers", nargs="+", metavar="NAME",
-                        help=f"classical controllers and oracles ({', '.join(CLASSICAL_ALIASES)}; default all; "
+                        help=f"classical controllers and oracles ({', '.join(labels.LABELS)}; default all; "
                              "passive is always run: the reductions are against it)")  # fmt: skip
     parser.add_argument("--agents", nargs="+", metavar="NAME", default=None, help="only these shipped agents (default: all)")
     parser.add_argument("--no-agents", action="store_true", help="no shipped agents (the classical controllers only)")
@@ -320,10 +305,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--jobs {args.jobs} must be at least 1")
     controllers = None
     if args.controllers:
-        unknown = [c for c in args.controllers if c not in CLASSICAL_ALIASES and c not in CLASSICAL_ALIASES.values()]
+        unknown = [c for c in args.controllers if c not in labels.LABELS and c not in labels.LABELS.values()]
         if unknown:
-            parser.error(f"unknown controller(s) {unknown}; known: {', '.join(CLASSICAL_ALIASES)}")
-        controllers = tuple(CLASSICAL_ALIASES.get(c, c) for c in args.controllers)
+            parser.error(f"unknown controller(s) {unknown}; known: {', '.join(labels.LABELS)}")
+        controllers = tuple(labels.LABELS.get(c, c) for c in args.controllers)
     include_agents = not args.no_agents or args.agents_dir is not None
     names = tuple(args.agents) if args.agents else None
     spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers, sweep_seed(args.suite),
@@ -345,9 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     scores = [score_axis(points, a, n) for a in axes for n in names_run]
     elapsed = time.perf_counter() - start
     args.out.mkdir(parents=True, exist_ok=True)
-    write_rows(rows, args.out / "cases.csv")
-    write_rows(points, args.out / "robustness.csv")
-    write_rows(scores, args.out / "scores.csv")
+    write_csv(rows, args.out / "cases.csv")
+    write_csv(points, args.out / "robustness.csv")
+    write_csv(scores, args.out / "scores.csv")
     cases = len({(r["case"], r["plant"]) for r in rows})
     meta = {
         "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -355,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
         "cases_per_controller": cases, "controllers": len(names_run), "wall_time_s": round(elapsed, 1),
         "jobs": args.jobs, "suite": args.suite, "quick": int(args.quick),
     }  # fmt: skip
-    write_rows([meta], args.out / "run.csv")
+    write_csv([meta], args.out / "run.csv")
     if not args.no_plots:
         plot_axes(points, axes, args.out, quick=args.quick, keep=names or ())
         plot_heatmap(scores, args.out, quick=args.quick)
@@ -373,17 +358,17 @@ def joint_main(spec: RobustnessSpec, args: argparse.Namespace, argv: list[str] |
     table = joint_table(rows)
     elapsed = time.perf_counter() - start
     args.out.mkdir(parents=True, exist_ok=True)
-    write_rows(rows, args.out / "joint_cases.csv")
-    write_rows(table, args.out / "joint.csv")
+    write_csv(rows, args.out / "joint_cases.csv")
+    write_csv(table, args.out / "joint.csv")
     rigs = joint_draw(spec.joint, sweep_seed(spec.suite, joint=True), spec.wide)
-    write_rows([{"rig": k + 1, **v} for k, (_, v) in enumerate(rigs)], args.out / "joint_rigs.csv")
+    write_csv([{"rig": k + 1, **v} for k, (_, v) in enumerate(rigs)], args.out / "joint_rigs.csv")
     ranges = "wide" if spec.wide else "default"
     meta = {
         "command": "python -m experiments.robustness " + " ".join(argv if argv is not None else sys.argv[1:]),
         "suite": spec.suite, "rigs": spec.joint, "ranges": ranges, "cases_per_controller": len(rows) // max(len(table), 1),
         "controllers": len(table), "wall_time_s": round(elapsed, 1), "jobs": args.jobs,
     }  # fmt: skip
-    write_rows([meta], args.out / "joint_run.csv")
+    write_csv([meta], args.out / "joint_run.csv")
     print(joint_takeaway(table, spec))
     print(f"wrote {args.out}/joint.csv, joint_cases.csv, joint_rigs.csv ({elapsed:.0f} s)")
     return 0

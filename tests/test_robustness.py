@@ -10,6 +10,7 @@ import pytest
 pytest.importorskip("torch")
 
 from agents import scoring
+from baselines import labels
 from experiments import robustness as rb
 from gc_env import PlantParams
 from gc_env.cli import USAGE_ERROR, run_cli
@@ -42,12 +43,13 @@ def test_the_nominal_point_is_the_suite_on_the_same_rigs() -> None:
     spec = rb.RobustnessSpec(axes, rigs=2, include_agents=False, controllers=("PI + fuzzy (paper)",))
     rows = rb.sweep(spec, progress=False)
     paper = [r for r in rows if r["controller"] == "PI + fuzzy (paper)"]
-    # the same rigs through the suite's own, sequential machinery
+    # the same rigs through the suite's runner, each case alone (a batch of one)
     rigs = suites.held_out_plants(2, rb.SEED)
     cases = [suites.Case(t.name, t.group, f"rig #{k + 1}", p, t.scenario(k), rb.SEED + 1 + k * len(rb.CASES) + j,
                          steps=t.steps, window=t.window)
              for k, p in enumerate(rigs) for j, t in enumerate(rb.CASES)]  # fmt: skip
-    suite_rows, _ = scoring.rollout_rows(cases, "paper", "classical", scoring.classical_maker(baselines.PaperController))
+    make = scoring.classical_maker(baselines.PaperController)
+    suite_rows = [scoring.case_rows([c], "paper", "classical", make)[0][0] for c in cases]
     keys = ("rms_acc_error", "peak_vel_error", "peak_pos_error", "static_friction", "jolt", "max_speed", "drift")
     by_axis = {}
     for r in paper:
@@ -68,7 +70,7 @@ def test_passive_against_itself_scores_zero_reduction_everywhere() -> None:
 
 def test_an_unstable_setting_is_reported_as_a_failure() -> None:
     axes = _axes("sensing_delay")  # three samples of extra delay destabilise the nominal cable damping's loop
-    name = rb.compare.DAMPED_NOMINAL
+    name = labels.DAMPED_NOMINAL
     spec = rb.RobustnessSpec(axes, rigs=2, include_agents=False, controllers=(name,))
     rows = rb.sweep(spec, progress=False)
     points = rb.point_table(rows, axes)
