@@ -224,6 +224,30 @@ def fill_page_block(docs: Path, name: str, folder: Path) -> Path:
     return page
 
 
+def axis_block(folder: Path) -> str:
+    """Every controller's passing values per axis from the ``scores.csv`` that ``python -m experiments.robustness``
+    wrote into ``folder`` (and the command, from its ``run.csv``)."""
+    rows = _read_csv(folder / "scores.csv")
+    run = _read_csv(folder / "run.csv")[0] if (folder / "run.csv").is_file() else {}
+    axes = list(dict.fromkeys(r["axis"] for r in rows))
+    lines = [
+        f"Written by `{run.get('command', 'python -m experiments.robustness')}`: passing values of each axis (the "
+        "robustness score's rule), and the values that fail.",
+        "",
+        "| controller | " + " | ".join(axes) + " |",
+        "|---" * (len(axes) + 1) + "|",
+    ]
+    by = {(r["controller"], r["axis"]): r for r in rows}
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        cells = []
+        for a in axes:
+            r = by.get((name, a))
+            failing = f" (fails {r['failing_values']})" if r and r["failing_values"] else ""
+            cells.append(f"{r['passing']}/{r['values']}{failing}" if r else "-")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def joint_block(folder: Path) -> str:
     """The joint-departure table from what ``python -m experiments.robustness --joint N`` wrote into ``folder``."""
     rows = _read_csv(folder / "joint.csv")
@@ -300,25 +324,43 @@ def main(argv: list[str] | None = None) -> int:
         help="python -m experiments.compare_bench's timing.md, for docs/results.md (default %(default)s; left out if absent)",
     )  # fmt: skip
     parser.add_argument(
+        "--joint-validation", type=Path, default=None, metavar="DIR",
+        help="also the block joint-validation of docs/robustness.md from DIR/joint.csv (python -m experiments.robustness "
+        "--joint N --suite validation; default: leave it)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--axis", type=Path, default=None, metavar="DIR",
+        help="also the block axis of docs/robustness.md: every controller's passing values from DIR/scores.csv (a "
+        "sweep of a few axes over other agents, e.g. python -m experiments.robustness --axes sensing_delay "
+        "--agents-dir DIR; default: leave it)",
+    )  # fmt: skip
+    parser.add_argument(
         "--joint", type=Path, default=None, metavar="DIR",
         help="also (alone, without the sweep's page) the joint-departure block of docs/robustness.md from DIR/joint.csv "
         "(python -m experiments.robustness --joint N writes it; default: leave it)",
     )  # fmt: skip
     args = parser.parse_args(argv)
-    if args.joint is not None:
-        if not (args.joint / "joint.csv").is_file():
-            raise FileNotFoundError(f"no {args.joint / 'joint.csv'}: run python -m experiments.robustness --joint 40 first")
-        page = args.docs / "robustness.md"
-        text = page.read_text()
-        if "<!-- results:joint -->" not in text:
-            section = "## Joint departures: every axis at once\n\n<!-- results:joint -->\n<!-- /results:joint -->\n"
-            text = text.rstrip("\n") + "\n\n" + section
-        page.write_text(replace_block(text, "joint", joint_block(args.joint)))
     robustness_dir = args.robustness or Path("results/robustness")
-    if (robustness_dir / "scores.csv").is_file():
+    if (robustness_dir / "scores.csv").is_file():  # the whole page first: the blocks below go into it
         robustness_page(robustness_dir, args.docs, args.readme, args.timing)
     elif args.robustness is not None:
         raise FileNotFoundError(f"no {robustness_dir / 'scores.csv'}: run python -m experiments.robustness first")
+    extras = (
+        ("joint", args.joint, "joint.csv", "## Joint departures: every axis at once (test draw)", joint_block),
+        ("joint-validation", args.joint_validation, "joint.csv",
+         "## Joint departures: the validation draw", joint_block),
+        ("axis", args.axis, "scores.csv", "## One axis, more controllers", axis_block),
+    )  # fmt: skip
+    for block, folder, file, heading, body in extras:
+        if folder is None:
+            continue
+        if not (folder / file).is_file():
+            raise FileNotFoundError(f"no {folder / file}: run python -m experiments.robustness first (see --help)")
+        page = args.docs / "robustness.md"
+        text = page.read_text()
+        if f"<!-- results:{block} -->" not in text:
+            text = text.rstrip("\n") + f"\n\n{heading}\n\n<!-- results:{block} -->\n<!-- /results:{block} -->\n"
+        page.write_text(replace_block(text, block, body(folder)))
     for name in PAGE_BLOCKS:
         if getattr(args, name) is not None:
             fill_page_block(args.docs, name, getattr(args, name))

@@ -87,9 +87,11 @@ class RobustnessSpec:
     joint: int = 0  # > 0: the joint draw of that many rigs (``gc_env.protocol.robustness.build_joint_cases``) instead
     suite: str = "test"
     wide: bool = False
+    shipped: bool = True  # the shipped agents too (False: only ``directory``'s)
 
     def build(self) -> tuple[list[suites.Case], list[compare.Entry]]:
-        entries = compare.controllers(self.include_agents, None if self.names is None else list(self.names), self.directory)
+        names = None if self.names is None else list(self.names)
+        entries = compare.controllers(self.include_agents, names, self.directory, shipped=self.shipped)
         if self.controllers is not None:
             entries = [e for e in entries if "agent" in e.kind or e.name in self.controllers or e.name == labels.PASSIVE]
         if self.joint:
@@ -263,7 +265,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"classical controllers and oracles ({', '.join(labels.LABELS)}; default all; "
                              "passive is always run: the reductions are against it)")  # fmt: skip
     parser.add_argument("--agents", nargs="+", metavar="NAME", default=None, help="only these shipped agents (default: all)")
-    parser.add_argument("--no-agents", action="store_true", help="no shipped agents (the classical controllers only)")
+    parser.add_argument("--no-agents", action="store_true",
+                        help="no shipped agents (the classical controllers only; with --agents-dir, that folder's only)")
     parser.add_argument("--agents-dir", type=existing_agents_dir, default=None,
                         help="a folder of agents in the shipped format, swept in addition to the shipped ones")  # fmt: skip
     parser.add_argument(
@@ -312,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     include_agents = not args.no_agents or args.agents_dir is not None
     names = tuple(args.agents) if args.agents else None
     spec = RobustnessSpec(axes, rigs, include_agents, names, args.agents_dir, controllers, sweep_seed(args.suite),
-                          args.joint, args.suite, args.wide)  # fmt: skip
+                          args.joint, args.suite, args.wide, shipped=not args.no_agents)  # fmt: skip
     cases = build_cases(axes, rigs, spec.seed) if not args.joint else build_joint_cases(args.joint, args.suite, args.wide)
     spec.build()  # unknown agents too (an invalid value failed above, before anything runs or is written)
     if not args.no_progress:  # a first line at once: the workers' start (each loads every controller) takes longer

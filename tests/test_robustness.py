@@ -160,3 +160,17 @@ def test_the_validation_and_test_sweeps_draw_different_rigs() -> None:
     assert rb.sweep_seed("test") == rb.SEED and set(val).isdisjoint(test)
     with pytest.raises(ValueError, match="'validation' or 'test'"):
         rb.sweep_seed("quick")
+
+
+def test_no_agents_with_a_folder_sweeps_only_that_folders_agents(tmp_path: Path) -> None:
+    import shutil
+
+    from agents.pretrained import PRETRAINED_DIR
+
+    for ext in ("json", "pt"):
+        shutil.copy(PRETRAINED_DIR / f"sac_recommended.{ext}", tmp_path / f"mine.{ext}")
+    axes = rb.parse_axes(["sensing_delay=0,1"])
+    for shipped, expected in ((False, {"mine"}), (True, {"mine", "sac_recommended"})):
+        spec = rb.RobustnessSpec(axes, 1, True, None, tmp_path, ("PI + fuzzy (paper)",), shipped=shipped)
+        agents = {e.name for e in spec.build()[1] if "agent" in e.kind}
+        assert expected <= agents and (shipped or agents == {"mine"})
