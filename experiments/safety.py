@@ -5,6 +5,8 @@ shield on the +1.03 N step of the robustness sweep's rigs.
     python -m experiments.safety shield --seed 450000        # slack cables on the sweep axes' rigs, shield off/on
     python -m experiments.safety gate --suite test --docs    # ... into docs/safety.md (so the shield, --seed 400000)
     python -m experiments.safety ranges --docs               # the departures' ranges into docs/training.md
+    python -m experiments.safety bases --suite-seeds 5100000 6100000 7100000 8100000 --docs
+                                                             # early ends the bases add, on choosing draws
 
 ``gate``: the low-friction rest group of a suite (``gc_env.protocol.offsets.low_friction_cases``: 0.3-0.7x static friction,
 trim and servo offsets inside it, 3 s at rest); on the rigs the base (``pi_fuzzy_damped``, the recommended base, with
@@ -13,7 +15,10 @@ a zero residual) holds still, how many a bang-bang residual (+-1 at 4 Hz) moves 
 shipped ``sac_recommended`` moves.  ``shield``: every axis value of the sweep but the target gravity, on rigs drawn
 with ``--seed`` (default: a draw of its own, not the sweep's test rigs), the +1.03 N step with a random, a bang-bang
 (5-sample half period, near the cable modes), a constant -1 and a constant +1 residual, shield off and on: the cable
-slack cases on the rigs where the base alone keeps the cable taut.
+slack cases on the rigs where the base alone keeps the cable taut.  ``bases``: every classical controller on the
+validation suite and on fresh draws of its design (``--suite-seeds``), the cases it ended early (a slack cable, an
+end stop) where the paper's controller runs to the end: the safety check that chose the residual base, on draws that
+choose nothing else.
 """
 
 from __future__ import annotations
@@ -182,9 +187,42 @@ def ranges_table() -> str:
     return "\n".join(lines)
 
 
+def bases_table(suite_seeds: Sequence[int], jobs: int = 1) -> str:
+    """The ``bases`` table (module docstring): per classical controller, the early ends it adds to the paper's
+    controller's on the validation suite and on each fresh draw of its design."""
+    from baselines import labels
+    from experiments import compare
+    from gc_env.protocol import suites
+
+    t0 = time.perf_counter()
+    specs = tuple(compare.SuiteSpec("validation", include_agents=False, seed=s) for s in (None, *suite_seeds))
+    groups = [spec.build()[0] for spec in specs]
+    entries = [e for e in specs[0].build()[1] if e.kind == "classical"]
+    names = [e.name for e in entries if e.name not in (labels.PASSIVE, labels.PAPER)]
+    done = compare.evaluate_suites(groups, entries, progress=False, jobs=jobs, spec=compare.SuitesSpec(specs))
+    heads = ["validation suite", *(f"draw {s}" for s in suite_seeds)]
+    cases = ", ".join(f"{len({(r['case'], r['plant']) for r in rows})} cases on {len({r['plant'] for r in rows})} rigs"
+                      for rows, _ in done)  # fmt: skip
+    lines = [
+        f"Written by `{PROG} bases --suite-seeds {' '.join(map(str, suite_seeds))}` ({cases}; "
+        f"{time.perf_counter() - t0:.0f} s): the cases each classical controller ended early (a slack cable or an end "
+        "stop) where the paper's controller runs to the end, on the validation suite and on fresh draws of its design.",
+        "",
+        "| controller | " + " | ".join(heads) + " | draws with any |",
+        "|---" * (len(heads) + 2) + "|",
+    ]
+    for name in names:
+        counts = [suites.added_failures(rows, name, labels.PAPER) for rows, _ in done]
+        lines.append(f"| {name} | " + " | ".join(map(str, counts)) + f" | {sum(c > 0 for c in counts)} of {len(counts)} |")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
-    parser.add_argument("part", choices=("gate", "shield", "ranges"))
+    parser.add_argument("part", choices=("gate", "shield", "ranges", "bases"))
+    parser.add_argument("--suite-seeds", type=int, nargs="+", default=[5_100_000, 6_100_000, 7_100_000, 8_100_000],
+                        help="bases: fresh draws of the validation design (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--jobs", type=int, default=None, help="bases: worker processes (default: one per core)")
     parser.add_argument("--suite", default="validation", choices=("validation", "test"), help="gate: the suite")
     parser.add_argument("--seed", type=int, default=450_000, help="shield: the rigs' draw (default: %(default)s)")
     parser.add_argument(
@@ -197,6 +235,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     if ns.part == "ranges":
         text = ranges_table()
+    elif ns.part == "bases":
+        from gc_env.cli import usable_cores
+
+        text = bases_table(ns.suite_seeds, ns.jobs or usable_cores())
     else:
         text = gate_table(ns.suite) if ns.part == "gate" else shield_table(ns.seed, floor=ns.floor)
     print(text)
@@ -205,7 +247,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         from experiments.docs import replace_block
 
-        page = Path(__file__).resolve().parent.parent / "docs" / ("training.md" if ns.part == "ranges" else "safety.md")
+        page = Path(__file__).resolve().parent.parent / "docs" / ("training.md" if ns.part in ("ranges", "bases") else "safety.md")
         page.write_text(replace_block(page.read_text(), f"safety-{ns.part}", text))
     return 0
 
