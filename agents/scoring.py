@@ -190,7 +190,8 @@ class Score:
 
     @property
     def added_failures(self) -> int:
-        """The cases it ended early where the paper's controller ran to the end (:func:`gc_env.protocol.suites.added_failures`)."""
+        """The cases it ended early where the paper's controller ran to the end
+        (:func:`gc_env.protocol.suites.added_failures`)."""
         return suites.added_failures(self.rows, self.name, PAPER)
 
     @property

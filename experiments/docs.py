@@ -613,7 +613,8 @@ def study_blocks(name: str, storage_url: str | None, out: Path, pages: list[Path
     intro = (
         f"Study `{name}` (`agents/studies/{name}.yml`), scored on the **{suite}** suite: {spec.timesteps} env steps per "
         f"trial, seeds {list(spec.seeds)}; runs x cases aggregated with rliable's estimators, 95% bootstrap "
-        f"intervals resampling rigs and runs. The agent of each entry the {spec.suite} suite picked: {'; '.join(picked) or 'none yet'}. "
+        f"intervals resampling rigs and runs. The agent of each entry the {spec.suite} suite picked: "
+        f"{'; '.join(picked) or 'none yet'}. "
         "Full report and figures: [{link}]({link})."
     )
     whole = next((line for line in status(name, url).splitlines() if line.startswith("the whole study")), "")

@@ -247,7 +247,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         from experiments.docs import replace_block
 
-        page = Path(__file__).resolve().parent.parent / "docs" / ("training.md" if ns.part in ("ranges", "bases") else "safety.md")
+        name = "training.md" if ns.part in ("ranges", "bases") else "safety.md"
+        page = Path(__file__).resolve().parent.parent / "docs" / name
         page.write_text(replace_block(page.read_text(), f"safety-{ns.part}", text))
     return 0
 

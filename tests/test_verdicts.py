@@ -94,4 +94,5 @@ def test_an_early_end_the_paper_does_not_have_fails_the_rule() -> None:
     paired = {"acc": good, "friction": good, "position": good}
     assert suites.better_than(paired, 0, 0) and not suites.better_than(paired, 0, 1)
     v = verdicts.verdict(paired, 0, added_failures=1)
-    assert not v.better and v.reasons == ("1 case ended early (slack cable or end stop) where the paper's controller runs to the end",)
+    said = "1 case ended early (slack cable or end stop) where the paper's controller runs to the end"
+    assert not v.better and v.reasons == (said,)
