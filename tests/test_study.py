@@ -141,7 +141,7 @@ def test_shipped_study_compares_five_algorithms_on_one_env_and_budget() -> None:
     spec = load_spec(ROOT / "agents" / "studies" / "algorithms.yml")
     algos = {e.algo for e in spec.entries if e.algo}
     assert {"sac", "td3", "tqc", "crossq", "ppo"} <= algos
-    assert len(spec.seeds) >= 5 and spec.suite == "validation"
+    assert len(spec.seeds) >= 3 and spec.suite == "validation"  # three: a trial is minutes on 2 cores
     same = [e for e in spec.entries if e.algo]
     assert len({yaml.safe_dump(e.env_kwargs) for e in same}) == 1, "every algorithm trains on the same env"
     assert spec.timesteps is not None
