@@ -196,8 +196,11 @@ class _OneRig:
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action[0])
-        arrays = {key: _one(v) for key, v in info.items()}
-        return np.asarray(obs)[None], np.array([float(reward)]), np.array([terminated]), np.array([truncated]), arrays
+        # the loop reads the INFO_KEYS (a scalar fills a batch of one as it is) and, on termination, rig 0's reason:
+        # only the reason, a string, needs to become an array of one (not every value at every step)
+        if "termination_reason" in info:
+            info = {**info, "termination_reason": _one(info["termination_reason"])}
+        return np.asarray(obs)[None], np.array([float(reward)]), np.array([terminated]), np.array([truncated]), info
 
 
 class _OnePolicy:
@@ -206,6 +209,7 @@ class _OnePolicy:
 
     def __init__(self, policy: Policy | Callable[[np.ndarray], np.ndarray]) -> None:
         self.policy = policy
+        self._predict = getattr(policy, "predict", None)
 
     def reset(self) -> None:
         reset = getattr(self.policy, "reset", None)
@@ -214,9 +218,8 @@ class _OnePolicy:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:  # fmt: skip
-        predict = getattr(self.policy, "predict", None)
-        if predict is not None:
-            action, state = predict(observation[0], state=state, episode_start=episode_start, deterministic=True)
+        if self._predict is not None:
+            action, state = self._predict(observation[0], state=state, episode_start=episode_start, deterministic=True)
         else:
             action = self.policy(observation[0])  # type: ignore[operator]
         return np.asarray(action)[None], state
