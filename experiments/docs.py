@@ -323,35 +323,19 @@ def main(argv: list[str] | None = None) -> int:
         "--timing", type=Path, default=Path("results/compare_bench"), metavar="DIR",
         help="python -m experiments.compare_bench's timing.md, for docs/results.md (default %(default)s; left out if absent)",
     )  # fmt: skip
-    parser.add_argument(
-        "--joint-validation", type=Path, default=None, metavar="DIR",
-        help="also the block joint-validation of docs/robustness.md from DIR/joint.csv (python -m experiments.robustness "
-        "--joint N --suite validation; default: leave it)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--axis", type=Path, default=None, metavar="DIR",
-        help="also the block axis of docs/robustness.md: every controller's passing values from DIR/scores.csv (a "
-        "sweep of a few axes over other agents, e.g. python -m experiments.robustness --axes sensing_delay "
-        "--agents-dir DIR; default: leave it)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--joint", type=Path, default=None, metavar="DIR",
-        help="also (alone, without the sweep's page) the joint-departure block of docs/robustness.md from DIR/joint.csv "
-        "(python -m experiments.robustness --joint N writes it; default: leave it)",
-    )  # fmt: skip
+    for block, (file, _, command, _) in ROBUSTNESS_BLOCKS.items():
+        parser.add_argument(
+            f"--{block}", type=Path, default=None, metavar="DIR",
+            help=f"also the block {block} of docs/robustness.md from DIR/{file} ({command}; default: leave it)",
+        )  # fmt: skip
     args = parser.parse_args(argv)
     robustness_dir = args.robustness or Path("results/robustness")
     if (robustness_dir / "scores.csv").is_file():  # the whole page first: the blocks below go into it
         robustness_page(robustness_dir, args.docs, args.readme, args.timing)
     elif args.robustness is not None:
         raise FileNotFoundError(f"no {robustness_dir / 'scores.csv'}: run python -m experiments.robustness first")
-    extras = (
-        ("joint", args.joint, "joint.csv", "## Joint departures: every axis at once (test draw)", joint_block),
-        ("joint-validation", args.joint_validation, "joint.csv",
-         "## Joint departures: the validation draw", joint_block),
-        ("axis", args.axis, "scores.csv", "## One axis, more controllers", axis_block),
-    )  # fmt: skip
-    for block, folder, file, heading, body in extras:
+    for block, (file, heading, _, body) in ROBUSTNESS_BLOCKS.items():
+        folder = getattr(args, block.replace("-", "_"))
         if folder is None:
             continue
         if not (folder / file).is_file():
@@ -388,7 +372,8 @@ def main(argv: list[str] | None = None) -> int:
             text = replace_block(text, note.stem, note.read_text().strip())
         page.write_text(text)
     if not (args.results / "test" / "results.csv").is_file() and (
-        args.training or args.install or args.joint is not None or any(getattr(args, n) is not None for n in PAGE_BLOCKS)
+        args.training or args.install or any(getattr(args, n) is not None for n in PAGE_BLOCKS)
+        or any(getattr(args, b.replace("-", "_")) is not None for b in ROBUSTNESS_BLOCKS)
     ):
         print(f"wrote the pages asked for; no {args.results / 'test' / 'results.csv'}, so the README and results.md "
               "are left as they are (python -m experiments.compare writes it)")  # fmt: skip
@@ -459,6 +444,20 @@ def main(argv: list[str] | None = None) -> int:
 def _read_csv(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+#: the blocks of docs/robustness.md filled after its page is written, each from its own folder (``--<block> DIR``):
+#: block -> (the file read in DIR, the section heading a page without the block gets, the command that writes DIR,
+#: the block's body from DIR)
+ROBUSTNESS_BLOCKS = {
+    "joint": ("joint.csv", "## Joint departures: every axis at once (test draw)",
+              "python -m experiments.robustness --joint N writes it", joint_block),
+    "joint-validation": ("joint.csv", "## Joint departures: the validation draw",
+                         "python -m experiments.robustness --joint N --suite validation", joint_block),
+    "axis": ("scores.csv", "## One axis, more controllers",
+             "every controller's passing values: a sweep of a few axes over other agents, e.g. python -m "
+             "experiments.robustness --axes sensing_delay --agents-dir DIR", axis_block),
+}  # fmt: skip
 
 
 def robustness_page(folder: Path, docs: Path, readme: Path, timing_dir: Path) -> Path:
