@@ -30,6 +30,7 @@ import numpy as np
 
 from gc_env.constants import steps
 from gc_env.protocol import evaluation as ev
+from gc_env.protocol import verdicts
 from gc_env.protocol.cases import RAMP_STEPS, REST_STEPS, STEP_STEPS, Case
 from gc_env.protocol.offsets import low_friction_cases, offset_cases, offset_metrics
 from gc_env.protocol.stats import MIN_INTERVAL_CASES, Stat, iqm, mean_ci
@@ -338,8 +339,6 @@ def paired_differences(
 def judge(rows: list[dict[str, Any]], paired: dict[str, Stat], controller: str, reference: str) -> Any:
     """:func:`gc_env.protocol.verdicts.verdict` of ``controller`` against ``reference`` on ``rows``: its paired
     changes, the jolts (:func:`added_jolts`) and the early ends (:func:`added_failures`) it adds."""
-    from gc_env.protocol import verdicts
-
     return verdicts.verdict(paired, added_jolts(rows, controller, reference),
                             added_failures=added_failures(rows, controller, reference))  # fmt: skip
 
